@@ -1,0 +1,188 @@
+cmake_minimum_required(VERSION 3.16)
+project(air_hloc CXX)
+
+# Builds as a catkin package (default) or, with -DAIR_HLOC_WITH_ROS=OFF, as a plain CMake
+# project with only the core library, the tools and the gtests.
+option(AIR_HLOC_WITH_ROS "Build the ROS node and messages (needs catkin)" ON)
+option(AIR_HLOC_NATIVE "Optimise for the build machine's CPU (-march=native)" ON)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+if(AIR_HLOC_NATIVE)
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag(-march=native AIR_HLOC_HAS_MARCH_NATIVE)
+  if(AIR_HLOC_HAS_MARCH_NATIVE)
+    add_compile_options(-march=native)
+  endif()
+endif()
+
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
+find_package(Eigen3 REQUIRED)
+find_package(Ceres REQUIRED)
+find_package(Threads REQUIRED)
+find_path(CBLAS_INCLUDE_DIR cblas.h PATHS /usr/include/x86_64-linux-gnu/openblas-pthread
+          /usr/include/aarch64-linux-gnu/openblas-pthread /usr/include/openblas)
+find_library(OPENBLAS_LIBRARY NAMES openblas)
+if(NOT CBLAS_INCLUDE_DIR OR NOT OPENBLAS_LIBRARY)
+  message(FATAL_ERROR "OpenBLAS not found: install libopenblas-dev")
+endif()
+
+if(AIR_HLOC_WITH_ROS)
+  set(AIR_HLOC_ROS_PACKAGES roscpp std_msgs std_srvs sensor_msgs geometry_msgs nav_msgs tf2
+      tf2_ros tf2_eigen tf2_geometry_msgs cv_bridge image_transport diagnostic_updater rosbag
+      message_generation)
+  find_package(catkin REQUIRED COMPONENTS ${AIR_HLOC_ROS_PACKAGES})
+  add_message_files(FILES LocalisationResult.msg)
+  add_service_files(FILES Relocalise.srv)
+  generate_messages(DEPENDENCIES std_msgs sensor_msgs geometry_msgs)
+  catkin_package(
+    INCLUDE_DIRS include
+    LIBRARIES air_hloc_core
+    CATKIN_DEPENDS roscpp std_msgs sensor_msgs geometry_msgs message_runtime
+    DEPENDS OpenCV)
+  set(AIR_HLOC_BIN_DIR ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION})
+else()
+  set(AIR_HLOC_BIN_DIR ${CMAKE_BINARY_DIR}/bin)
+  enable_testing()
+endif()
+
+# ---------------------------------------------------------------------------------------
+# Core library: no ROS includes.
+add_library(air_hloc_core
+  src/core/geometry/rigid3.cc
+  src/core/geometry/camera.cc
+  src/core/features/sift.cc
+  src/core/features/matcher.cc
+  src/core/retrieval/vlad.cc
+  src/core/retrieval/air.cc
+  src/core/retrieval/index.cc
+  src/core/map/map.cc
+  src/core/map/map_file.cc
+  src/core/map/builder.cc
+  src/core/map/triangulation.cc
+  src/core/pose/p3p.cc
+  src/core/pose/absolute_pose.cc
+  src/core/pose/refine.cc
+  src/core/dataset/seven_scenes.cc
+  src/core/dataset/hloc_io.cc
+  src/core/eval/metrics.cc
+  src/core/eval/localise_log.cc
+  src/core/sim/scene_generator.cc
+  src/core/util/file_util.cc
+  src/core/localiser.cc)
+target_include_directories(air_hloc_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> ${OpenCV_INCLUDE_DIRS}
+  PRIVATE ${CBLAS_INCLUDE_DIR})
+target_link_libraries(air_hloc_core PUBLIC ${OpenCV_LIBS} Eigen3::Eigen Ceres::ceres
+  Threads::Threads PRIVATE ${OPENBLAS_LIBRARY})
+set_target_properties(air_hloc_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# ---------------------------------------------------------------------------------------
+# Command-line tools. CLI11 is header-only (libcli11-dev).
+find_path(CLI11_INCLUDE_DIR CLI/CLI.hpp)
+if(NOT CLI11_INCLUDE_DIR)
+  message(FATAL_ERROR "CLI11 not found: install libcli11-dev")
+endif()
+function(air_hloc_tool name source)
+  add_executable(${name} ${source})
+  target_include_directories(${name} PRIVATE ${CLI11_INCLUDE_DIR})
+  target_link_libraries(${name} air_hloc_core)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${AIR_HLOC_BIN_DIR})
+endfunction()
+air_hloc_tool(air_hloc_generate_scene src/tools/generate_scene_main.cc)
+air_hloc_tool(air_hloc_build_map src/tools/build_map_main.cc)
+air_hloc_tool(air_hloc_localise src/tools/localise_main.cc)
+air_hloc_tool(air_hloc_evaluate src/tools/evaluate_main.cc)
+
+# ---------------------------------------------------------------------------------------
+# ROS layer: conversion and scheduling only.
+if(AIR_HLOC_WITH_ROS)
+  add_library(air_hloc_ros
+    src/ros/msg_conversion.cc
+    src/ros/tf_bridge.cc
+    src/ros/node_options.cc
+    src/ros/node.cc)
+  target_include_directories(air_hloc_ros PUBLIC include ${catkin_INCLUDE_DIRS})
+  target_link_libraries(air_hloc_ros air_hloc_core ${catkin_LIBRARIES})
+  add_dependencies(air_hloc_ros ${PROJECT_NAME}_generate_messages_cpp ${catkin_EXPORTED_TARGETS})
+
+  add_executable(air_hloc_node src/ros/node_main.cc)
+  target_link_libraries(air_hloc_node air_hloc_ros)
+
+  add_executable(air_hloc_make_bag src/ros/make_bag_main.cc)
+  target_include_directories(air_hloc_make_bag PRIVATE ${CLI11_INCLUDE_DIR})
+  target_link_libraries(air_hloc_make_bag air_hloc_ros)
+
+  install(TARGETS air_hloc_core air_hloc_ros
+    ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+    LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+  install(TARGETS air_hloc_node air_hloc_make_bag air_hloc_generate_scene air_hloc_build_map
+    air_hloc_localise air_hloc_evaluate RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  install(DIRECTORY include/air_hloc/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
+  install(DIRECTORY launch config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+endif()
+
+# ---------------------------------------------------------------------------------------
+# Tests: one gtest file per unit.
+if(AIR_HLOC_WITH_ROS AND CATKIN_ENABLE_TESTING)
+  set(AIR_HLOC_TESTS ON)
+elseif(NOT AIR_HLOC_WITH_ROS)
+  set(AIR_HLOC_TESTS ON)
+  find_package(GTest REQUIRED)
+endif()
+
+if(AIR_HLOC_TESTS)
+  function(air_hloc_gtest name)
+    if(AIR_HLOC_WITH_ROS)
+      catkin_add_gtest(${name} ${ARGN} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+    else()
+      add_executable(${name} ${ARGN})
+      target_link_libraries(${name} GTest::gtest GTest::gtest_main)
+      add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+    endif()
+    target_link_libraries(${name} air_hloc_core)
+    target_compile_definitions(${name} PRIVATE
+      AIR_HLOC_BIN_DIR="${AIR_HLOC_BIN_DIR}"
+      AIR_HLOC_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+  endfunction()
+
+  air_hloc_gtest(rigid3_test test/rigid3_test.cc)
+  air_hloc_gtest(camera_test test/camera_test.cc)
+  air_hloc_gtest(sift_test test/sift_test.cc)
+  air_hloc_gtest(matcher_test test/matcher_test.cc)
+  air_hloc_gtest(vlad_test test/vlad_test.cc)
+  air_hloc_gtest(air_test test/air_test.cc)
+  air_hloc_gtest(index_test test/index_test.cc)
+  air_hloc_gtest(map_file_test test/map_file_test.cc)
+  air_hloc_gtest(triangulation_test test/triangulation_test.cc)
+  air_hloc_gtest(builder_test test/builder_test.cc)
+  air_hloc_gtest(p3p_test test/p3p_test.cc)
+  air_hloc_gtest(absolute_pose_test test/absolute_pose_test.cc)
+  air_hloc_gtest(refine_test test/refine_test.cc)
+  air_hloc_gtest(seven_scenes_test test/seven_scenes_test.cc)
+  air_hloc_gtest(hloc_io_test test/hloc_io_test.cc)
+  air_hloc_gtest(metrics_test test/metrics_test.cc)
+  air_hloc_gtest(scene_generator_test test/scene_generator_test.cc)
+  air_hloc_gtest(end_to_end_test test/end_to_end_test.cc)
+  air_hloc_gtest(cli_test test/cli_test.cc)
+  add_dependencies(cli_test air_hloc_generate_scene air_hloc_build_map air_hloc_localise
+    air_hloc_evaluate)
+
+  if(AIR_HLOC_WITH_ROS)
+    air_hloc_gtest(msg_conversion_test test/msg_conversion_test.cc)
+    target_link_libraries(msg_conversion_test air_hloc_ros)
+    air_hloc_gtest(tf_bridge_test test/tf_bridge_test.cc)
+    target_link_libraries(tf_bridge_test air_hloc_ros)
+    find_package(rostest REQUIRED)
+    add_rostest(test/replay.test DEPENDENCIES air_hloc_node air_hloc_make_bag
+      air_hloc_build_map air_hloc_generate_scene)
+    add_rostest(test/service.test DEPENDENCIES air_hloc_node air_hloc_build_map
+      air_hloc_generate_scene)
+    add_rostest(test/bad_input.test DEPENDENCIES air_hloc_node air_hloc_build_map
+      air_hloc_generate_scene)
+  endif()
+endif()

@@ -1,0 +1,41 @@
+// Reader for the 7-Scenes layout (intrinsics.txt, TrainSplit/TestSplit, seq-XX/frame-*.{color.jpg,
+// pose.txt,depth.png}), as used by ../shared/datasets and the project's scene generator.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "air_hloc/geometry/camera.h"
+#include "air_hloc/geometry/rigid3.h"
+
+namespace air_hloc {
+
+struct PosedImage {
+  std::string name;        // relative to the root, e.g. seq-01/frame-000000.color.jpg
+  std::string image_path;  // absolute or root-joined path
+  std::string depth_path;  // empty when the frame has no depth
+  int camera_id = 0;       // index into PosedImageSet::cameras
+  bool has_pose = false;
+  Rigid3d cam_from_world;  // inverse of the file's world_from_camera
+  std::string condition;   // from queries.txt when present (day, blur, night), else empty
+};
+
+struct PosedImageSet {
+  std::string root;
+  std::vector<Camera> cameras;
+  std::vector<PosedImage> images;
+};
+
+enum class Split { kTrain, kTest };
+
+// Reads one split. Depth is attached where the depth file exists. Fails with a message
+// naming the file and line for missing or malformed files.
+bool ReadSevenScenes(const std::string& root, Split split, PosedImageSet* set, std::string* error);
+
+// Parses "sequence5", "sequence05", "seq-05", "5"; false for anything else.
+bool ParseSequenceName(const std::string& token, int* sequence);
+
+// Reads a 4x4 world_from_camera text matrix.
+bool ReadPoseFile(const std::string& path, Rigid3d* world_from_cam, std::string* error);
+
+}  // namespace air_hloc

@@ -1,0 +1,33 @@
+// Mutual nearest neighbour matching with Lowe's ratio test, from one matrix product.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "air_hloc/features/local_features.h"
+
+namespace air_hloc {
+
+struct FeatureMatch {
+  int query_idx;
+  int db_idx;
+  float similarity;  // dot product of the two unit descriptors.
+};
+
+struct MatcherOptions {
+  // Lowe's ratio on distances (hloc's NN-ratio default 0.8); 1 disables it.
+  double ratio = 0.8;
+  // Keep a match only if it is also the db descriptor's nearest query descriptor.
+  bool mutual = true;
+  // Reject matches whose descriptor distance exceeds this (unit vectors: 0..2). 2 disables.
+  double max_distance = 2.0;
+
+  void Check() const;
+};
+
+// Matches unit-norm descriptors query (Nq x D) against db (Nd x D). Uses one GEMM
+// S = Q * D^T, then a fused row/column scan. distance^2 = 2 - 2 s for unit vectors.
+void MatchDescriptors(const MatcherOptions& options, const DescriptorMatrix& query,
+                      const DescriptorMatrix& db, std::vector<FeatureMatch>* matches);
+
+}  // namespace air_hloc

@@ -1,0 +1,41 @@
+// SIFT (OpenCV) with RootSIFT normalisation.
+#pragma once
+
+#include "air_hloc/features/local_features.h"
+
+namespace air_hloc {
+
+struct SiftOptions {
+  // Keypoint cap, strongest first; hloc's and COLMAP's 2048 default for localisation.
+  int max_keypoints = 2048;
+  // Longer image side is downscaled to at most this (pixels); keypoints are mapped back.
+  int max_image_size = 1024;
+  // OpenCV's contrastThreshold. Lower than OpenCV's 0.04 because dark (night) frames
+  // otherwise give almost no keypoints; COLMAP's equivalent peak threshold is lower still.
+  double contrast_threshold = 0.01;
+  double edge_threshold = 10.0;
+  // Number of octave layers (OpenCV default 3).
+  int octave_layers = 3;
+  // Upsample the first octave as COLMAP does: finds more small-scale features.
+  bool upsample_first_octave = false;
+  // Equalise contrast (CLAHE) before detection: helps dark and low-contrast images.
+  bool normalize_contrast = true;
+  // RootSIFT (Arandjelovic & Zisserman): L1-normalise, square-root; result is unit L2.
+  bool root_sift = true;
+
+  void Check() const;  // Throws std::invalid_argument.
+};
+
+class SiftExtractor : public LocalFeatureExtractor {
+ public:
+  explicit SiftExtractor(const SiftOptions& options);
+  bool Extract(const cv::Mat& image, LocalFeatures* features, std::string* error) const override;
+  int DescriptorDim() const override { return 128; }
+  std::string Name() const override { return options_.root_sift ? "rootsift" : "sift"; }
+  const SiftOptions& options() const { return options_; }
+
+ private:
+  SiftOptions options_;
+};
+
+}  // namespace air_hloc

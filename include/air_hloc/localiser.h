@@ -1,0 +1,115 @@
+// The AIR-HLoc pipeline for one query: features -> retrieval and AIR -> matching ->
+// 2D-3D -> pose. No ROS here; the node and the CLI both call this.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "air_hloc/features/matcher.h"
+#include "air_hloc/features/sift.h"
+#include "air_hloc/map/map.h"
+#include "air_hloc/pose/lo_ransac.h"
+#include "air_hloc/pose/refine.h"
+#include "air_hloc/retrieval/air.h"
+#include "air_hloc/retrieval/global_descriptor.h"
+#include "air_hloc/retrieval/index.h"
+
+namespace air_hloc {
+
+struct EarlyExitOptions {
+  // Match retrieved images in rank order and stop once a verified pose exists.
+  bool enabled = false;
+  // A pose counts as verified with at least this many RANSAC inliers...
+  int min_inliers = 60;
+  // ...and when the next image's matches agree with it: at least this fraction of that
+  // image's correspondences reproject within the RANSAC threshold.
+  double min_next_inlier_ratio = 0.3;
+
+  void Check() const;
+};
+
+struct LocaliserOptions {
+  AirOptions air;
+  MatcherOptions matcher;
+  RansacOptions ransac;
+  PoseRefinementOptions refine;
+  EarlyExitOptions early_exit;
+  // Use the map's calibrated thresholds (when it has them) instead of air.gamma_*.
+  bool use_calibrated_thresholds = true;
+  // Fewer RANSAC inliers than this: not localised.
+  int min_inliers = 20;
+  // Matching threads for the k* pairs; 0: hardware concurrency.
+  int num_threads = 0;
+
+  void Check() const;  // Throws std::invalid_argument.
+};
+
+struct StageTimes {
+  double features_ms = 0;   // runtime 1
+  double retrieval_ms = 0;  // runtime 2
+  double matching_ms = 0;   // runtime 3
+  double pose_ms = 0;       // runtime 4
+  double total_ms() const { return features_ms + retrieval_ms + matching_ms + pose_ms; }
+};
+
+struct LocaliseResult {
+  bool success = false;
+  std::string message;  // why not localised, or empty
+  Rigid3d cam_from_world;
+  Matrix6d covariance = Matrix6d::Zero();  // see refine.h for the convention
+  double score = 0;
+  Difficulty difficulty = Difficulty::kHard;
+  int k = 0;
+  int k_star = 0;
+  int pairs_matched = 0;
+  std::vector<int> retrieved;   // top-k image indices, best first
+  std::vector<float> retrieved_similarities;
+  int num_matches = 0;          // 2D-2D matches over the matched pairs
+  int num_correspondences = 0;  // 2D-3D
+  int num_inliers = 0;
+  StageTimes times;
+};
+
+// Matches of the query against one mapping image, kept for reuse (evaluation sweeps).
+struct PairMatches {
+  int image_idx = -1;
+  std::vector<FeatureMatch> matches;
+};
+
+class Localiser {
+ public:
+  // The map must outlive the localiser. Throws std::invalid_argument on bad options or a
+  // map without a usable retrieval model.
+  Localiser(const Map& map, const LocaliserOptions& options);
+
+  bool Localise(const cv::Mat& image, const Camera& camera, LocaliseResult* result) const;
+
+  // Stages, public so that evaluation can reuse intermediate results.
+  bool ExtractQuery(const cv::Mat& image, LocalFeatures* features, Eigen::VectorXf* global,
+                    std::string* error) const;
+  std::vector<RetrievalHit> Retrieve(const Eigen::VectorXf& global) const;
+  AirDecision Decide(const std::vector<RetrievalHit>& hits) const;
+  AirDecision Decide(const std::vector<RetrievalHit>& hits, const AirOptions& air) const;
+  void MatchPairs(const LocalFeatures& query, const std::vector<int>& image_ids,
+                  std::vector<PairMatches>* pairs) const;
+  // 2D-3D from the pairs (every distinct 3D id per query keypoint), PnP, refinement.
+  void EstimatePose(const LocalFeatures& query, const Camera& camera,
+                    const std::vector<PairMatches>& pairs, LocaliseResult* result) const;
+
+  const LocaliserOptions& options() const { return options_; }
+  const Map& map() const { return map_; }
+  // The AIR options in effect (calibrated thresholds applied when enabled and present).
+  const AirOptions& effective_air() const { return air_; }
+
+ private:
+  const Map& map_;
+  LocaliserOptions options_;
+  AirOptions air_;
+  std::unique_ptr<LocalFeatureExtractor> extractor_;
+  std::unique_ptr<GlobalDescriptor> global_;
+};
+
+}  // namespace air_hloc

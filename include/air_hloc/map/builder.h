@@ -1,0 +1,43 @@
+// Builds a map from posed mapping images.
+#pragma once
+
+#include <functional>
+#include <string>
+
+#include "air_hloc/dataset/seven_scenes.h"
+#include "air_hloc/features/matcher.h"
+#include "air_hloc/map/map.h"
+#include "air_hloc/map/triangulation.h"
+#include "air_hloc/retrieval/vlad.h"
+
+namespace air_hloc {
+
+struct MapBuilderOptions {
+  SiftOptions sift;
+  VladOptions vlad;
+  MatcherOptions matcher;
+  // Use the dataset's depth maps to lift keypoints to 3D; false forces triangulation.
+  bool use_depth = true;
+  // Depth lifting: reject depth outside (min, max) metres and at depth edges where
+  // neighbouring depth differs by more than this fraction.
+  double min_depth = 0.1;
+  double max_depth = 200.0;
+  double max_depth_discontinuity = 0.05;
+  // Lifted keypoints from different images merge into one 3D point (one id per track)
+  // when matched and their lifted points agree within this distance (m).
+  double merge_distance = 0.05;
+  // Covisible pairs per image for matching (by pose proximity and viewing direction).
+  int pairs_per_image = 8;
+  TriangulationOptions triangulation;
+  int num_threads = 0;  // 0: hardware concurrency.
+
+  void Check() const;
+};
+
+// progress(done, total, stage) is called as images are processed.
+using ProgressCallback = std::function<void(int, int, const std::string&)>;
+
+bool BuildMap(const MapBuilderOptions& options, const PosedImageSet& images, Map* map,
+              std::string* error, const ProgressCallback& progress = nullptr);
+
+}  // namespace air_hloc

@@ -1,0 +1,56 @@
+// VLAD over RootSIFT with a codebook learned from the mapping images
+// (Jegou et al. 2010; intra-normalisation from Arandjelovic & Zisserman 2013).
+#pragma once
+
+#include <vector>
+
+#include "air_hloc/retrieval/global_descriptor.h"
+
+namespace air_hloc {
+
+struct VladOptions {
+  // Visual words in the codebook.
+  int num_clusters = 64;
+  // k-means iterations and sample cap (descriptors drawn from the mapping images).
+  int kmeans_iterations = 25;
+  int max_training_descriptors = 200000;
+  // Power-law (signed square root) exponent; 1 disables it.
+  double power = 0.5;
+  // Output dimension after PCA-whitening; 0 keeps the raw K*D VLAD.
+  int pca_dim = 0;
+  uint64_t seed = 0;
+
+  void Check() const;
+};
+
+// The learned part of VLAD, stored in the map.
+struct VladModel {
+  DescriptorMatrix centers;         // K x D.
+  Eigen::VectorXf pca_mean;         // empty when no PCA.
+  DescriptorMatrix pca_projection;  // P x (K*D), rows already scaled for whitening.
+  double power = 0.5;
+
+  int OutputDim() const;
+};
+
+// Learns the codebook (and PCA-whitening if requested) from mapping descriptors.
+bool TrainVlad(const VladOptions& options, const std::vector<const DescriptorMatrix*>& descriptors,
+               VladModel* model, std::string* error);
+
+// Encodes one image's local descriptors; output is unit L2 (zero vector if no input).
+Eigen::VectorXf EncodeVlad(const VladModel& model, const DescriptorMatrix& descriptors);
+
+class VladDescriptor : public GlobalDescriptor {
+ public:
+  explicit VladDescriptor(VladModel model) : model_(std::move(model)) {}
+  bool Compute(const cv::Mat& image, const LocalFeatures& features, Eigen::VectorXf* descriptor,
+               std::string* error) const override;
+  int Dim() const override { return model_.OutputDim(); }
+  std::string Name() const override { return "vlad"; }
+  const VladModel& model() const { return model_; }
+
+ private:
+  VladModel model_;
+};
+
+}  // namespace air_hloc
