@@ -24,6 +24,7 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3
 find_package(Eigen3 REQUIRED)
 find_package(Ceres REQUIRED)
 find_package(Threads REQUIRED)
+find_package(ZLIB REQUIRED)  # CRC-32 of the map file
 find_path(CBLAS_INCLUDE_DIR cblas.h PATHS /usr/include/x86_64-linux-gnu/openblas-pthread
           /usr/include/aarch64-linux-gnu/openblas-pthread /usr/include/openblas)
 find_library(OPENBLAS_LIBRARY NAMES openblas)
@@ -56,6 +57,7 @@ add_library(air_hloc_core
   src/core/geometry/rigid3.cc
   src/core/geometry/camera.cc
   src/core/features/sift.cc
+  src/core/features/descriptor_precision.cc
   src/core/features/matcher.cc
   src/core/retrieval/vlad.cc
   src/core/retrieval/air.cc
@@ -71,6 +73,7 @@ add_library(air_hloc_core
   src/core/dataset/hloc_io.cc
   src/core/eval/metrics.cc
   src/core/eval/localise_log.cc
+  src/core/eval/calibration.cc
   src/core/sim/scene_generator.cc
   src/core/util/file_util.cc
   src/core/localiser.cc)
@@ -78,7 +81,7 @@ target_include_directories(air_hloc_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> ${OpenCV_INCLUDE_DIRS}
   PRIVATE ${CBLAS_INCLUDE_DIR})
 target_link_libraries(air_hloc_core PUBLIC ${OpenCV_LIBS} Eigen3::Eigen Ceres::ceres
-  Threads::Threads PRIVATE ${OPENBLAS_LIBRARY})
+  Threads::Threads PRIVATE ${OPENBLAS_LIBRARY} ZLIB::ZLIB)
 set_target_properties(air_hloc_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 # ---------------------------------------------------------------------------------------
@@ -97,6 +100,19 @@ air_hloc_tool(air_hloc_generate_scene src/tools/generate_scene_main.cc)
 air_hloc_tool(air_hloc_build_map src/tools/build_map_main.cc)
 air_hloc_tool(air_hloc_localise src/tools/localise_main.cc)
 air_hloc_tool(air_hloc_evaluate src/tools/evaluate_main.cc)
+air_hloc_tool(air_hloc_sweep src/tools/sweep_main.cc)
+air_hloc_tool(air_hloc_calibrate src/tools/calibrate_main.cc)
+
+# Matcher micro-benchmark (Google Benchmark, libbenchmark-dev); optional.
+find_package(benchmark QUIET)
+if(benchmark_FOUND)
+  add_executable(air_hloc_matcher_bench bench/matcher_bench.cc)
+  target_include_directories(air_hloc_matcher_bench PRIVATE ${CBLAS_INCLUDE_DIR})
+  target_link_libraries(air_hloc_matcher_bench air_hloc_core ${OPENBLAS_LIBRARY}
+    benchmark::benchmark)
+  set_target_properties(air_hloc_matcher_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY
+    ${AIR_HLOC_BIN_DIR})
+endif()
 
 # ---------------------------------------------------------------------------------------
 # ROS layer: conversion and scheduling only.
@@ -124,6 +140,8 @@ if(AIR_HLOC_WITH_ROS)
     air_hloc_localise air_hloc_evaluate RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   install(DIRECTORY include/air_hloc/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
   install(DIRECTORY launch config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+  install(PROGRAMS scripts/wait_for_service.py scripts/replay_report.py
+    DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION}/scripts)
 endif()
 
 # ---------------------------------------------------------------------------------------
@@ -166,6 +184,7 @@ if(AIR_HLOC_TESTS)
   air_hloc_gtest(seven_scenes_test test/seven_scenes_test.cc)
   air_hloc_gtest(hloc_io_test test/hloc_io_test.cc)
   air_hloc_gtest(metrics_test test/metrics_test.cc)
+  air_hloc_gtest(calibration_test test/calibration_test.cc)
   air_hloc_gtest(scene_generator_test test/scene_generator_test.cc)
   air_hloc_gtest(end_to_end_test test/end_to_end_test.cc)
   air_hloc_gtest(cli_test test/cli_test.cc)
@@ -177,12 +196,51 @@ if(AIR_HLOC_TESTS)
     target_link_libraries(msg_conversion_test air_hloc_ros)
     air_hloc_gtest(tf_bridge_test test/tf_bridge_test.cc)
     target_link_libraries(tf_bridge_test air_hloc_ros)
+    air_hloc_gtest(node_options_test test/node_options_test.cc)
+    target_link_libraries(node_options_test air_hloc_ros)
+
+    # Fixtures for the rostests, made at build time by the project's own tools: a small
+    # generated scene (2 x 40 mapping, 1 x 24 query frames at 320 x 240), its map and a bag
+    # of the query sequence with a drifting VIO.
+    set(AIR_HLOC_FIXTURE_DIR ${CMAKE_CURRENT_BINARY_DIR}/test_fixtures)
+    add_custom_command(OUTPUT ${AIR_HLOC_FIXTURE_DIR}/scene.stamp
+      COMMAND ${CMAKE_COMMAND} -E rm -rf ${AIR_HLOC_FIXTURE_DIR}/scene
+      COMMAND air_hloc_generate_scene --out ${AIR_HLOC_FIXTURE_DIR}/scene --seed 3 --width 320
+        --height 240 --focal 262.5 --db-sequences 2 --db-frames-per-seq 40 --query-sequences 1
+        --query-frames-per-seq 24
+      COMMAND ${CMAKE_COMMAND} -E touch ${AIR_HLOC_FIXTURE_DIR}/scene.stamp
+      DEPENDS air_hloc_generate_scene
+      COMMENT "rostest fixtures: generating a scene" VERBATIM)
+    add_custom_command(OUTPUT ${AIR_HLOC_FIXTURE_DIR}/fixture.map
+      COMMAND air_hloc_build_map --dataset ${AIR_HLOC_FIXTURE_DIR}/scene
+        --out ${AIR_HLOC_FIXTURE_DIR}/fixture.map --quiet
+      DEPENDS air_hloc_build_map ${AIR_HLOC_FIXTURE_DIR}/scene.stamp
+      COMMENT "rostest fixtures: building the map" VERBATIM)
+    # 4 Hz: the generated query frames are about 0.25 m apart, so about 1 m/s.
+    add_custom_command(OUTPUT ${AIR_HLOC_FIXTURE_DIR}/fixture.bag
+        ${AIR_HLOC_FIXTURE_DIR}/fixture.ground_truth.csv
+      COMMAND air_hloc_make_bag --dataset ${AIR_HLOC_FIXTURE_DIR}/scene
+        --out ${AIR_HLOC_FIXTURE_DIR}/fixture.bag --rate 4 --drift 0.01 --seed 1
+      DEPENDS air_hloc_make_bag ${AIR_HLOC_FIXTURE_DIR}/scene.stamp
+      COMMENT "rostest fixtures: writing the bag" VERBATIM)
+    add_custom_target(air_hloc_test_fixtures DEPENDS ${AIR_HLOC_FIXTURE_DIR}/fixture.map
+      ${AIR_HLOC_FIXTURE_DIR}/fixture.bag)
+    if(TARGET tests)
+      add_dependencies(tests air_hloc_test_fixtures)
+    endif()
+
+    # rostests: C++ checker nodes (gtest), so that they can use every message type and a
+    # real tf2 buffer. The .test files get the fixture folder substituted.
     find_package(rostest REQUIRED)
-    add_rostest(test/replay.test DEPENDENCIES air_hloc_node air_hloc_make_bag
-      air_hloc_build_map air_hloc_generate_scene)
-    add_rostest(test/service.test DEPENDENCIES air_hloc_node air_hloc_build_map
-      air_hloc_generate_scene)
-    add_rostest(test/bad_input.test DEPENDENCIES air_hloc_node air_hloc_build_map
-      air_hloc_generate_scene)
+    function(air_hloc_rostest name)
+      configure_file(test/${name}.test ${CMAKE_CURRENT_BINARY_DIR}/test/${name}.test @ONLY)
+      add_rostest_gtest(air_hloc_${name}_check ${CMAKE_CURRENT_BINARY_DIR}/test/${name}.test
+        test/${name}_check.cc)
+      target_link_libraries(air_hloc_${name}_check air_hloc_ros)
+      add_dependencies(air_hloc_${name}_check air_hloc_test_fixtures air_hloc_node)
+    endfunction()
+    air_hloc_rostest(replay)
+    air_hloc_rostest(service)
+    air_hloc_rostest(bad_input)
   endif()
 endif()

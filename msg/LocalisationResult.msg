@@ -1,7 +1,9 @@
 # One localisation attempt of the air_hloc node, for monitoring and evaluation.
 std_msgs/Header header              # stamp of the image, frame_id = map frame
+string child_frame_id               # the camera's (optical) frame, from the image header
 bool success
 string message                      # why not localised, empty on success
+bool corrected                      # a map->odom correction was computed from this pose
 geometry_msgs/PoseWithCovariance pose   # map_from_camera (optical frame), REP-103 covariance order
 float64 score                       # AIR score S: mean cosine similarity of the top n retrievals
 uint8 DIFFICULTY_EASY=0
@@ -12,10 +14,12 @@ uint32 k                            # images retrieved
 uint32 k_star                       # images AIR chose to match
 uint32 pairs_matched                # pairs actually matched (early exit may stop sooner)
 int32[] retrieved_ids               # map image indices, best first
-uint32 matches
-uint32 inliers
+float32[] retrieved_similarities    # their cosine similarities to the query
+uint32 matches                      # 2D-2D matches over the matched pairs
+uint32 correspondences              # 2D-3D correspondences given to PnP
+uint32 inliers                      # PnP RANSAC inliers
 float64 t_features_ms
 float64 t_retrieval_ms
 float64 t_matching_ms
 float64 t_pose_ms
-float64 delay_ms                    # image stamp to result publication
+float64 delay_ms                    # image stamp to result publication (ROS time)

@@ -1,1 +1,113 @@
-// placeholder
+// The whole pipeline on a generated scene: build a map, localise the queries in fixed-k
+// and AIR modes, compare with the exact ground truth.
+#include <algorithm>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "air_hloc/eval/metrics.h"
+#include "air_hloc/localiser.h"
+#include "air_hloc/map/builder.h"
+#include "support/test_scene.h"
+
+namespace air_hloc {
+namespace {
+
+struct RunStats {
+  EvaluationSummary summary;
+  double retrieved_ratio = 0;
+  int localised = 0;
+  std::vector<double> scores;
+};
+
+class EndToEndTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    std::string error;
+    PosedImageSet train;
+    ASSERT_TRUE(ReadSevenScenes(testing::SmallScene(), Split::kTrain, &train, &error)) << error;
+    queries_ = new PosedImageSet;
+    ASSERT_TRUE(ReadSevenScenes(testing::SmallScene(), Split::kTest, queries_, &error)) << error;
+    MapBuilderOptions options;
+    options.vlad.num_clusters = 32;
+    map_ = new Map;
+    ASSERT_TRUE(BuildMap(options, train, map_, &error)) << error;
+  }
+  static void TearDownTestSuite() {
+    delete map_;
+    delete queries_;
+  }
+
+  RunStats Run(const LocaliserOptions& options) {
+    Localiser localiser(*map_, options);
+    std::vector<PoseResult> results;
+    RunStats stats;
+    for (const PosedImage& q : queries_->images) {
+      const cv::Mat image = cv::imread(q.image_path);
+      LocaliseResult r;
+      EXPECT_TRUE(localiser.Localise(image, queries_->cameras[q.camera_id], &r)) << r.message;
+      stats.retrieved_ratio += static_cast<double>(r.k_star) / r.k / queries_->images.size();
+      stats.scores.push_back(r.score);
+      if (r.success) results.push_back({q.name, r.cam_from_world});
+    }
+    std::vector<PoseError> errors;
+    std::string error;
+    EXPECT_TRUE(ComputePoseErrors(results, *queries_, &errors, &error)) << error;
+    stats.summary = Summarise(errors, DefaultRecallThresholds());
+    stats.localised = static_cast<int>(results.size());
+    return stats;
+  }
+
+  static Map* map_;
+  static PosedImageSet* queries_;
+};
+Map* EndToEndTest::map_ = nullptr;
+PosedImageSet* EndToEndTest::queries_ = nullptr;
+
+TEST_F(EndToEndTest, FixedAndAirLocaliseAccurately) {
+  LocaliserOptions fixed;
+  fixed.air.mode = RetrievalMode::kFixed;
+  fixed.air.k = 10;
+  const RunStats f = Run(fixed);
+  EXPECT_LT(f.summary.median_position_m, 0.05);
+  EXPECT_LT(f.summary.median_rotation_deg, 1.0);
+  EXPECT_GE(f.summary.recalls[0], 0.9);
+  EXPECT_DOUBLE_EQ(f.retrieved_ratio, 1.0);
+
+  // AIR with thresholds inside this scene's score range (its 25th and 50th percentiles):
+  // easy and medium queries exist, so the retrieved ratio drops below 1, and recall stays
+  // that of fixed k.
+  LocaliserOptions air = fixed;
+  air.air.mode = RetrievalMode::kAir;
+  air.use_calibrated_thresholds = false;
+  air.air.gamma_low = Percentile(f.scores, 25);
+  air.air.gamma_high = Percentile(f.scores, 50);
+  const RunStats a = Run(air);
+  EXPECT_LT(a.retrieved_ratio, 1.0);
+  EXPECT_EQ(a.summary.recalls[0], f.summary.recalls[0]);
+  EXPECT_LT(a.summary.median_position_m, 0.05);
+  EXPECT_LT(a.summary.median_rotation_deg, 1.0);
+}
+
+TEST_F(EndToEndTest, OutOfMapImageIsNotLocalised) {
+  LocaliserOptions options;
+  Localiser localiser(*map_, options);
+  const Camera& camera = queries_->cameras[0];
+  cv::Mat noise(camera.height, camera.width, CV_8UC3);
+  cv::RNG rng(3);
+  rng.fill(noise, cv::RNG::UNIFORM, 0, 255);
+  LocaliseResult r;
+  ASSERT_TRUE(localiser.Localise(noise, camera, &r));
+  EXPECT_FALSE(r.success);
+  EXPECT_FALSE(r.message.empty());
+  cv::Mat blank(camera.height, camera.width, CV_8UC3, cv::Scalar(128, 128, 128));
+  ASSERT_TRUE(localiser.Localise(blank, camera, &r));
+  EXPECT_FALSE(r.success);
+  // A size mismatch is bad input, not a failed localisation.
+  cv::Mat small(10, 10, CV_8UC3, cv::Scalar(0, 0, 0));
+  EXPECT_FALSE(localiser.Localise(small, camera, &r));
+  EXPECT_NE(r.message.find("does not match"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace air_hloc

@@ -1,1 +1,428 @@
-// placeholder
+#include "air_hloc/map/map_file.h"
+
+#include <stdlib.h>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <random>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "air_hloc/util/file_util.h"
+
+namespace air_hloc {
+namespace {
+
+namespace fs = std::filesystem;
+
+class TempDir {
+ public:
+  TempDir() {
+    char pattern[] = "/tmp/air_hloc_map_file_XXXXXX";
+    const char* dir = mkdtemp(pattern);
+    if (dir != nullptr) path_ = dir;
+  }
+  ~TempDir() {
+    std::error_code ec;
+    if (!path_.empty()) fs::remove_all(path_, ec);
+  }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+};
+
+std::string ReadBytes(const std::string& path) {
+  std::string bytes;
+  std::string error;
+  EXPECT_TRUE(ReadFileToString(path, &bytes, &error)) << error;
+  return bytes;
+}
+
+void WriteBytes(const std::string& path, const std::string& bytes) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+// Bitwise CRC-32 (IEEE, as zlib), independent of the implementation under test.
+uint32_t Crc32(const std::string& bytes, size_t size) {
+  uint32_t crc = 0xffffffffu;
+  for (size_t i = 0; i < size; ++i) {
+    crc ^= static_cast<uint8_t>(bytes[i]);
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
+  }
+  return ~crc;
+}
+
+void FixChecksum(std::string* bytes) {
+  const uint32_t crc = Crc32(*bytes, bytes->size() - 4);
+  std::memcpy(&(*bytes)[bytes->size() - 4], &crc, 4);
+}
+
+DescriptorMatrix RandomUnitRows(int rows, int cols, std::mt19937* rng) {
+  std::uniform_real_distribution<float> uniform(0.0f, 1.0f);
+  DescriptorMatrix m(rows, cols);
+  for (int r = 0; r < rows; ++r) {
+    for (int c = 0; c < cols; ++c) m(r, c) = uniform(*rng);
+    m.row(r).normalize();
+  }
+  return m;
+}
+
+// A small map with every field set to something other than its default.
+Map MakeMap(DescriptorPrecision precision) {
+  std::mt19937 rng(42);
+  std::uniform_real_distribution<float> uniform(0.0f, 1.0f);
+  Map map;
+  map.cameras.push_back(Camera::Pinhole(640, 480, 525, 526, 319.5, 239.5));
+  Camera opencv;
+  opencv.model = CameraModel::kOpenCV;
+  opencv.width = 1024;
+  opencv.height = 768;
+  opencv.params = {800, 801, 511.5, 383.5, 0.1, -0.05, 0.001, -0.002};
+  map.cameras.push_back(opencv);
+
+  constexpr int kDim = 16;
+  const int num_points = 7;
+  for (int p = 0; p < num_points; ++p) {
+    MapPoint point;
+    point.xyz = Eigen::Vector3d(p * 0.5, -p * 0.25, 1.0 + p / 3.0);
+    point.error = 0.1f * p;
+    point.track_length = 2 + p;
+    map.points3d.push_back(point);
+  }
+  const int keypoints[] = {5, 0, 9};
+  for (int i = 0; i < 3; ++i) {
+    MapImage image;
+    image.name = "seq-0" + std::to_string(i + 1) + "/frame-00000" + std::to_string(i) + ".color.jpg";
+    image.camera_id = i % 2;
+    image.cam_from_world = Rigid3d(
+        Eigen::Quaterniond(Eigen::AngleAxisd(0.3 + i, Eigen::Vector3d(1, i, 2).normalized())),
+        Eigen::Vector3d(i, 2.0 * i, -1.5));
+    const int n = keypoints[i];
+    image.features.keypoints.resize(n, 2);
+    image.features.scales.resize(n);
+    for (int k = 0; k < n; ++k) {
+      image.features.keypoints(k, 0) = 640 * uniform(rng);
+      image.features.keypoints(k, 1) = 480 * uniform(rng);
+      image.features.scales(k) = 1 + 10 * uniform(rng);
+      image.point3d_ids.push_back(k % 3 == 0 ? kNoPoint3D : (k + i) % num_points);
+    }
+    image.features.descriptors = RandomUnitRows(n, kDim, &rng);
+    if (precision == DescriptorPrecision::kFloat16) {
+      // Values the file stores exactly.
+      image.features.descriptors =
+          image.features.descriptors.cast<Eigen::half>().cast<float>();
+    }
+    map.images.push_back(image);
+  }
+
+  map.vlad.centers = RandomUnitRows(4, kDim, &rng);
+  map.vlad.pca_projection = RandomUnitRows(6, 4 * kDim, &rng);
+  map.vlad.pca_mean = Eigen::VectorXf::LinSpaced(4 * kDim, -1, 1);
+  map.vlad.power = 0.3;
+  map.global_descriptors = RandomUnitRows(3, 6, &rng);
+  map.global_model = "vlad";
+
+  map.sift.max_keypoints = 1234;
+  map.sift.max_image_size = 777;
+  map.sift.contrast_threshold = 0.0123;
+  map.sift.edge_threshold = 8.5;
+  map.sift.octave_layers = 4;
+  map.sift.upsample_first_octave = true;
+  map.sift.normalize_contrast = false;
+  map.sift.root_sift = false;
+  map.sift.descriptor_precision = precision;
+  map.calibrated.valid = true;
+  map.calibrated.gamma_low = 0.31;
+  map.calibrated.gamma_high = 0.57;
+  return map;
+}
+
+void ExpectMapsEqual(const Map& a, const Map& b, float descriptor_tolerance) {
+  ASSERT_EQ(a.cameras.size(), b.cameras.size());
+  for (size_t c = 0; c < a.cameras.size(); ++c) {
+    EXPECT_EQ(a.cameras[c].model, b.cameras[c].model);
+    EXPECT_EQ(a.cameras[c].width, b.cameras[c].width);
+    EXPECT_EQ(a.cameras[c].height, b.cameras[c].height);
+    EXPECT_EQ(a.cameras[c].params, b.cameras[c].params);
+  }
+  ASSERT_EQ(a.images.size(), b.images.size());
+  for (size_t i = 0; i < a.images.size(); ++i) {
+    const MapImage& x = a.images[i];
+    const MapImage& y = b.images[i];
+    EXPECT_EQ(x.name, y.name);
+    EXPECT_EQ(x.camera_id, y.camera_id);
+    EXPECT_EQ(x.cam_from_world.rotation.coeffs(), y.cam_from_world.rotation.coeffs());
+    EXPECT_EQ(x.cam_from_world.translation, y.cam_from_world.translation);
+    EXPECT_EQ(x.features.keypoints, y.features.keypoints);
+    EXPECT_EQ(x.features.scales, y.features.scales);
+    ASSERT_EQ(x.features.descriptors.rows(), y.features.descriptors.rows());
+    ASSERT_EQ(x.features.descriptors.cols(), y.features.descriptors.cols());
+    if (descriptor_tolerance == 0) {
+      EXPECT_EQ(x.features.descriptors, y.features.descriptors);
+    } else if (x.features.descriptors.size() > 0) {
+      EXPECT_LE((x.features.descriptors - y.features.descriptors).cwiseAbs().maxCoeff(),
+                descriptor_tolerance);
+    }
+    EXPECT_EQ(x.point3d_ids, y.point3d_ids);
+  }
+  ASSERT_EQ(a.points3d.size(), b.points3d.size());
+  for (size_t p = 0; p < a.points3d.size(); ++p) {
+    EXPECT_EQ(a.points3d[p].xyz, b.points3d[p].xyz);
+    EXPECT_EQ(a.points3d[p].error, b.points3d[p].error);
+    EXPECT_EQ(a.points3d[p].track_length, b.points3d[p].track_length);
+  }
+  EXPECT_EQ(a.global_descriptors, b.global_descriptors);
+  EXPECT_EQ(a.global_model, b.global_model);
+  EXPECT_EQ(a.vlad.centers, b.vlad.centers);
+  EXPECT_EQ(a.vlad.pca_mean, b.vlad.pca_mean);
+  EXPECT_EQ(a.vlad.pca_projection, b.vlad.pca_projection);
+  EXPECT_EQ(a.vlad.power, b.vlad.power);
+  EXPECT_EQ(a.sift.max_keypoints, b.sift.max_keypoints);
+  EXPECT_EQ(a.sift.max_image_size, b.sift.max_image_size);
+  EXPECT_EQ(a.sift.contrast_threshold, b.sift.contrast_threshold);
+  EXPECT_EQ(a.sift.edge_threshold, b.sift.edge_threshold);
+  EXPECT_EQ(a.sift.octave_layers, b.sift.octave_layers);
+  EXPECT_EQ(a.sift.upsample_first_octave, b.sift.upsample_first_octave);
+  EXPECT_EQ(a.sift.normalize_contrast, b.sift.normalize_contrast);
+  EXPECT_EQ(a.sift.root_sift, b.sift.root_sift);
+  EXPECT_EQ(a.sift.descriptor_precision, b.sift.descriptor_precision);
+  EXPECT_EQ(a.calibrated.valid, b.calibrated.valid);
+  EXPECT_EQ(a.calibrated.gamma_low, b.calibrated.gamma_low);
+  EXPECT_EQ(a.calibrated.gamma_high, b.calibrated.gamma_high);
+}
+
+class MapFileTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ASSERT_FALSE(dir_.path().empty());
+    path_ = dir_.path() + "/map.airhloc";
+    map_ = MakeMap(DescriptorPrecision::kFloat32);
+    std::string error;
+    ASSERT_TRUE(map_.Validate(&error)) << error;
+    ASSERT_TRUE(WriteMap(path_, map_, &error)) << error;
+    bytes_ = ReadBytes(path_);
+  }
+
+  // Reads a corrupted copy; must fail cleanly and leave the output untouched.
+  std::string ReadCorrupted(const std::string& bytes) {
+    const std::string path = dir_.path() + "/corrupted.airhloc";
+    WriteBytes(path, bytes);
+    Map map;
+    map.global_model = "untouched";
+    std::string error;
+    EXPECT_FALSE(ReadMap(path, &map, &error));
+    EXPECT_EQ(map.global_model, "untouched");
+    EXPECT_NE(error.find(path), std::string::npos) << error;
+    return error;
+  }
+
+  TempDir dir_;
+  std::string path_;
+  Map map_;
+  std::string bytes_;
+};
+
+TEST_F(MapFileTest, RoundTripFloat32IsExact) {
+  Map read;
+  std::string error;
+  ASSERT_TRUE(ReadMap(path_, &read, &error)) << error;
+  ExpectMapsEqual(map_, read, 0);
+  EXPECT_EQ(bytes_.substr(0, 8), std::string("AIRHLOC\0", 8));
+  uint32_t version = 0;
+  std::memcpy(&version, &bytes_[8], 4);
+  EXPECT_EQ(version, kMapFileVersion);
+  // The checksum is standard CRC-32 over everything before it.
+  uint32_t stored;
+  std::memcpy(&stored, &bytes_[bytes_.size() - 4], 4);
+  EXPECT_EQ(stored, Crc32(bytes_, bytes_.size() - 4));
+  // Only the map file in the folder: the temporary file was renamed into place.
+  int files = 0;
+  for (const auto& entry : fs::directory_iterator(dir_.path())) {
+    (void)entry;
+    ++files;
+  }
+  EXPECT_EQ(files, 1);
+}
+
+TEST_F(MapFileTest, RoundTripReducedPrecision) {
+  const std::string path = dir_.path() + "/small.airhloc";
+  Map half = MakeMap(DescriptorPrecision::kFloat16);
+  Map read;
+  std::string error;
+  ASSERT_TRUE(WriteMap(path, half, &error)) << error;
+  ASSERT_TRUE(ReadMap(path, &read, &error)) << error;
+  ExpectMapsEqual(half, read, 0);
+  const auto half_size = fs::file_size(path);
+
+  Map bytes = MakeMap(DescriptorPrecision::kUint8);
+  ASSERT_TRUE(WriteMap(path, bytes, &error)) << error;
+  ASSERT_TRUE(ReadMap(path, &read, &error)) << error;
+  ExpectMapsEqual(bytes, read, 2.5f / 255);
+  for (const MapImage& image : read.images) {
+    for (Eigen::Index r = 0; r < image.features.descriptors.rows(); ++r) {
+      EXPECT_NEAR(image.features.descriptors.row(r).norm(), 1.0f, 1e-5f);
+    }
+  }
+  EXPECT_LT(fs::file_size(path), half_size);
+  EXPECT_LT(half_size, fs::file_size(path_));
+}
+
+TEST_F(MapFileTest, DescriptorArrayIs64ByteAligned) {
+  // Walk the section table to the descriptor section.
+  uint32_t num_sections;
+  std::memcpy(&num_sections, &bytes_[12], 4);
+  bool found = false;
+  for (uint32_t i = 0; i < num_sections; ++i) {
+    uint32_t tag;
+    uint64_t offset;
+    std::memcpy(&tag, &bytes_[24 + 24 * i], 4);
+    std::memcpy(&offset, &bytes_[24 + 24 * i + 8], 8);
+    EXPECT_EQ(offset % 64, 0u);
+    if (std::string(reinterpret_cast<const char*>(&tag), 4) == "DESC") {
+      found = true;
+      float first;
+      std::memcpy(&first, &bytes_[offset + 64], 4);
+      EXPECT_EQ(first, map_.images[0].features.descriptors(0, 0));
+    }
+  }
+  EXPECT_TRUE(found);
+}
+
+TEST_F(MapFileTest, TruncatedFilesFail) {
+  const size_t size = bytes_.size();
+  for (size_t length : {size_t{0}, size_t{5}, size_t{8}, size_t{11}, size_t{20}, size_t{30},
+                        size_t{100}, size / 2, size - 5, size - 1}) {
+    const std::string error = ReadCorrupted(bytes_.substr(0, length));
+    EXPECT_TRUE(error.find("truncated") != std::string::npos ||
+                error.find("not an air_hloc map") != std::string::npos)
+        << length << ": " << error;
+  }
+}
+
+TEST_F(MapFileTest, FlippedByteFailsChecksum) {
+  for (size_t offset : {size_t{40}, size_t{200}, bytes_.size() / 3, bytes_.size() / 2,
+                        bytes_.size() - 10, bytes_.size() - 2}) {
+    std::string bytes = bytes_;
+    bytes[offset] = static_cast<char>(bytes[offset] ^ 0x10);
+    const std::string error = ReadCorrupted(bytes);
+    EXPECT_NE(error.find("checksum"), std::string::npos) << offset << ": " << error;
+  }
+}
+
+TEST_F(MapFileTest, WrongVersionAndMagicFail) {
+  std::string bytes = bytes_;
+  const uint32_t version = 7;
+  std::memcpy(&bytes[8], &version, 4);
+  std::string error = ReadCorrupted(bytes);
+  EXPECT_NE(error.find("map version 7 is not supported, expected 1: rebuild the map"),
+            std::string::npos)
+      << error;
+  uint32_t header_version = 0;
+  const std::string path = dir_.path() + "/corrupted.airhloc";
+  ASSERT_TRUE(ReadMapHeader(path, &header_version, &error)) << error;
+  EXPECT_EQ(header_version, 7u);
+
+  bytes = bytes_;
+  bytes[0] = 'X';
+  error = ReadCorrupted(bytes);
+  EXPECT_NE(error.find("not an air_hloc map"), std::string::npos) << error;
+  EXPECT_FALSE(ReadMapHeader(path, &header_version, &error));
+
+  error = ReadCorrupted("hello, this is a text file and not a map at all\n");
+  EXPECT_NE(error.find("not an air_hloc map"), std::string::npos) << error;
+}
+
+TEST_F(MapFileTest, MissingFileFails) {
+  Map map;
+  std::string error;
+  const std::string path = dir_.path() + "/missing.airhloc";
+  EXPECT_FALSE(ReadMap(path, &map, &error));
+  EXPECT_NE(error.find(path), std::string::npos) << error;
+  uint32_t version;
+  EXPECT_FALSE(ReadMapHeader(path, &version, &error));
+  EXPECT_FALSE(ReadMap(dir_.path(), &map, &error));  // a folder
+}
+
+TEST_F(MapFileTest, CorruptedSizesWithValidChecksumFailWithoutHugeAllocation) {
+  // Find the image section and the keypoint array, then write absurd counts into them and
+  // recompute the checksum, as a crafted file would.
+  uint32_t num_sections;
+  std::memcpy(&num_sections, &bytes_[12], 4);
+  for (uint32_t i = 0; i < num_sections; ++i) {
+    uint32_t tag;
+    uint64_t offset, size;
+    std::memcpy(&tag, &bytes_[24 + 24 * i], 4);
+    std::memcpy(&offset, &bytes_[24 + 24 * i + 8], 8);
+    std::memcpy(&size, &bytes_[24 + 24 * i + 16], 8);
+    const std::string name(reinterpret_cast<const char*>(&tag), 4);
+    for (uint64_t value : {uint64_t{1} << 40, ~uint64_t{0}, uint64_t{1} << 62}) {
+      std::string bytes = bytes_;
+      if (name == "IMGS" || name == "PTS3") {
+        std::memcpy(&bytes[offset], &value, 8);  // element count
+      } else if (name == "KPTS" || name == "DESC" || name == "GDSC") {
+        std::memcpy(&bytes[offset + 8], &value, 8);  // rows
+      } else if (name == "CAMS") {
+        const uint32_t count = static_cast<uint32_t>(value >> 33);
+        std::memcpy(&bytes[offset], &count, 4);
+      } else {
+        // Section size in the table.
+        std::memcpy(&bytes[24 + 24 * i + 16], &value, 8);
+      }
+      FixChecksum(&bytes);
+      const std::string error = ReadCorrupted(bytes);
+      EXPECT_FALSE(error.empty()) << name;
+    }
+  }
+  // A point id out of range passes the checksum but not validation.
+  std::string error;
+  Map bad = map_;
+  bad.images[0].point3d_ids[1] = 99;
+  const std::string path = dir_.path() + "/bad.airhloc";
+  EXPECT_FALSE(WriteMap(path, bad, &error));
+  EXPECT_NE(error.find("3D point 99"), std::string::npos) << error;
+  EXPECT_FALSE(fs::exists(path));
+}
+
+TEST(MapValidateTest, CatchesInconsistencies) {
+  const Map good = MakeMap(DescriptorPrecision::kFloat32);
+  std::string error;
+  ASSERT_TRUE(good.Validate(&error)) << error;
+
+  Map m = good;
+  m.images[2].camera_id = 5;
+  EXPECT_FALSE(m.Validate(&error));
+  EXPECT_NE(error.find("camera id 5"), std::string::npos) << error;
+
+  m = good;
+  m.images[0].point3d_ids.pop_back();
+  EXPECT_FALSE(m.Validate(&error));
+
+  m = good;
+  m.images[0].features.descriptors.conservativeResize(Eigen::NoChange, 8);
+  EXPECT_FALSE(m.Validate(&error));
+
+  m = good;
+  m.global_descriptors.conservativeResize(2, Eigen::NoChange);
+  EXPECT_FALSE(m.Validate(&error));
+
+  m = good;
+  m.images[1].name = m.images[0].name;
+  EXPECT_FALSE(m.Validate(&error));
+  EXPECT_NE(error.find("twice"), std::string::npos) << error;
+
+  m = good;
+  m.images[0].cam_from_world.rotation.coeffs() *= 2;
+  EXPECT_FALSE(m.Validate(&error));
+
+  m = good;
+  m.points3d[0].xyz.x() = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(m.Validate(&error));
+}
+
+}  // namespace
+}  // namespace air_hloc

@@ -1,1 +1,267 @@
-// placeholder
+#include "air_hloc/ros/msg_conversion.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+#include <sensor_msgs/image_encodings.h>
+
+namespace air_hloc {
+namespace {
+
+Rigid3d RandomRigid(std::mt19937* rng) {
+  std::normal_distribution<double> n(0, 1);
+  Eigen::Quaterniond q(n(*rng), n(*rng), n(*rng), n(*rng));
+  q.normalize();
+  return Rigid3d(q, Eigen::Vector3d(n(*rng), n(*rng), n(*rng)) * 3);
+}
+
+void ExpectNear(const Rigid3d& a, const Rigid3d& b, double tol = 1e-12) {
+  EXPECT_LT((a.translation - b.translation).norm(), tol);
+  EXPECT_LT(a.rotation.angularDistance(b.rotation), 1e-9);
+}
+
+TEST(MsgConversion, PoseRoundTripAndMeaning) {
+  std::mt19937 rng(3);
+  for (int i = 0; i < 20; ++i) {
+    const Rigid3d a_from_b = RandomRigid(&rng);
+    const geometry_msgs::Pose pose = ToPoseMsg(a_from_b);
+    // The pose of b in a: its position is where b's origin lands in a.
+    const Eigen::Vector3d origin = a_from_b * Eigen::Vector3d::Zero();
+    EXPECT_NEAR(pose.position.x, origin.x(), 1e-12);
+    EXPECT_NEAR(pose.position.y, origin.y(), 1e-12);
+    EXPECT_NEAR(pose.position.z, origin.z(), 1e-12);
+    ExpectNear(FromPoseMsg(pose), a_from_b);
+    ExpectNear(FromTransformMsg(ToTransformMsg(a_from_b)), a_from_b);
+  }
+}
+
+TEST(MsgConversion, UnnormalisedQuaternionIsNormalised) {
+  geometry_msgs::Pose pose;
+  pose.orientation.w = 2;  // identity, scaled
+  EXPECT_LT(FromPoseMsg(pose).rotation.angularDistance(Eigen::Quaterniond::Identity()), 1e-12);
+  geometry_msgs::Pose zero;  // all-zero quaternion: identity rather than NaNs
+  zero.orientation.w = 0;
+  EXPECT_TRUE(FromPoseMsg(zero).rotation.coeffs().allFinite());
+}
+
+TEST(MsgConversion, CovarianceBlocksSwapToRosOrder) {
+  // Core order: [rx, ry, rz, cx, cy, cz]. Distinct, non-symmetric entries make every
+  // misplacement visible: core(i, j) = 10 i + j.
+  Matrix6d core;
+  for (int i = 0; i < 6; ++i) {
+    for (int j = 0; j < 6; ++j) core(i, j) = 10 * i + j;
+  }
+  const RosCovariance ros = CovarianceToRos(core);
+  // ROS order: [x, y, z, rx, ry, rz], row-major.
+  EXPECT_EQ(ros[0 * 6 + 0], core(3, 3));  // var(x)
+  EXPECT_EQ(ros[0 * 6 + 1], core(3, 4));  // cov(x, y)
+  EXPECT_EQ(ros[2 * 6 + 2], core(5, 5));  // var(z)
+  EXPECT_EQ(ros[3 * 6 + 3], core(0, 0));  // var(rot x)
+  EXPECT_EQ(ros[5 * 6 + 4], core(2, 1));  // cov(rot z, rot y)
+  EXPECT_EQ(ros[0 * 6 + 3], core(3, 0));  // cov(x, rot x): upper-right block
+  EXPECT_EQ(ros[3 * 6 + 0], core(0, 3));  // cov(rot x, x): lower-left block
+  EXPECT_EQ(ros[1 * 6 + 5], core(4, 2));  // cov(y, rot z)
+  EXPECT_EQ(ros[4 * 6 + 2], core(1, 5));  // cov(rot y, z)
+  EXPECT_EQ(CovarianceFromRos(ros), core);
+}
+
+TEST(MsgConversion, PoseWithCovarianceIsMapFromCamera) {
+  LocaliseResult result;
+  result.success = true;
+  std::mt19937 rng(5);
+  result.cam_from_world = RandomRigid(&rng);
+  result.covariance = Matrix6d::Identity();
+  result.covariance(0, 0) = 1e-4;  // rotation about world x
+  result.covariance(3, 3) = 4e-4;  // camera centre x
+  const geometry_msgs::PoseWithCovariance p = ToPoseWithCovariance(result);
+  const Eigen::Vector3d c = ProjectionCenter(result.cam_from_world);
+  EXPECT_NEAR(p.pose.position.x, c.x(), 1e-9);
+  EXPECT_NEAR(p.pose.position.y, c.y(), 1e-9);
+  EXPECT_NEAR(p.pose.position.z, c.z(), 1e-9);
+  EXPECT_DOUBLE_EQ(p.covariance[0], 4e-4);
+  EXPECT_DOUBLE_EQ(p.covariance[3 * 6 + 3], 1e-4);
+}
+
+sensor_msgs::CameraInfo Info(int w, int h, const std::string& model, std::vector<double> d) {
+  sensor_msgs::CameraInfo info;
+  info.header.frame_id = "cam_optical";
+  info.width = w;
+  info.height = h;
+  info.K = {500, 0, 319.5, 0, 510, 239.5, 0, 0, 1};
+  info.distortion_model = model;
+  info.D = std::move(d);
+  return info;
+}
+
+TEST(MsgConversion, CameraInfoPinhole) {
+  Camera camera;
+  std::string error;
+  ASSERT_TRUE(CameraFromCameraInfo(Info(640, 480, "plumb_bob", {0, 0, 0, 0, 0}), &camera, &error))
+      << error;
+  EXPECT_EQ(camera.model, CameraModel::kPinhole);
+  EXPECT_EQ(camera.width, 640);
+  EXPECT_EQ(camera.height, 480);
+  EXPECT_EQ(camera.params, (std::vector<double>{500, 510, 319.5, 239.5}));
+  // No distortion model at all (a synthetic camera) is pinhole too.
+  ASSERT_TRUE(CameraFromCameraInfo(Info(640, 480, "", {}), &camera, &error)) << error;
+  EXPECT_EQ(camera.model, CameraModel::kPinhole);
+}
+
+TEST(MsgConversion, CameraInfoPlumbBobToOpenCv) {
+  Camera camera;
+  std::string error;
+  ASSERT_TRUE(CameraFromCameraInfo(Info(640, 480, "plumb_bob", {-0.1, 0.02, 0.001, -0.002, 0}),
+                                   &camera, &error))
+      << error;
+  EXPECT_EQ(camera.model, CameraModel::kOpenCV);
+  EXPECT_EQ(camera.params,
+            (std::vector<double>{500, 510, 319.5, 239.5, -0.1, 0.02, 0.001, -0.002}));
+  // The distortion is applied: a point off-centre moves and comes back.
+  const Eigen::Vector2d pixel(600, 50);
+  const Eigen::Vector2d normalized = camera.ImageToNormalized(pixel);
+  EXPECT_GT((normalized - Eigen::Vector2d((600 - 319.5) / 500, (50 - 239.5) / 510)).norm(), 1e-3);
+  EXPECT_LT((camera.NormalizedToImage(normalized) - pixel).norm(), 1e-6);
+  // And back to a CameraInfo.
+  const sensor_msgs::CameraInfo info = CameraInfoFromCamera(camera);
+  EXPECT_EQ(info.distortion_model, "plumb_bob");
+  ASSERT_EQ(info.D.size(), 5u);
+  EXPECT_DOUBLE_EQ(info.D[0], -0.1);
+  EXPECT_DOUBLE_EQ(info.D[3], -0.002);
+  EXPECT_DOUBLE_EQ(info.K[4], 510);
+  Camera again;
+  ASSERT_TRUE(CameraFromCameraInfo(info, &again, &error)) << error;
+  EXPECT_EQ(again.params, camera.params);
+}
+
+TEST(MsgConversion, CameraInfoUnsupportedDistortionFailsClearly) {
+  Camera camera;
+  std::string error;
+  EXPECT_FALSE(
+      CameraFromCameraInfo(Info(640, 480, "plumb_bob", {-0.1, 0.02, 0, 0, 0.005}), &camera, &error));
+  EXPECT_NE(error.find("D[4]"), std::string::npos) << error;
+  EXPECT_FALSE(CameraFromCameraInfo(Info(640, 480, "equidistant", {0.1, 0, 0, 0}), &camera, &error));
+  EXPECT_NE(error.find("equidistant"), std::string::npos) << error;
+  sensor_msgs::CameraInfo uncalibrated = Info(640, 480, "", {});
+  uncalibrated.K.assign(0);
+  EXPECT_FALSE(CameraFromCameraInfo(uncalibrated, &camera, &error));
+  EXPECT_NE(error.find("K"), std::string::npos) << error;
+}
+
+TEST(MsgConversion, CameraInfoBinningAndRoi) {
+  sensor_msgs::CameraInfo info = Info(640, 480, "plumb_bob", {0, 0, 0, 0, 0});
+  info.binning_x = 2;
+  info.binning_y = 2;
+  info.roi.x_offset = 100;
+  info.roi.y_offset = 40;
+  info.roi.width = 400;
+  info.roi.height = 300;
+  Camera camera;
+  std::string error;
+  ASSERT_TRUE(CameraFromCameraInfo(info, &camera, &error)) << error;
+  EXPECT_EQ(camera.width, 200);
+  EXPECT_EQ(camera.height, 150);
+  EXPECT_DOUBLE_EQ(camera.params[0], 250);
+  EXPECT_DOUBLE_EQ(camera.params[1], 255);
+  EXPECT_DOUBLE_EQ(camera.params[2], (319.5 - 100) / 2);
+  EXPECT_DOUBLE_EQ(camera.params[3], (239.5 - 40) / 2);
+}
+
+TEST(MsgConversion, ImageEncodings) {
+  std::string error;
+  for (const char* ok : {"mono8", "bgr8", "rgb8", "bgra8", "rgba8", "bayer_rggb8", "8UC3"}) {
+    EXPECT_TRUE(CheckImageEncoding(ok, &error)) << ok;
+  }
+  for (const char* bad : {"32FC1", "16UC1", "mono16", "rgb16", "yuv422", "nonsense"}) {
+    error.clear();
+    EXPECT_FALSE(CheckImageEncoding(bad, &error)) << bad;
+    EXPECT_NE(error.find(bad), std::string::npos) << error;
+  }
+}
+
+TEST(MsgConversion, ImageToMatChecksAndConverts) {
+  const Camera camera = Camera::Pinhole(4, 2, 10, 10, 2, 1);
+  sensor_msgs::Image rgb;
+  rgb.width = 4;
+  rgb.height = 2;
+  rgb.encoding = sensor_msgs::image_encodings::RGB8;
+  rgb.step = 12;
+  rgb.data.assign(24, 0);
+  rgb.data[0] = 200;  // red of pixel (0, 0)
+  cv::Mat mat;
+  std::string error;
+  ASSERT_TRUE(ImageToMat(rgb, camera, &mat, &error)) << error;
+  EXPECT_EQ(mat.type(), CV_8UC3);
+  EXPECT_EQ(mat.at<cv::Vec3b>(0, 0)[2], 200);  // bgr8: red is the third channel
+  EXPECT_EQ(mat.at<cv::Vec3b>(0, 0)[0], 0);
+
+  sensor_msgs::Image mono = MatToImage(cv::Mat(2, 4, CV_8UC1, cv::Scalar(7)), "cam");
+  ASSERT_TRUE(ImageToMat(mono, camera, &mat, &error)) << error;
+  EXPECT_EQ(mat.type(), CV_8UC1);
+  EXPECT_EQ(mat.at<uint8_t>(1, 3), 7);
+  EXPECT_EQ(mono.header.frame_id, "cam");
+
+  sensor_msgs::Image wrong_size = MatToImage(cv::Mat(3, 4, CV_8UC3), "cam");
+  EXPECT_FALSE(ImageToMat(wrong_size, camera, &mat, &error));
+  EXPECT_NE(error.find("does not match"), std::string::npos) << error;
+
+  sensor_msgs::Image truncated = rgb;
+  truncated.data.resize(10);
+  EXPECT_FALSE(ImageToMat(truncated, camera, &mat, &error));
+  EXPECT_NE(error.find("too short"), std::string::npos) << error;
+
+  sensor_msgs::Image depth = rgb;
+  depth.encoding = "32FC1";
+  depth.step = 16;
+  depth.data.assign(32, 0);
+  EXPECT_FALSE(ImageToMat(depth, camera, &mat, &error));
+  EXPECT_NE(error.find("32FC1"), std::string::npos) << error;
+}
+
+TEST(MsgConversion, ResultMessage) {
+  LocaliseResult r;
+  r.success = true;
+  r.cam_from_world = Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(1, 2, 3));
+  r.score = 0.55;
+  r.difficulty = Difficulty::kMedium;
+  r.k = 10;
+  r.k_star = 7;
+  r.pairs_matched = 7;
+  r.retrieved = {4, 2, 9};
+  r.retrieved_similarities = {0.7f, 0.6f, 0.5f};
+  r.num_matches = 900;
+  r.num_correspondences = 600;
+  r.num_inliers = 321;
+  r.times.features_ms = 11;
+  r.times.retrieval_ms = 1;
+  r.times.matching_ms = 22;
+  r.times.pose_ms = 33;
+  std_msgs::Header header;
+  header.frame_id = "map";
+  header.stamp = ros::Time(12, 5);
+  const air_hloc::LocalisationResult msg = ToResultMsg(r, header, 45.5);
+  EXPECT_EQ(msg.header.frame_id, "map");
+  EXPECT_EQ(msg.header.stamp, ros::Time(12, 5));
+  EXPECT_TRUE(msg.success);
+  EXPECT_NEAR(msg.pose.pose.position.x, -1, 1e-12);  // camera centre of cam_from_world
+  EXPECT_EQ(msg.difficulty, air_hloc::LocalisationResult::DIFFICULTY_MEDIUM);
+  EXPECT_EQ(msg.k, 10u);
+  EXPECT_EQ(msg.k_star, 7u);
+  EXPECT_EQ(msg.retrieved_ids, (std::vector<int32_t>{4, 2, 9}));
+  EXPECT_EQ(msg.retrieved_similarities.size(), 3u);
+  EXPECT_EQ(msg.matches, 900u);
+  EXPECT_EQ(msg.correspondences, 600u);
+  EXPECT_EQ(msg.inliers, 321u);
+  EXPECT_DOUBLE_EQ(msg.t_matching_ms, 22);
+  EXPECT_DOUBLE_EQ(msg.delay_ms, 45.5);
+
+  LocaliseResult failed;
+  failed.message = "too few PnP inliers (3 of 40)";
+  const air_hloc::LocalisationResult none = ToResultMsg(failed, header, 0);
+  EXPECT_FALSE(none.success);
+  EXPECT_EQ(none.message, failed.message);
+  EXPECT_EQ(none.pose.pose.orientation.w, 1);  // a valid quaternion without a pose
+  EXPECT_EQ(none.difficulty, air_hloc::LocalisationResult::DIFFICULTY_HARD);
+}
+
+}  // namespace
+}  // namespace air_hloc

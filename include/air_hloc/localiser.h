@@ -41,6 +41,13 @@ struct LocaliserOptions {
   bool use_calibrated_thresholds = true;
   // Fewer RANSAC inliers than this: not localised.
   int min_inliers = 20;
+  // Ambiguity check against repeated structure: RANSAC runs again on the correspondences
+  // the best pose does not explain; a second pose at least this far away with at least
+  // ambiguity_ratio times the inliers makes the result "not confident" (not localised).
+  // 0 disables the check.
+  double ambiguity_ratio = 0.7;
+  double ambiguity_min_distance = 0.5;  // m
+  double ambiguity_min_angle = 10.0;    // deg
   // Matching threads for the k* pairs; 0: hardware concurrency.
   int num_threads = 0;
 
@@ -70,6 +77,8 @@ struct LocaliseResult {
   int num_matches = 0;          // 2D-2D matches over the matched pairs
   int num_correspondences = 0;  // 2D-3D
   int num_inliers = 0;
+  // Inliers of the best competing pose (ambiguity check), 0 if none or disabled.
+  int runner_up_inliers = 0;
   StageTimes times;
 };
 
@@ -85,6 +94,9 @@ class Localiser {
   // map without a usable retrieval model.
   Localiser(const Map& map, const LocaliserOptions& options);
 
+  // False (with result->message) only for bad input: empty image, size not matching the
+  // camera, bad camera. A query that ran but could not be localised returns true with
+  // result->success = false and the reason in result->message.
   bool Localise(const cv::Mat& image, const Camera& camera, LocaliseResult* result) const;
 
   // Stages, public so that evaluation can reuse intermediate results.

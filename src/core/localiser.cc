@@ -1,1 +1,318 @@
-// placeholder
+#include "air_hloc/localiser.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+#include <unordered_set>
+
+#include "air_hloc/pose/absolute_pose.h"
+#include "air_hloc/retrieval/vlad.h"
+#include "air_hloc/util/parallel.h"
+#include "air_hloc/util/timer.h"
+
+namespace air_hloc {
+
+void EarlyExitOptions::Check() const {
+  if (min_inliers < 4) throw std::invalid_argument("EarlyExitOptions: min_inliers must be >= 4");
+  if (!(min_next_inlier_ratio >= 0 && min_next_inlier_ratio <= 1))
+    throw std::invalid_argument("EarlyExitOptions: min_next_inlier_ratio must be in [0, 1]");
+}
+
+void LocaliserOptions::Check() const {
+  air.Check();
+  matcher.Check();
+  ransac.Check();
+  refine.Check();
+  early_exit.Check();
+  if (min_inliers < 4) throw std::invalid_argument("LocaliserOptions: min_inliers must be >= 4");
+  if (!(ambiguity_ratio >= 0 && ambiguity_ratio <= 1))
+    throw std::invalid_argument("LocaliserOptions: ambiguity_ratio must be in [0, 1]");
+  if (!(ambiguity_min_distance >= 0 && ambiguity_min_angle >= 0))
+    throw std::invalid_argument("LocaliserOptions: ambiguity thresholds must be >= 0");
+  if (num_threads < 0) throw std::invalid_argument("LocaliserOptions: num_threads must be >= 0");
+}
+
+Localiser::Localiser(const Map& map, const LocaliserOptions& options)
+    : map_(map), options_(options), air_(options.air) {
+  options_.Check();
+  if (map_.images.empty()) throw std::invalid_argument("Localiser: the map has no images");
+  if (map_.global_model != "vlad")
+    throw std::invalid_argument("Localiser: unsupported global model '" + map_.global_model + "'");
+  if (map_.vlad.centers.rows() == 0)
+    throw std::invalid_argument("Localiser: the map has no VLAD codebook");
+  if (map_.global_descriptors.rows() != map_.NumImages())
+    throw std::invalid_argument("Localiser: the map's global descriptors do not match its images");
+  if (options_.use_calibrated_thresholds && map_.calibrated.valid &&
+      air_.mode == RetrievalMode::kAir) {
+    air_.gamma_low = map_.calibrated.gamma_low;
+    air_.gamma_high = map_.calibrated.gamma_high;
+  }
+  air_.Check();
+  extractor_ = std::make_unique<SiftExtractor>(map_.sift);
+  global_ = std::make_unique<VladDescriptor>(map_.vlad);
+}
+
+bool Localiser::ExtractQuery(const cv::Mat& image, LocalFeatures* features,
+                             Eigen::VectorXf* global, std::string* error) const {
+  if (!extractor_->Extract(image, features, error)) return false;
+  // Same rounding as the map's descriptors, so both sides of a match agree.
+  QuantizeDescriptors(map_.sift.descriptor_precision, &features->descriptors);
+  return global_->Compute(image, *features, global, error);
+}
+
+std::vector<RetrievalHit> Localiser::Retrieve(const Eigen::VectorXf& global) const {
+  return RetrieveAll(map_.global_descriptors, global);
+}
+
+AirDecision Localiser::Decide(const std::vector<RetrievalHit>& hits) const {
+  return Decide(hits, air_);
+}
+
+AirDecision Localiser::Decide(const std::vector<RetrievalHit>& hits, const AirOptions& air) const {
+  std::vector<float> sims(hits.size());
+  for (size_t i = 0; i < hits.size(); ++i) sims[i] = hits[i].similarity;
+  return DecideK(air, sims);
+}
+
+void Localiser::MatchPairs(const LocalFeatures& query, const std::vector<int>& image_ids,
+                           std::vector<PairMatches>* pairs) const {
+  pairs->assign(image_ids.size(), PairMatches());
+  ParallelFor(static_cast<int>(image_ids.size()), options_.num_threads, [&](int i) {
+    PairMatches& pm = (*pairs)[i];
+    pm.image_idx = image_ids[i];
+    MatchDescriptors(options_.matcher, query.descriptors,
+                     map_.images[image_ids[i]].features.descriptors, &pm.matches);
+  });
+}
+
+namespace {
+
+// 2D-3D correspondences: every distinct 3D id per query keypoint, as hloc does.
+struct Correspondences {
+  std::vector<Eigen::Vector2d> points2d;
+  std::vector<Eigen::Vector3d> points3d;
+  std::vector<int> query_idx;
+  std::unordered_set<uint64_t> seen;
+};
+
+void AddCorrespondences(const Map& map, const LocalFeatures& query, const PairMatches& pair,
+                        Correspondences* corr) {
+  const MapImage& image = map.images[pair.image_idx];
+  for (const FeatureMatch& m : pair.matches) {
+    const int64_t pid = image.point3d_ids[m.db_idx];
+    if (pid == kNoPoint3D) continue;
+    const uint64_t key = (static_cast<uint64_t>(m.query_idx) << 40) ^ static_cast<uint64_t>(pid);
+    if (!corr->seen.insert(key).second) continue;
+    corr->points2d.emplace_back(query.keypoints(m.query_idx, 0), query.keypoints(m.query_idx, 1));
+    corr->points3d.push_back(map.points3d[pid].xyz);
+    corr->query_idx.push_back(m.query_idx);
+  }
+}
+
+}  // namespace
+
+void Localiser::EstimatePose(const LocalFeatures& query, const Camera& camera,
+                             const std::vector<PairMatches>& pairs, LocaliseResult* result) const {
+  Correspondences corr;
+  result->num_matches = 0;
+  for (const PairMatches& pair : pairs) {
+    result->num_matches += static_cast<int>(pair.matches.size());
+    AddCorrespondences(map_, query, pair, &corr);
+  }
+  result->num_correspondences = static_cast<int>(corr.points2d.size());
+  result->success = false;
+  result->num_inliers = 0;
+  result->runner_up_inliers = 0;
+  if (result->num_correspondences < options_.min_inliers) {
+    result->message = "too few 2D-3D correspondences (" +
+                      std::to_string(result->num_correspondences) + ")";
+    return;
+  }
+  Rigid3d cam_from_world;
+  std::vector<int> inliers;
+  RansacStats stats;
+  if (!EstimateAbsolutePose(options_.ransac, corr.points2d, corr.points3d, camera, &cam_from_world,
+                            &inliers, &stats) ||
+      static_cast<int>(inliers.size()) < options_.min_inliers) {
+    result->num_inliers = static_cast<int>(inliers.size());
+    result->message = "too few PnP inliers (" + std::to_string(inliers.size()) + " of " +
+                      std::to_string(corr.points2d.size()) + ")";
+    return;
+  }
+  result->num_inliers = static_cast<int>(inliers.size());
+  if (options_.ambiguity_ratio > 0) {
+    // Repeated structure (the same picture twice, symmetric rooms) gives a second pose
+    // with comparable support; then neither is trustworthy.
+    std::vector<char> is_inlier(corr.points2d.size(), 0);
+    for (int i : inliers) is_inlier[i] = 1;
+    std::vector<Eigen::Vector2d> rest2d;
+    std::vector<Eigen::Vector3d> rest3d;
+    for (size_t i = 0; i < corr.points2d.size(); ++i) {
+      if (is_inlier[i]) continue;
+      rest2d.push_back(corr.points2d[i]);
+      rest3d.push_back(corr.points3d[i]);
+    }
+    const int needed = static_cast<int>(std::ceil(options_.ambiguity_ratio * inliers.size()));
+    if (static_cast<int>(rest2d.size()) >= std::max(needed, 4)) {
+      Rigid3d second;
+      std::vector<int> second_inliers;
+      RansacStats second_stats;
+      RansacOptions ransac = options_.ransac;
+      ransac.seed += 1;
+      if (EstimateAbsolutePose(ransac, rest2d, rest3d, camera, &second, &second_inliers,
+                               &second_stats)) {
+        result->runner_up_inliers = static_cast<int>(second_inliers.size());
+        const double distance = PositionErrorMeters(cam_from_world, second);
+        const double angle = RotationErrorDegrees(cam_from_world, second);
+        if (result->runner_up_inliers >= needed &&
+            (distance > options_.ambiguity_min_distance || angle > options_.ambiguity_min_angle)) {
+          char buf[160];
+          std::snprintf(buf, sizeof(buf),
+                        "ambiguous: a second pose %.2f m / %.1f deg away has %d inliers against %zu",
+                        distance, angle, result->runner_up_inliers, inliers.size());
+          result->message = buf;
+          return;
+        }
+      }
+    }
+  }
+  std::vector<Eigen::Vector2d> in2d;
+  std::vector<Eigen::Vector3d> in3d;
+  in2d.reserve(inliers.size());
+  in3d.reserve(inliers.size());
+  for (int i : inliers) {
+    in2d.push_back(corr.points2d[i]);
+    in3d.push_back(corr.points3d[i]);
+  }
+  Matrix6d covariance = Matrix6d::Zero();
+  PoseRefinementStats refine_stats;
+  Rigid3d refined = cam_from_world;
+  if (!RefinePose(options_.refine, in2d, in3d, camera, &refined, &covariance, &refine_stats)) {
+    result->num_inliers = static_cast<int>(inliers.size());
+    result->message = "pose refinement failed";
+    return;
+  }
+  result->cam_from_world = refined;
+  result->covariance = covariance;
+  result->num_inliers = static_cast<int>(inliers.size());
+  result->success = true;
+  result->message.clear();
+}
+
+bool Localiser::Localise(const cv::Mat& image, const Camera& camera,
+                         LocaliseResult* result) const {
+  *result = LocaliseResult();
+  try {
+    camera.Check();
+  } catch (const std::invalid_argument& e) {
+    result->message = std::string("bad camera: ") + e.what();
+    return false;
+  }
+  if (image.empty()) {
+    result->message = "empty image";
+    return false;
+  }
+  if (image.cols != camera.width || image.rows != camera.height) {
+    result->message = "image size " + std::to_string(image.cols) + "x" +
+                      std::to_string(image.rows) + " does not match the camera's " +
+                      std::to_string(camera.width) + "x" + std::to_string(camera.height);
+    return false;
+  }
+
+  Timer timer;
+  LocalFeatures query;
+  Eigen::VectorXf global;
+  std::string error;
+  if (!ExtractQuery(image, &query, &global, &error)) {
+    result->message = error;
+    return false;
+  }
+  result->times.features_ms = timer.ElapsedMs();
+
+  timer.Restart();
+  const std::vector<RetrievalHit> hits = Retrieve(global);
+  const AirDecision decision = Decide(hits);
+  result->score = decision.score;
+  result->difficulty = decision.difficulty;
+  result->k = decision.k;
+  result->k_star = decision.k_star;
+  for (int i = 0; i < decision.k; ++i) {
+    result->retrieved.push_back(hits[i].image_idx);
+    result->retrieved_similarities.push_back(hits[i].similarity);
+  }
+  result->times.retrieval_ms = timer.ElapsedMs();
+
+  if (query.size() < options_.min_inliers) {
+    result->message = "too few query keypoints (" + std::to_string(query.size()) + ")";
+    return true;
+  }
+  const std::vector<int> to_match(result->retrieved.begin(),
+                                  result->retrieved.begin() + decision.k_star);
+  const bool early_exit = options_.early_exit.enabled && air_.mode == RetrievalMode::kAir;
+  if (!early_exit) {
+    timer.Restart();
+    std::vector<PairMatches> pairs;
+    MatchPairs(query, to_match, &pairs);
+    result->pairs_matched = static_cast<int>(pairs.size());
+    result->times.matching_ms = timer.ElapsedMs();
+    timer.Restart();
+    EstimatePose(query, camera, pairs, result);
+    result->times.pose_ms = timer.ElapsedMs();
+    return true;
+  }
+
+  // Early exit: match in rank order; once a pose has enough inliers, match the next image
+  // and accept the pose if that image's correspondences agree with it.
+  std::vector<PairMatches> pairs;
+  LocaliseResult candidate;
+  bool have_candidate = false;
+  for (size_t i = 0; i < to_match.size(); ++i) {
+    timer.Restart();
+    std::vector<PairMatches> one;
+    MatchPairs(query, {to_match[i]}, &one);
+    result->times.matching_ms += timer.ElapsedMs();
+    pairs.push_back(std::move(one[0]));
+    result->pairs_matched = static_cast<int>(pairs.size());
+
+    timer.Restart();
+    if (have_candidate) {
+      Correspondences next;
+      AddCorrespondences(map_, query, pairs.back(), &next);
+      int agree = 0;
+      const double thr = options_.ransac.max_error;
+      for (size_t j = 0; j < next.points2d.size(); ++j) {
+        const Eigen::Vector3d pc = candidate.cam_from_world * next.points3d[j];
+        if (pc.z() <= 0) continue;
+        const Eigen::Vector2d px = camera.NormalizedToImage(pc.hnormalized());
+        if ((px - next.points2d[j]).norm() < thr) ++agree;
+      }
+      const double ratio =
+          next.points2d.empty() ? 0.0 : static_cast<double>(agree) / next.points2d.size();
+      if (ratio >= options_.early_exit.min_next_inlier_ratio) {
+        // Verified: refine once more with the extra image's correspondences.
+        EstimatePose(query, camera, pairs, result);
+        result->times.pose_ms += timer.ElapsedMs();
+        if (result->success) return true;
+      }
+      have_candidate = false;
+    }
+    const bool last = i + 1 == to_match.size();
+    EstimatePose(query, camera, pairs, &candidate);
+    result->times.pose_ms += timer.ElapsedMs();
+    if (last) break;
+    if (candidate.success && candidate.num_inliers >= options_.early_exit.min_inliers)
+      have_candidate = true;
+  }
+  // No early exit happened: the result is the pose from all matched pairs.
+  result->success = candidate.success;
+  result->message = candidate.message;
+  result->cam_from_world = candidate.cam_from_world;
+  result->covariance = candidate.covariance;
+  result->num_matches = candidate.num_matches;
+  result->num_correspondences = candidate.num_correspondences;
+  result->num_inliers = candidate.num_inliers;
+  return true;
+}
+
+}  // namespace air_hloc

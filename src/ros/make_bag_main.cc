@@ -1,1 +1,318 @@
-// placeholder
+// air_hloc_make_bag: a dataset's query sequences (7-Scenes layout) -> a rosbag that looks
+// like a robot with a camera and a VIO: /camera/image_raw, /camera/camera_info, /tf with
+// odom->base_link from a simulated drifting VIO, /tf_static with base_link->camera_optical,
+// and the ground truth on /ground_truth/camera_pose and in a side CSV file.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <geometry_msgs/PoseStamped.h>
+#include <opencv2/imgcodecs.hpp>
+#include <ros/message_traits.h>
+#include <rosbag/bag.h>
+#include <tf2_msgs/TFMessage.h>
+
+#include "air_hloc/dataset/seven_scenes.h"
+#include "air_hloc/ros/msg_conversion.h"
+#include "air_hloc/util/file_util.h"
+
+namespace air_hloc {
+namespace {
+
+struct Options {
+  std::string dataset;
+  std::string out;
+  std::string ground_truth_csv;  // default: the bag's name with .ground_truth.csv
+  std::string split = "test";
+  double rate = 10.0;   // Hz
+  double drift = 0.01;  // position drift per metre travelled; yaw drift in rad per metre
+  uint64_t seed = 1;
+  double gap = 2.0;      // s between sequences
+  double start = 1000.0;  // s, stamp of the first frame
+  int max_frames = 0;     // per sequence; 0: all
+  std::string compression = "lz4";
+  std::string map_frame = "map";
+  std::string odom_frame = "odom";
+  std::string base_frame = "base_link";
+  std::string camera_frame = "camera_optical";
+};
+
+// The camera on the robot: 10 cm ahead of base_link, 25 cm up, 3 cm right, looking along
+// base_link's x axis (REP-103 optical frame: z forward, x right, y down).
+Rigid3d BaseFromCamera() {
+  Eigen::Matrix3d r;
+  r.col(0) = Eigen::Vector3d(0, -1, 0);  // optical x (right) = -base y
+  r.col(1) = Eigen::Vector3d(0, 0, -1);  // optical y (down) = -base z
+  r.col(2) = Eigen::Vector3d(1, 0, 0);   // optical z (forward) = base x
+  return Rigid3d(Eigen::Quaterniond(r), Eigen::Vector3d(0.10, -0.03, 0.25));
+}
+
+// A VIO's drift: the estimated pose is E * true pose, where the error E (odom_from_map)
+// grows with distance travelled. Per metre, the position error grows by `drift` metres in
+// a slowly wandering direction (mostly horizontal) and the heading error by a yaw rate
+// bias of about `drift` rad that itself random-walks. Yaw errors rotate about the current
+// position, so they turn the future path instead of swinging the past one.
+class VioDrift {
+ public:
+  VioDrift(double drift, uint64_t seed) : drift_(drift), rng_(seed) {
+    direction_ = RandomUnit();
+    yaw_rate_ = drift_ * Normal();
+  }
+
+  // Advances the error over `distance` metres at true position p (map frame).
+  void Advance(double distance, const Eigen::Vector3d& p) {
+    if (!(distance > 0) || drift_ == 0) return;
+    const double step = 0.1;
+    for (double done = 0; done < distance; done += step) {
+      const double d = std::min(step, distance - done);
+      direction_ = (direction_ + 0.3 * std::sqrt(d) * RandomUnit()).normalized();
+      yaw_rate_ += 0.3 * drift_ * std::sqrt(d) * Normal();
+      const Eigen::Vector3d dp = drift_ * d * direction_;
+      const double dyaw = yaw_rate_ * d;
+      const Eigen::Vector3d p_odom = odom_from_map_ * p;
+      const Eigen::Quaterniond rz(Eigen::AngleAxisd(dyaw, Eigen::Vector3d::UnitZ()));
+      const Rigid3d delta(rz, p_odom + dp - rz * p_odom);
+      odom_from_map_ = delta * odom_from_map_;
+    }
+  }
+  const Rigid3d& odom_from_map() const { return odom_from_map_; }
+
+ private:
+  double Normal() { return std::normal_distribution<double>(0, 1)(rng_); }
+  Eigen::Vector3d RandomUnit() {
+    Eigen::Vector3d v(Normal(), Normal(), 0.3 * Normal());  // VIO z drifts less (gravity)
+    return v.norm() > 1e-9 ? v.normalized() : Eigen::Vector3d::UnitX();
+  }
+
+  double drift_;
+  std::mt19937_64 rng_;
+  Eigen::Vector3d direction_;
+  double yaw_rate_ = 0;
+  Rigid3d odom_from_map_;
+};
+
+template <typename M>
+boost::shared_ptr<ros::M_string> ConnectionHeader(bool latched) {
+  auto header = boost::make_shared<ros::M_string>();
+  (*header)["type"] = ros::message_traits::datatype<M>();
+  (*header)["md5sum"] = ros::message_traits::md5sum<M>();
+  (*header)["message_definition"] = ros::message_traits::definition<M>();
+  (*header)["callerid"] = "/air_hloc_make_bag";
+  (*header)["latching"] = latched ? "1" : "0";
+  return header;
+}
+
+geometry_msgs::TransformStamped Stamped(const Rigid3d& parent_from_child, const ros::Time& t,
+                                        const std::string& parent, const std::string& child) {
+  geometry_msgs::TransformStamped ts;
+  ts.header.stamp = t;
+  ts.header.frame_id = parent;
+  ts.child_frame_id = child;
+  ts.transform = ToTransformMsg(parent_from_child);
+  return ts;
+}
+
+std::string PoseCsv(const Rigid3d& t) {
+  char buf[256];
+  const Eigen::Quaterniond q = t.rotation.normalized();
+  snprintf(buf, sizeof(buf), "%.6f,%.6f,%.6f,%.9f,%.9f,%.9f,%.9f", t.translation.x(),
+           t.translation.y(), t.translation.z(), q.x(), q.y(), q.z(), q.w());
+  return buf;
+}
+
+int Run(const Options& o) {
+  PosedImageSet set;
+  std::string error;
+  const Split split = o.split == "train" ? Split::kTrain : Split::kTest;
+  if (!ReadSevenScenes(o.dataset, split, &set, &error)) {
+    std::cerr << "air_hloc_make_bag: " << error << "\n";
+    return 1;
+  }
+  // Sequences in order, frames in name order.
+  std::map<int, std::vector<const PosedImage*>> sequences;
+  for (const PosedImage& image : set.images) {
+    if (!image.has_pose) continue;
+    int seq = 0;
+    const std::string prefix = image.name.substr(0, image.name.find('/'));
+    if (!ParseSequenceName(prefix, &seq)) {
+      std::cerr << "air_hloc_make_bag: cannot tell the sequence of " << image.name << "\n";
+      return 1;
+    }
+    sequences[seq].push_back(&image);
+  }
+  if (sequences.empty()) {
+    std::cerr << "air_hloc_make_bag: no posed images in the " << o.split << " split of "
+              << o.dataset << "\n";
+    return 1;
+  }
+  for (auto& s : sequences) {
+    std::sort(s.second.begin(), s.second.end(),
+              [](const PosedImage* a, const PosedImage* b) { return a->name < b->name; });
+    if (o.max_frames > 0 && static_cast<int>(s.second.size()) > o.max_frames) {
+      s.second.resize(o.max_frames);
+    }
+  }
+
+  const std::string tmp = o.out + ".tmp";
+  const std::string csv_path = !o.ground_truth_csv.empty()
+                                   ? o.ground_truth_csv
+                                   : (o.out.size() > 4 && o.out.substr(o.out.size() - 4) == ".bag"
+                                          ? o.out.substr(0, o.out.size() - 4)
+                                          : o.out) +
+                                         ".ground_truth.csv";
+  const Rigid3d base_from_camera = BaseFromCamera();
+  const Rigid3d camera_from_base = base_from_camera.Inverse();
+  VioDrift vio(o.drift, o.seed);
+  std::ostringstream csv;
+  csv << "# stamp,sequence,image,map_from_camera (tx,ty,tz,qx,qy,qz,qw),"
+         "vio odom_from_camera (tx,ty,tz,qx,qy,qz,qw),distance_m\n";
+  int frames = 0;
+  double distance = 0;
+  double max_vio_error = 0;
+  try {
+    rosbag::Bag bag;
+    bag.open(tmp, rosbag::bagmode::Write);
+    if (o.compression == "lz4") {
+      bag.setCompression(rosbag::compression::LZ4);
+    } else if (o.compression == "bz2") {
+      bag.setCompression(rosbag::compression::BZ2);
+    }
+    const ros::Time t0(o.start);
+    tf2_msgs::TFMessage tf_static;
+    tf_static.transforms.push_back(Stamped(base_from_camera, t0, o.base_frame, o.camera_frame));
+    bag.write("/tf_static", t0, tf_static, ConnectionHeader<tf2_msgs::TFMessage>(true));
+
+    double t_sec = o.start;
+    bool first = true;
+    Eigen::Vector3d previous_base;
+    for (const auto& s : sequences) {
+      if (!first) t_sec += o.gap;
+      const std::vector<const PosedImage*>& seq = s.second;
+      for (size_t i = 0; i < seq.size(); ++i) {
+        const PosedImage* image = seq[i];
+        const Rigid3d map_from_camera = image->cam_from_world.Inverse();
+        const Rigid3d map_from_base = map_from_camera * camera_from_base;
+        if (!first) {
+          // Between sequences the robot moves unobserved; its VIO keeps drifting.
+          const double d = (map_from_base.translation - previous_base).norm();
+          vio.Advance(d, map_from_base.translation);
+          distance += d;
+        }
+        first = false;
+        previous_base = map_from_base.translation;
+        const Rigid3d odom_from_base = vio.odom_from_map() * map_from_base;
+        const Rigid3d odom_from_camera = odom_from_base * base_from_camera;
+        max_vio_error = std::max(
+            max_vio_error, (odom_from_camera.translation - map_from_camera.translation).norm());
+
+        const cv::Mat mat = cv::imread(image->image_path, cv::IMREAD_COLOR);
+        if (mat.empty()) throw std::runtime_error("cannot read " + image->image_path);
+        const Camera& camera = set.cameras.at(image->camera_id);
+        if (mat.cols != camera.width || mat.rows != camera.height) {
+          throw std::runtime_error(image->image_path + " is " + std::to_string(mat.cols) + "x" +
+                                   std::to_string(mat.rows) + ", intrinsics say " +
+                                   std::to_string(camera.width) + "x" +
+                                   std::to_string(camera.height));
+        }
+        const ros::Time t(t_sec);
+        tf2_msgs::TFMessage tf;
+        tf.transforms.push_back(Stamped(odom_from_base, t, o.odom_frame, o.base_frame));
+        bag.write("/tf", t, tf);
+        sensor_msgs::CameraInfo info = CameraInfoFromCamera(camera);
+        info.header.stamp = t;
+        info.header.frame_id = o.camera_frame;
+        bag.write("/camera/camera_info", t, info);
+        sensor_msgs::Image msg = MatToImage(mat, o.camera_frame);
+        msg.header.stamp = t;
+        bag.write("/camera/image_raw", t, msg);
+        geometry_msgs::PoseStamped gt;
+        gt.header.stamp = t;
+        gt.header.frame_id = o.map_frame;
+        gt.pose = ToPoseMsg(map_from_camera);
+        bag.write("/ground_truth/camera_pose", t, gt);
+
+        char stamp[32];
+        snprintf(stamp, sizeof(stamp), "%.6f", t.toSec());
+        csv << stamp << "," << s.first << "," << image->name << "," << PoseCsv(map_from_camera)
+            << "," << PoseCsv(odom_from_camera) << "," << distance << "\n";
+        ++frames;
+        t_sec += 1.0 / o.rate;
+        // The VIO drifts over the motion up to the next frame.
+        if (i + 1 < seq.size()) {
+          const Rigid3d next_base = seq[i + 1]->cam_from_world.Inverse() * camera_from_base;
+          const double d = (next_base.translation - map_from_base.translation).norm();
+          vio.Advance(d, next_base.translation);
+          distance += d;
+          previous_base = next_base.translation;
+        }
+      }
+    }
+    bag.close();
+  } catch (const std::exception& e) {
+    std::remove(tmp.c_str());
+    std::cerr << "air_hloc_make_bag: " << e.what() << "\n";
+    return 1;
+  }
+  if (!WriteFileAtomically(csv_path, csv.str(), &error)) {
+    std::remove(tmp.c_str());
+    std::cerr << "air_hloc_make_bag: " << error << "\n";
+    return 1;
+  }
+  if (std::rename(tmp.c_str(), o.out.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    std::cerr << "air_hloc_make_bag: cannot rename " << tmp << " to " << o.out << "\n";
+    return 1;
+  }
+  printf("wrote %s: %d frames in %zu sequence(s), %.1f m travelled, VIO drift up to %.3f m; "
+         "ground truth in %s\n",
+         o.out.c_str(), frames, sequences.size(), distance, max_vio_error, csv_path.c_str());
+  return 0;
+}
+
+}  // namespace
+}  // namespace air_hloc
+
+int main(int argc, char** argv) {
+  air_hloc::Options o;
+  CLI::App app{"Turn a dataset's query sequences into a rosbag with a drifting VIO on /tf"};
+  app.add_option("--dataset", o.dataset, "dataset root (7-Scenes layout)")->required();
+  app.add_option("--out", o.out, "output bag")->required();
+  app.add_option("--ground-truth-csv", o.ground_truth_csv,
+                 "side file with ground truth and VIO poses (default: OUT.ground_truth.csv)");
+  app.add_option("--split", o.split, "split to replay")
+      ->check(CLI::IsMember({"test", "train"}))
+      ->capture_default_str();
+  app.add_option("--rate", o.rate, "frame rate (Hz)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--drift", o.drift,
+                 "VIO drift: position error per metre travelled (and yaw rad per metre)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  app.add_option("--seed", o.seed, "seed of the VIO's random walk")->capture_default_str();
+  app.add_option("--gap", o.gap, "seconds between sequences")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--start", o.start, "stamp of the first frame (s)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-frames", o.max_frames, "frames per sequence, 0: all")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--compression", o.compression, "bag chunk compression")
+      ->check(CLI::IsMember({"none", "lz4", "bz2"}))
+      ->capture_default_str();
+  app.add_option("--camera-frame", o.camera_frame)->capture_default_str();
+  app.add_option("--base-frame", o.base_frame)->capture_default_str();
+  app.add_option("--odom-frame", o.odom_frame)->capture_default_str();
+  app.add_option("--map-frame", o.map_frame)->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  return air_hloc::Run(o);
+}

@@ -1,1 +1,280 @@
-// placeholder
+#include "air_hloc/ros/msg_conversion.h"
+
+#include <algorithm>
+#include <cmath>
+#include <exception>
+
+#include <cv_bridge/cv_bridge.h>
+#include <sensor_msgs/image_encodings.h>
+
+namespace air_hloc {
+namespace {
+
+// ROS index i (x, y, z, rx, ry, rz) -> core index (rx, ry, rz, cx, cy, cz).
+constexpr int kRosToCore[6] = {3, 4, 5, 0, 1, 2};
+
+Eigen::Quaterniond NormalizedOrIdentity(double w, double x, double y, double z) {
+  Eigen::Quaterniond q(w, x, y, z);
+  const double norm = q.norm();
+  if (!(norm > 1e-12) || !std::isfinite(norm)) return Eigen::Quaterniond::Identity();
+  q.coeffs() /= norm;
+  return q;
+}
+
+std::string Size(int width, int height) {
+  return std::to_string(width) + "x" + std::to_string(height);
+}
+
+}  // namespace
+
+geometry_msgs::Pose ToPoseMsg(const Rigid3d& a_from_b) {
+  geometry_msgs::Pose pose;
+  pose.position.x = a_from_b.translation.x();
+  pose.position.y = a_from_b.translation.y();
+  pose.position.z = a_from_b.translation.z();
+  const Eigen::Quaterniond q = a_from_b.rotation.normalized();
+  pose.orientation.w = q.w();
+  pose.orientation.x = q.x();
+  pose.orientation.y = q.y();
+  pose.orientation.z = q.z();
+  return pose;
+}
+
+Rigid3d FromPoseMsg(const geometry_msgs::Pose& pose) {
+  return Rigid3d(NormalizedOrIdentity(pose.orientation.w, pose.orientation.x, pose.orientation.y,
+                                      pose.orientation.z),
+                 Eigen::Vector3d(pose.position.x, pose.position.y, pose.position.z));
+}
+
+geometry_msgs::Transform ToTransformMsg(const Rigid3d& a_from_b) {
+  const geometry_msgs::Pose pose = ToPoseMsg(a_from_b);
+  geometry_msgs::Transform transform;
+  transform.translation.x = pose.position.x;
+  transform.translation.y = pose.position.y;
+  transform.translation.z = pose.position.z;
+  transform.rotation = pose.orientation;
+  return transform;
+}
+
+Rigid3d FromTransformMsg(const geometry_msgs::Transform& transform) {
+  return Rigid3d(NormalizedOrIdentity(transform.rotation.w, transform.rotation.x,
+                                      transform.rotation.y, transform.rotation.z),
+                 Eigen::Vector3d(transform.translation.x, transform.translation.y,
+                                 transform.translation.z));
+}
+
+RosCovariance CovarianceToRos(const Matrix6d& core_covariance) {
+  RosCovariance out;
+  for (int i = 0; i < 6; ++i) {
+    for (int j = 0; j < 6; ++j) out[6 * i + j] = core_covariance(kRosToCore[i], kRosToCore[j]);
+  }
+  return out;
+}
+
+Matrix6d CovarianceFromRos(const RosCovariance& ros_covariance) {
+  Matrix6d out;
+  for (int i = 0; i < 6; ++i) {
+    for (int j = 0; j < 6; ++j) out(kRosToCore[i], kRosToCore[j]) = ros_covariance[6 * i + j];
+  }
+  return out;
+}
+
+geometry_msgs::PoseWithCovariance ToPoseWithCovariance(const LocaliseResult& result) {
+  geometry_msgs::PoseWithCovariance out;
+  out.pose = ToPoseMsg(result.cam_from_world.Inverse());
+  out.covariance = CovarianceToRos(result.covariance);
+  return out;
+}
+
+bool CameraFromCameraInfo(const sensor_msgs::CameraInfo& info, Camera* camera,
+                          std::string* error) {
+  auto fail = [&](const std::string& message) {
+    if (error) *error = "camera_info (frame '" + info.header.frame_id + "'): " + message;
+    return false;
+  };
+  if (info.width == 0 || info.height == 0) return fail("width or height is zero");
+  const double fx = info.K[0], fy = info.K[4], cx = info.K[2], cy = info.K[5];
+  if (!(fx > 0 && fy > 0) || !std::isfinite(cx) || !std::isfinite(cy)) {
+    return fail("K has no valid focal lengths (uncalibrated camera?)");
+  }
+  if (info.K[1] != 0) return fail("K has a non-zero skew, which the camera models do not take");
+
+  // Binning and ROI change the pixel grid; image_geometry's conventions.
+  const double bx = info.binning_x > 1 ? info.binning_x : 1;
+  const double by = info.binning_y > 1 ? info.binning_y : 1;
+  const bool has_roi = info.roi.width > 0 && info.roi.height > 0;
+  const double x0 = has_roi ? info.roi.x_offset : 0;
+  const double y0 = has_roi ? info.roi.y_offset : 0;
+  const int width = static_cast<int>((has_roi ? info.roi.width : info.width) / bx);
+  const int height = static_cast<int>((has_roi ? info.roi.height : info.height) / by);
+
+  const std::string& model = info.distortion_model;
+  const std::vector<double>& d = info.D;
+  for (double v : d) {
+    if (!std::isfinite(v)) return fail("D has a non-finite coefficient");
+  }
+  const bool all_zero = std::all_of(d.begin(), d.end(), [](double v) { return v == 0; });
+  double k1 = 0, k2 = 0, p1 = 0, p2 = 0;
+  if (!all_zero) {
+    if (model != "plumb_bob" && model != "rational_polynomial") {
+      return fail("unsupported distortion model '" + model +
+                  "' (supported: plumb_bob with k1, k2, p1, p2); feed the rectified image");
+    }
+    if (d.size() < 4) return fail("D has " + std::to_string(d.size()) + " coefficients, need 4+");
+    for (size_t i = 4; i < d.size(); ++i) {
+      if (d[i] != 0) {
+        return fail("distortion coefficient D[" + std::to_string(i) + "] = " +
+                    std::to_string(d[i]) +
+                    " is not supported (only k1, k2, p1, p2); feed the rectified image");
+      }
+    }
+    k1 = d[0];
+    k2 = d[1];
+    p1 = d[2];
+    p2 = d[3];
+  }
+
+  Camera out;
+  out.width = width;
+  out.height = height;
+  const double fxb = fx / bx, fyb = fy / by, cxb = (cx - x0) / bx, cyb = (cy - y0) / by;
+  if (all_zero) {
+    out.model = CameraModel::kPinhole;
+    out.params = {fxb, fyb, cxb, cyb};
+  } else {
+    out.model = CameraModel::kOpenCV;
+    out.params = {fxb, fyb, cxb, cyb, k1, k2, p1, p2};
+  }
+  try {
+    out.Check();
+  } catch (const std::exception& e) {
+    return fail(e.what());
+  }
+  *camera = out;
+  return true;
+}
+
+sensor_msgs::CameraInfo CameraInfoFromCamera(const Camera& camera) {
+  sensor_msgs::CameraInfo info;
+  info.width = camera.width;
+  info.height = camera.height;
+  info.distortion_model = "plumb_bob";
+  const std::vector<double> d = camera.OpenCvDistortion();
+  info.D = {d.size() > 0 ? d[0] : 0.0, d.size() > 1 ? d[1] : 0.0, d.size() > 2 ? d[2] : 0.0,
+            d.size() > 3 ? d[3] : 0.0, 0.0};
+  const double fx = camera.FocalX(), fy = camera.FocalY();
+  const double cx = camera.PrincipalX(), cy = camera.PrincipalY();
+  info.K = {fx, 0, cx, 0, fy, cy, 0, 0, 1};
+  info.R = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  info.P = {fx, 0, cx, 0, 0, fy, cy, 0, 0, 0, 1, 0};
+  return info;
+}
+
+bool CheckImageEncoding(const std::string& encoding, std::string* error) {
+  namespace enc = sensor_msgs::image_encodings;
+  if (encoding == enc::TYPE_8UC1 || encoding == enc::TYPE_8UC3) return true;
+  bool known = false;
+  try {
+    known = (enc::isMono(encoding) || enc::isColor(encoding) || enc::isBayer(encoding)) &&
+            enc::bitDepth(encoding) == 8;
+  } catch (const std::exception&) {
+    known = false;  // bitDepth throws for encodings it does not know
+  }
+  if (known) return true;
+  if (error) {
+    *error = "unsupported image encoding '" + encoding +
+             "' (need 8-bit mono8, bgr8, rgb8, bgra8, rgba8 or bayer_*8)";
+  }
+  return false;
+}
+
+bool ImageToMat(const sensor_msgs::Image& image, const Camera& camera, cv::Mat* mat,
+                std::string* error) {
+  namespace enc = sensor_msgs::image_encodings;
+  if (!CheckImageEncoding(image.encoding, error)) return false;
+  auto fail = [&](const std::string& message) {
+    if (error) *error = message;
+    return false;
+  };
+  if (image.width == 0 || image.height == 0) return fail("empty image (0 pixels)");
+  if (static_cast<int>(image.width) != camera.width ||
+      static_cast<int>(image.height) != camera.height) {
+    return fail("image size " + Size(image.width, image.height) +
+                " does not match camera_info's " + Size(camera.width, camera.height));
+  }
+  int channels = 1;
+  if (image.encoding == enc::TYPE_8UC3) {
+    channels = 3;
+  } else if (image.encoding != enc::TYPE_8UC1) {
+    channels = enc::numChannels(image.encoding);
+  }
+  if (image.step < image.width * channels ||
+      image.data.size() < static_cast<size_t>(image.step) * image.height) {
+    return fail("image data too short: " + std::to_string(image.data.size()) + " bytes for " +
+                Size(image.width, image.height) + " with step " + std::to_string(image.step));
+  }
+  try {
+    cv_bridge::CvImageConstPtr cv;
+    if (image.encoding == enc::TYPE_8UC1 || image.encoding == enc::TYPE_8UC3) {
+      cv = cv_bridge::toCvCopy(image);  // generic types: take the bytes as they are
+    } else {
+      cv = cv_bridge::toCvCopy(image, enc::isMono(image.encoding) ? enc::MONO8 : enc::BGR8);
+    }
+    *mat = cv->image;
+  } catch (const std::exception& e) {
+    return fail(std::string("image conversion failed: ") + e.what());
+  }
+  return true;
+}
+
+sensor_msgs::Image MatToImage(const cv::Mat& mat, const std::string& frame_id) {
+  std_msgs::Header header;
+  header.frame_id = frame_id;
+  const std::string encoding =
+      mat.channels() == 1 ? sensor_msgs::image_encodings::MONO8 : sensor_msgs::image_encodings::BGR8;
+  sensor_msgs::Image out;
+  cv_bridge::CvImage(header, encoding, mat).toImageMsg(out);
+  return out;
+}
+
+air_hloc::LocalisationResult ToResultMsg(const LocaliseResult& result,
+                                         const std_msgs::Header& header, double delay_ms) {
+  air_hloc::LocalisationResult msg;
+  msg.header = header;
+  msg.success = result.success;
+  msg.message = result.message;
+  if (result.success) {
+    msg.pose = ToPoseWithCovariance(result);
+  } else {
+    msg.pose.pose.orientation.w = 1;  // a valid quaternion even when there is no pose
+  }
+  msg.score = result.score;
+  switch (result.difficulty) {
+    case Difficulty::kEasy:
+      msg.difficulty = air_hloc::LocalisationResult::DIFFICULTY_EASY;
+      break;
+    case Difficulty::kMedium:
+      msg.difficulty = air_hloc::LocalisationResult::DIFFICULTY_MEDIUM;
+      break;
+    case Difficulty::kHard:
+      msg.difficulty = air_hloc::LocalisationResult::DIFFICULTY_HARD;
+      break;
+  }
+  msg.k = std::max(result.k, 0);
+  msg.k_star = std::max(result.k_star, 0);
+  msg.pairs_matched = std::max(result.pairs_matched, 0);
+  msg.retrieved_ids.assign(result.retrieved.begin(), result.retrieved.end());
+  msg.retrieved_similarities.assign(result.retrieved_similarities.begin(),
+                                    result.retrieved_similarities.end());
+  msg.matches = std::max(result.num_matches, 0);
+  msg.correspondences = std::max(result.num_correspondences, 0);
+  msg.inliers = std::max(result.num_inliers, 0);
+  msg.t_features_ms = result.times.features_ms;
+  msg.t_retrieval_ms = result.times.retrieval_ms;
+  msg.t_matching_ms = result.times.matching_ms;
+  msg.t_pose_ms = result.times.pose_ms;
+  msg.delay_ms = delay_ms;
+  return msg;
+}
+
+}  // namespace air_hloc

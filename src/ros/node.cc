@@ -1,1 +1,502 @@
-// placeholder
+#include "air_hloc/ros/node.h"
+
+#include <algorithm>
+#include <exception>
+#include <numeric>
+#include <utility>
+
+#include <geometry_msgs/PoseWithCovarianceStamped.h>
+#include <image_transport/transport_hints.h>
+
+#include "air_hloc/LocalisationResult.h"
+#include "air_hloc/ros/msg_conversion.h"
+#include "air_hloc/util/timer.h"
+
+namespace air_hloc {
+namespace {
+
+constexpr double kRateWindowSec = 5.0;  // input rate averaged over this
+constexpr size_t kKStarWindow = 20;     // mean k* over the last attempts
+constexpr double kStaleSuccessSec = 10.0;
+
+std::string Seconds(double s) {
+  char buf[32];
+  snprintf(buf, sizeof(buf), "%.3f", s);
+  return buf;
+}
+
+}  // namespace
+
+LocaliserNode::LocaliserNode(ros::NodeHandle nh, ros::NodeHandle private_nh,
+                             const NodeOptions& options, std::shared_ptr<const Map> map)
+    : options_(options),
+      map_(std::move(map)),
+      nh_(nh),
+      private_nh_(private_nh),
+      tf_buffer_(ros::Duration(30.0)),
+      image_transport_(nh_),
+      diagnostics_(nh_, private_nh_) {
+  options_.Check();
+  if (!map_) throw std::invalid_argument("LocaliserNode: no map");
+  localiser_ = std::make_unique<Localiser>(*map_, options_.localiser);
+
+  tf_listener_ = std::make_unique<tf2_ros::TransformListener>(tf_buffer_, nh_);
+  tf_bridge_ = std::make_unique<TfBridge>(nh_, options_.TfOptions(), &tf_buffer_);
+
+  pose_pub_ = private_nh_.advertise<geometry_msgs::PoseWithCovarianceStamped>("pose", 10);
+  result_pub_ = private_nh_.advertise<air_hloc::LocalisationResult>("result", 10);
+
+  ros::NodeHandle service_nh(private_nh_);
+  service_nh.setCallbackQueue(&service_queue_);
+  relocalise_srv_ =
+      service_nh.advertiseService("relocalise", &LocaliserNode::RelocaliseService, this);
+  service_spinner_ = std::make_unique<ros::AsyncSpinner>(1, &service_queue_);
+  service_spinner_->start();
+
+  diagnostics_.setHardwareID("air_hloc");
+  diagnostics_.add("localisation", this, &LocaliserNode::Diagnose);
+  diagnostics_timer_ =
+      nh_.createTimer(ros::Duration(0.5), &LocaliserNode::OnDiagnosticsTimer, this);
+
+  worker_ = std::thread(&LocaliserNode::WorkerLoop, this);
+
+  // Queue size 1 on both: an old frame is worth nothing to a live localiser. The transport
+  // (raw, compressed, ...) is chosen by ~image_transport.
+  camera_info_sub_ = nh_.subscribe("camera_info", 1, &LocaliserNode::CameraInfoCallback, this);
+  image_sub_ = image_transport_.subscribe(
+      "image", 1, &LocaliserNode::ImageCallback, this,
+      image_transport::TransportHints("raw", ros::TransportHints().tcpNoDelay(), private_nh_));
+}
+
+LocaliserNode::~LocaliserNode() {
+  image_sub_.shutdown();
+  camera_info_sub_.shutdown();
+  diagnostics_timer_.stop();
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  frame_cv_.notify_all();
+  if (worker_.joinable()) worker_.join();
+  service_spinner_->stop();
+  relocalise_srv_.shutdown();
+}
+
+void LocaliserNode::CameraInfoCallback(const sensor_msgs::CameraInfoConstPtr& info) {
+  Camera camera;
+  std::string error;
+  const bool ok = CameraFromCameraInfo(*info, &camera, &error);
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    have_camera_ = ok;
+    if (ok) {
+      camera_ = camera;
+      camera_error_.clear();
+    } else {
+      camera_error_ = error;
+    }
+  }
+  if (!ok) ROS_WARN_THROTTLE(5.0, "rejecting camera_info: %s", error.c_str());
+}
+
+void LocaliserNode::ImageCallback(const sensor_msgs::ImageConstPtr& image) {
+  // Cheap checks only: this must never block the subscriber.
+  const ros::Time stamp = image->header.stamp;
+  const ros::Time now = ros::Time::now();
+  std::string rejection;
+  bool jumped = false;
+  bool have_camera = false;
+  bool encoding_ok = false;
+  ros::Time jumped_from;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++stats_.received;
+    if (!last_stamp_.isZero() && stamp < last_stamp_) {
+      jumped = true;
+      jumped_from = last_stamp_;
+    }
+    last_stamp_ = stamp;
+    if (!stats_.arrivals.empty() && now < stats_.arrivals.back()) stats_.arrivals.clear();
+    stats_.arrivals.push_back(now);
+    while (!stats_.arrivals.empty() &&
+           (now - stats_.arrivals.front()).toSec() > kRateWindowSec) {
+      stats_.arrivals.pop_front();
+    }
+    if (jumped) {
+      last_accepted_stamp_ = ros::Time();
+      pending_.reset();
+      stats_.last_success = ros::Time();
+    }
+    std::string error;
+    have_camera = have_camera_;
+    encoding_ok = CheckImageEncoding(image->encoding, &error);
+    if (!have_camera_) {
+      rejection = camera_error_.empty()
+                      ? "no camera_info received yet on " + camera_info_sub_.getTopic()
+                      : "no usable camera_info (" + camera_error_ + ")";
+    } else if (!encoding_ok) {
+      rejection = error;
+    } else if (static_cast<int>(image->width) != camera_.width ||
+               static_cast<int>(image->height) != camera_.height) {
+      rejection = "image size " + std::to_string(image->width) + "x" +
+                  std::to_string(image->height) + " does not match camera_info's " +
+                  std::to_string(camera_.width) + "x" + std::to_string(camera_.height);
+    }
+    if (!rejection.empty()) {
+      ++stats_.rejected;
+      stats_.last_input_error = rejection;
+    } else if (options_.max_rate > 0 && !last_accepted_stamp_.isZero() &&
+               (stamp - last_accepted_stamp_).toSec() < 0.999 / options_.max_rate) {
+      ++stats_.throttled;
+    } else {
+      last_accepted_stamp_ = stamp;
+      if (pending_) ++stats_.dropped;
+      auto frame = std::make_unique<Frame>();
+      frame->image = image;
+      frame->camera = camera_;
+      frame->sequence = ++frame_sequence_;
+      latest_ = std::make_shared<const Frame>(*frame);
+      pending_ = std::move(frame);
+    }
+  }
+  if (jumped) ResetForTimeJump(jumped_from, stamp);
+  if (!rejection.empty()) {
+    // One call site per cause, so that each cause is logged at once (then at most every
+    // few seconds) and one does not hide another.
+    if (!have_camera) {
+      ROS_WARN_THROTTLE(5.0, "dropping image: %s", rejection.c_str());
+    } else if (!encoding_ok) {
+      ROS_WARN_THROTTLE(5.0, "dropping image: %s", rejection.c_str());
+    } else {
+      ROS_WARN_THROTTLE(5.0, "dropping image: %s", rejection.c_str());
+    }
+    return;
+  }
+  frame_cv_.notify_all();
+}
+
+void LocaliserNode::ResetForTimeJump(const ros::Time& from, const ros::Time& to) {
+  // A looping bag or a restarted camera: the buffered tf and the correction belong to the
+  // old timeline.
+  tf_buffer_.clear();
+  tf_bridge_->Reset();
+  ROS_WARN("image stamps went backwards from %.3f to %.3f (looping bag?): cleared the tf "
+           "buffer and the map->odom correction",
+           from.toSec(), to.toSec());
+}
+
+void LocaliserNode::WorkerLoop() {
+  while (true) {
+    std::unique_ptr<Frame> frame;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      frame_cv_.wait(lock, [this] { return stop_ || pending_ != nullptr; });
+      if (stop_) return;
+      frame = std::move(pending_);
+    }
+    try {
+      Process(*frame);
+    } catch (const std::exception& e) {
+      // The core does not throw on data; this is a last line so that one frame cannot
+      // take the node down.
+      ROS_ERROR_THROTTLE(5.0, "localisation failed with an exception: %s", e.what());
+    }
+  }
+}
+
+bool LocaliserNode::VioHealthy(const std::string& camera_frame, const ros::Time& stamp) const {
+  if (!tf_bridge_->HasCorrection()) return false;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (stats_.last_success.isZero() ||
+        (stamp - stats_.last_success).toSec() > options_.skip_hard_max_age) {
+      return false;
+    }
+  }
+  Rigid3d odom_from_camera;
+  return tf_bridge_->LookupOdomFromCamera(camera_frame, stamp, &odom_from_camera, nullptr);
+}
+
+LocaliserNode::Attempt LocaliserNode::Run(const cv::Mat& image, const Camera& camera,
+                                          const std::string& camera_frame,
+                                          const ros::Time& stamp, int k, bool allow_skip) const {
+  Attempt attempt;
+  Timer total;
+  const Localiser* localiser = localiser_.get();
+  std::unique_ptr<Localiser> override_k;
+  if (k > 0 && k != options_.localiser.air.k) {
+    LocaliserOptions options = options_.localiser;
+    options.air.k = k;
+    override_k = std::make_unique<Localiser>(*map_, options);  // shares the map
+    localiser = override_k.get();
+  }
+  LocaliseResult& r = attempt.result;
+  if (!(allow_skip && options_.skip_hard_queries)) {
+    attempt.ran = localiser->Localise(image, camera, &r);
+    attempt.runtime_ms = total.ElapsedMs();
+    return attempt;
+  }
+
+  // The same stages as Localiser::Localise, with a stop after retrieval for hard queries.
+  Timer stage;
+  LocalFeatures query;
+  Eigen::VectorXf global;
+  if (!localiser->ExtractQuery(image, &query, &global, &r.message)) {
+    attempt.runtime_ms = total.ElapsedMs();
+    return attempt;
+  }
+  attempt.ran = true;
+  r.times.features_ms = stage.ElapsedMs();
+  stage.Restart();
+  const std::vector<RetrievalHit> hits = localiser->Retrieve(global);
+  const AirDecision decision = localiser->Decide(hits);
+  r.score = decision.score;
+  r.difficulty = decision.difficulty;
+  r.k = decision.k;
+  r.k_star = decision.k_star;
+  for (int i = 0; i < decision.k && i < static_cast<int>(hits.size()); ++i) {
+    r.retrieved.push_back(hits[i].image_idx);
+    r.retrieved_similarities.push_back(hits[i].similarity);
+  }
+  r.times.retrieval_ms = stage.ElapsedMs();
+  if (decision.difficulty == Difficulty::kHard && VioHealthy(camera_frame, stamp)) {
+    attempt.skipped = true;
+    r.message = "hard query skipped while the VIO is healthy (skip_hard_queries)";
+    attempt.runtime_ms = total.ElapsedMs();
+    return attempt;
+  }
+  if (query.size() < options_.localiser.min_inliers) {
+    r.message = "too few query keypoints (" + std::to_string(query.size()) + ")";
+    attempt.runtime_ms = total.ElapsedMs();
+    return attempt;
+  }
+  stage.Restart();
+  const std::vector<int> to_match(r.retrieved.begin(),
+                                  r.retrieved.begin() + std::min<int>(r.k_star, r.retrieved.size()));
+  std::vector<PairMatches> pairs;
+  localiser->MatchPairs(query, to_match, &pairs);
+  r.pairs_matched = static_cast<int>(pairs.size());
+  r.times.matching_ms = stage.ElapsedMs();
+  stage.Restart();
+  localiser->EstimatePose(query, camera, pairs, &r);
+  r.times.pose_ms = stage.ElapsedMs();
+  attempt.runtime_ms = total.ElapsedMs();
+  return attempt;
+}
+
+bool LocaliserNode::Publish(const Attempt& attempt, const std_msgs::Header& image_header,
+                            bool apply_correction, std::string* tf_error) {
+  const LocaliseResult& r = attempt.result;
+  std_msgs::Header header;
+  header.stamp = image_header.stamp;
+  header.frame_id = options_.map_frame;
+  if (r.success) {
+    geometry_msgs::PoseWithCovarianceStamped pose;
+    pose.header = header;
+    pose.pose = ToPoseWithCovariance(r);
+    pose_pub_.publish(pose);
+  }
+  const double delay_ms =
+      image_header.stamp.isZero() ? 0.0 : (ros::Time::now() - image_header.stamp).toSec() * 1e3;
+  bool corrected = false;
+  if (r.success && apply_correction) {
+    corrected = tf_bridge_->Correct(r.cam_from_world.Inverse(), image_header.frame_id,
+                                    image_header.stamp, nullptr, tf_error);
+  }
+  air_hloc::LocalisationResult msg = ToResultMsg(r, header, delay_ms);
+  msg.child_frame_id = image_header.frame_id;
+  msg.corrected = corrected;
+  result_pub_.publish(msg);
+  return corrected;
+}
+
+void LocaliserNode::Process(const Frame& frame) {
+  const std_msgs::Header& header = frame.image->header;
+  cv::Mat image;
+  Attempt attempt;
+  if (!ImageToMat(*frame.image, frame.camera, &image, &attempt.result.message)) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++stats_.rejected;
+    stats_.last_input_error = attempt.result.message;
+  } else {
+    attempt = Run(image, frame.camera, header.frame_id, header.stamp, 0, true);
+  }
+  if (!attempt.ran) {
+    ROS_WARN_THROTTLE(5.0, "cannot localise the image at t=%.3f: %s", header.stamp.toSec(),
+                      attempt.result.message.c_str());
+  }
+  std::string tf_error;
+  const bool apply = options_.publish_tf && attempt.result.success;
+  const bool corrected = Publish(attempt, header, apply, &tf_error);
+  if (apply && !corrected) {
+    ROS_WARN_THROTTLE(5.0, "localised, but no map->odom correction (pose still published): %s",
+                      tf_error.c_str());
+  }
+  if (attempt.result.success) {
+    ROS_DEBUG("localised t=%.3f: %d inliers, k*=%d, %.0f ms", header.stamp.toSec(),
+              attempt.result.num_inliers, attempt.result.k_star, attempt.runtime_ms);
+  } else if (attempt.ran) {
+    ROS_DEBUG("not localised t=%.3f: %s", header.stamp.toSec(), attempt.result.message.c_str());
+  }
+
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!attempt.ran) return;
+  ++stats_.processed;
+  stats_.last_runtime_ms = attempt.runtime_ms;
+  stats_.last_delay_ms =
+      header.stamp.isZero() ? 0.0 : (ros::Time::now() - header.stamp).toSec() * 1e3;
+  if (attempt.skipped) {
+    ++stats_.skipped;
+    return;
+  }
+  stats_.recent_k_star.push_back(attempt.result.k_star);
+  if (stats_.recent_k_star.size() > kKStarWindow) stats_.recent_k_star.pop_front();
+  stats_.last_inliers = attempt.result.num_inliers;
+  if (attempt.result.success) {
+    ++stats_.localised;
+    stats_.last_success = header.stamp;
+    if (apply) stats_.last_tf_error = corrected ? "" : tf_error;
+  }
+}
+
+bool LocaliserNode::RelocaliseService(air_hloc::Relocalise::Request& request,
+                                      air_hloc::Relocalise::Response& response) {
+  Timer timer;
+  response.success = false;
+  response.pose.header.frame_id = options_.map_frame;
+  response.pose.pose.pose.orientation.w = 1;
+  auto finish = [&](const std::string& message) {
+    response.message = message;
+    response.runtime_ms = timer.ElapsedMs();
+    return true;  // the call itself worked; success says whether it localised
+  };
+
+  std_msgs::Header image_header;
+  cv::Mat image;
+  Camera camera;
+  std::string error;
+  if (request.image.data.empty()) {
+    // Use the next frame that passes the input checks.
+    std::shared_ptr<const Frame> frame;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      const uint64_t after = frame_sequence_;
+      const bool got = frame_cv_.wait_for(
+          lock, std::chrono::duration<double>(options_.relocalise_timeout),
+          [&] { return stop_ || frame_sequence_ > after; });
+      if (!got || stop_) {
+        return finish("no usable image on " + image_sub_.getTopic() + " within " +
+                      Seconds(options_.relocalise_timeout) +
+                      " s (send one in the request, or check the topic and camera_info)");
+      }
+      frame = latest_;
+    }
+    image_header = frame->image->header;
+    camera = frame->camera;
+    if (!ImageToMat(*frame->image, camera, &image, &error)) return finish("bad image: " + error);
+  } else {
+    image_header = request.image.header;
+    if (request.camera_info.K[0] != 0) {
+      if (!CameraFromCameraInfo(request.camera_info, &camera, &error)) {
+        return finish("bad camera_info: " + error);
+      }
+    } else {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!have_camera_) {
+        return finish("no camera_info in the request and none received on " +
+                      camera_info_sub_.getTopic());
+      }
+      camera = camera_;
+    }
+    if (!ImageToMat(request.image, camera, &image, &error)) return finish("bad image: " + error);
+  }
+
+  Attempt attempt;
+  try {
+    attempt = Run(image, camera, image_header.frame_id, image_header.stamp,
+                  static_cast<int>(request.k), false);
+  } catch (const std::exception& e) {
+    return finish(std::string("localisation failed: ") + e.what());
+  }
+  const LocaliseResult& r = attempt.result;
+  response.score = r.score;
+  response.k_star = std::max(r.k_star, 0);
+  response.inliers = std::max(r.num_inliers, 0);
+  response.difficulty = static_cast<uint8_t>(
+      r.difficulty == Difficulty::kEasy     ? air_hloc::LocalisationResult::DIFFICULTY_EASY
+      : r.difficulty == Difficulty::kMedium ? air_hloc::LocalisationResult::DIFFICULTY_MEDIUM
+                                            : air_hloc::LocalisationResult::DIFFICULTY_HARD);
+  if (!attempt.ran) return finish("bad input: " + r.message);
+  if (!r.success) return finish("not localised (out of the map?): " + r.message);
+
+  response.success = true;
+  response.pose.header.stamp = image_header.stamp;
+  response.pose.pose = ToPoseWithCovariance(r);
+  std::string message = "localised with " + std::to_string(r.num_inliers) + " inliers";
+  if (request.apply_correction) {
+    std::string tf_error;
+    if (Publish(attempt, image_header, true, &tf_error)) {
+      message += "; map->odom correction applied";
+    } else {
+      message += "; no map->odom correction: " + tf_error;
+    }
+  }
+  return finish(message);
+}
+
+void LocaliserNode::OnDiagnosticsTimer(const ros::TimerEvent&) { diagnostics_.update(); }
+
+void LocaliserNode::Diagnose(diagnostic_updater::DiagnosticStatusWrapper& status) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const ros::Time now = ros::Time::now();
+  const bool receiving = !stats_.arrivals.empty() &&
+                         (now - stats_.arrivals.back()).toSec() <= kRateWindowSec;
+  double rate = 0;
+  if (receiving && stats_.arrivals.size() >= 2) {
+    const double span = (stats_.arrivals.back() - stats_.arrivals.front()).toSec();
+    if (span > 0) rate = (stats_.arrivals.size() - 1) / span;
+  }
+  const double mean_k_star =
+      stats_.recent_k_star.empty()
+          ? 0.0
+          : std::accumulate(stats_.recent_k_star.begin(), stats_.recent_k_star.end(), 0.0) /
+                stats_.recent_k_star.size();
+  const double since_success =
+      stats_.last_success.isZero() ? -1.0 : (now - stats_.last_success).toSec();
+
+  status.add("input rate (Hz)", rate);
+  status.add("images received", stats_.received);
+  status.add("images rejected", stats_.rejected);
+  status.add("images dropped (busy)", stats_.dropped);
+  status.add("images throttled (max_rate)", stats_.throttled);
+  status.add("images processed", stats_.processed);
+  status.add("images localised", stats_.localised);
+  status.add("hard queries skipped", stats_.skipped);
+  status.add("computation delay (ms)", stats_.last_delay_ms);
+  status.add("runtime (ms)", stats_.last_runtime_ms);
+  status.add("time since last success (s)",
+             since_success < 0 ? std::string("never") : Seconds(since_success));
+  status.add("inliers", stats_.last_inliers);
+  status.add("mean k*", mean_k_star);
+  status.add("tf", stats_.last_tf_error.empty() ? std::string("ok") : stats_.last_tf_error);
+  status.add("last input error", stats_.last_input_error);
+
+  if (!have_camera_) {
+    status.summary(diagnostic_msgs::DiagnosticStatus::WARN,
+                   camera_error_.empty() ? "no camera_info yet" : "bad camera_info: " + camera_error_);
+  } else if (!receiving) {
+    status.summary(diagnostic_msgs::DiagnosticStatus::WARN,
+                   stats_.received == 0 ? "no images yet" : "no images lately");
+  } else if (!stats_.last_tf_error.empty()) {
+    status.summary(diagnostic_msgs::DiagnosticStatus::WARN,
+                   "localised, but no map->odom correction: " + stats_.last_tf_error);
+  } else if (since_success < 0 || since_success > kStaleSuccessSec) {
+    status.summary(diagnostic_msgs::DiagnosticStatus::WARN,
+                   since_success < 0 ? "not localised yet"
+                                     : "not localised for " + Seconds(since_success) + " s");
+  } else {
+    status.summary(diagnostic_msgs::DiagnosticStatus::OK, "localising");
+  }
+}
+
+}  // namespace air_hloc

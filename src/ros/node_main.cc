@@ -1,1 +1,56 @@
-// placeholder
+// air_hloc_node: loads the options and the map, then hands over to LocaliserNode. Any
+// start-up problem ends the node with one ROS_FATAL line and exit code 1.
+#include <exception>
+#include <memory>
+#include <string>
+
+#include <ros/ros.h>
+
+#include "air_hloc/map/map_file.h"
+#include "air_hloc/ros/node.h"
+#include "air_hloc/ros/node_options.h"
+#include "air_hloc/util/timer.h"
+
+int main(int argc, char** argv) {
+  ros::init(argc, argv, "air_hloc");
+  ros::NodeHandle nh;
+  ros::NodeHandle private_nh("~");
+
+  air_hloc::NodeOptions options;
+  std::string error;
+  if (!air_hloc::LoadNodeOptions(private_nh, &options, &error)) {
+    ROS_FATAL("air_hloc: %s", error.c_str());
+    return 1;
+  }
+
+  auto map = std::make_shared<air_hloc::Map>();
+  air_hloc::Timer timer;
+  try {
+    if (!air_hloc::ReadMap(options.map_path, map.get(), &error) || !map->Validate(&error)) {
+      ROS_FATAL("air_hloc: cannot load the map: %s", error.c_str());
+      return 1;
+    }
+  } catch (const std::exception& e) {  // e.g. std::bad_alloc on a huge corrupt size field
+    ROS_FATAL("air_hloc: cannot load the map %s: %s", options.map_path.c_str(), e.what());
+    return 1;
+  }
+  const double load_s = timer.ElapsedMs() / 1e3;
+
+  std::unique_ptr<air_hloc::LocaliserNode> node;
+  try {
+    node = std::make_unique<air_hloc::LocaliserNode>(nh, private_nh, options, map);
+  } catch (const std::exception& e) {
+    ROS_FATAL("air_hloc: cannot start: %s", e.what());
+    return 1;
+  }
+  ROS_INFO("air_hloc: map %s (%d images, %zu points) loaded in %.1f s; localising images "
+           "from %s",
+           options.map_path.c_str(), map->NumImages(), map->points3d.size(), load_s,
+           nh.resolveName("image").c_str());
+
+  // Several threads: image callbacks must keep flowing while timers run.
+  ros::AsyncSpinner spinner(2);
+  spinner.start();
+  ros::waitForShutdown();
+  return 0;
+}

@@ -1,1 +1,278 @@
-// placeholder
+#include "air_hloc/ros/node_options.h"
+
+#include <cmath>
+#include <functional>
+#include <map>
+#include <stdexcept>
+
+#include <ros/console.h>
+
+namespace air_hloc {
+namespace {
+
+std::string TypeName(XmlRpc::XmlRpcValue::Type type) {
+  switch (type) {
+    case XmlRpc::XmlRpcValue::TypeBoolean:
+      return "a bool";
+    case XmlRpc::XmlRpcValue::TypeInt:
+      return "an int";
+    case XmlRpc::XmlRpcValue::TypeDouble:
+      return "a double";
+    case XmlRpc::XmlRpcValue::TypeString:
+      return "a string";
+    case XmlRpc::XmlRpcValue::TypeArray:
+      return "a list";
+    case XmlRpc::XmlRpcValue::TypeStruct:
+      return "a dictionary";
+    default:
+      return "of another type";
+  }
+}
+
+// One parameter: how to read it from an XmlRpc value into the options.
+using Reader = std::function<bool(const XmlRpc::XmlRpcValue&, NodeOptions*, std::string*)>;
+
+Reader Bool(bool NodeOptions::*field) {
+  return [field](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
+    if (v.getType() != XmlRpc::XmlRpcValue::TypeBoolean) {
+      *e = "must be a bool (true/false), got " + TypeName(v.getType());
+      return false;
+    }
+    o->*field = static_cast<bool>(const_cast<XmlRpc::XmlRpcValue&>(v));
+    return true;
+  };
+}
+
+bool ToDouble(const XmlRpc::XmlRpcValue& v, double* out, std::string* e) {
+  auto& m = const_cast<XmlRpc::XmlRpcValue&>(v);
+  if (v.getType() == XmlRpc::XmlRpcValue::TypeDouble) {
+    *out = static_cast<double>(m);
+  } else if (v.getType() == XmlRpc::XmlRpcValue::TypeInt) {
+    *out = static_cast<int>(m);
+  } else {
+    *e = "must be a number, got " + TypeName(v.getType());
+    return false;
+  }
+  if (!std::isfinite(*out)) {
+    *e = "must be finite";
+    return false;
+  }
+  return true;
+}
+
+bool ToInt(const XmlRpc::XmlRpcValue& v, int* out, std::string* e) {
+  auto& m = const_cast<XmlRpc::XmlRpcValue&>(v);
+  if (v.getType() == XmlRpc::XmlRpcValue::TypeInt) {
+    *out = static_cast<int>(m);
+    return true;
+  }
+  if (v.getType() == XmlRpc::XmlRpcValue::TypeDouble) {
+    const double d = static_cast<double>(m);
+    if (std::floor(d) == d && std::abs(d) < 2e9) {
+      *out = static_cast<int>(d);
+      return true;
+    }
+  }
+  *e = "must be an integer, got " + TypeName(v.getType());
+  return false;
+}
+
+bool ToString(const XmlRpc::XmlRpcValue& v, std::string* out, std::string* e) {
+  if (v.getType() != XmlRpc::XmlRpcValue::TypeString) {
+    *e = "must be a string, got " + TypeName(v.getType());
+    return false;
+  }
+  *out = static_cast<std::string>(const_cast<XmlRpc::XmlRpcValue&>(v));
+  return true;
+}
+
+template <typename Get>
+Reader Double(Get get) {
+  return [get](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
+    return ToDouble(v, &get(o), e);
+  };
+}
+template <typename Get>
+Reader Int(Get get) {
+  return [get](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
+    return ToInt(v, &get(o), e);
+  };
+}
+template <typename Get>
+Reader BoolRef(Get get) {
+  return [get](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
+    if (v.getType() != XmlRpc::XmlRpcValue::TypeBoolean) {
+      *e = "must be a bool (true/false), got " + TypeName(v.getType());
+      return false;
+    }
+    get(o) = static_cast<bool>(const_cast<XmlRpc::XmlRpcValue&>(v));
+    return true;
+  };
+}
+Reader String(std::string NodeOptions::*field) {
+  return [field](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
+    return ToString(v, &(o->*field), e);
+  };
+}
+
+#define AIR_HLOC_FIELD(expr) [](NodeOptions* o) -> auto& { return o->expr; }
+
+// In reading order: preset before the thresholds it sets, so explicit values win.
+const std::vector<std::pair<std::string, Reader>>& Readers() {
+  static const std::vector<std::pair<std::string, Reader>> readers = {
+      {"map_path", String(&NodeOptions::map_path)},
+      {"map_frame", String(&NodeOptions::map_frame)},
+      {"odom_frame", String(&NodeOptions::odom_frame)},
+      {"publish_tf", Bool(&NodeOptions::publish_tf)},
+      {"transform_tolerance", Double(AIR_HLOC_FIELD(transform_tolerance))},
+      {"tf_timeout", Double(AIR_HLOC_FIELD(tf_timeout))},
+      {"tf_republish_rate", Double(AIR_HLOC_FIELD(tf_republish_rate))},
+      {"max_rate", Double(AIR_HLOC_FIELD(max_rate))},
+      {"skip_hard_queries", Bool(&NodeOptions::skip_hard_queries)},
+      {"skip_hard_max_age", Double(AIR_HLOC_FIELD(skip_hard_max_age))},
+      {"relocalise_timeout", Double(AIR_HLOC_FIELD(relocalise_timeout))},
+      {"preset",
+       [](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
+         if (!ToString(v, &o->preset, e)) return false;
+         if (!o->preset.empty() && !ApplyAirPreset(o->preset, &o->localiser.air)) {
+           *e = "unknown preset '" + o->preset + "' (netvlad, netvlad_aachen, eigenplaces)";
+           return false;
+         }
+         return true;
+       }},
+      {"mode",
+       [](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
+         std::string name;
+         if (!ToString(v, &name, e)) return false;
+         if (!RetrievalModeFromName(name, &o->localiser.air.mode)) {
+           *e = "unknown mode '" + name + "' (air or fixed)";
+           return false;
+         }
+         return true;
+       }},
+      {"k", Int(AIR_HLOC_FIELD(localiser.air.k))},
+      {"gamma_low", Double(AIR_HLOC_FIELD(localiser.air.gamma_low))},
+      {"gamma_high", Double(AIR_HLOC_FIELD(localiser.air.gamma_high))},
+      {"alpha", Double(AIR_HLOC_FIELD(localiser.air.alpha))},
+      {"beta", Double(AIR_HLOC_FIELD(localiser.air.beta))},
+      {"n", Int(AIR_HLOC_FIELD(localiser.air.n))},
+      {"use_calibrated_thresholds", BoolRef(AIR_HLOC_FIELD(localiser.use_calibrated_thresholds))},
+      {"ratio", Double(AIR_HLOC_FIELD(localiser.matcher.ratio))},
+      {"mutual", BoolRef(AIR_HLOC_FIELD(localiser.matcher.mutual))},
+      {"max_distance", Double(AIR_HLOC_FIELD(localiser.matcher.max_distance))},
+      {"ransac_max_error", Double(AIR_HLOC_FIELD(localiser.ransac.max_error))},
+      {"ransac_confidence", Double(AIR_HLOC_FIELD(localiser.ransac.confidence))},
+      {"ransac_min_iterations", Int(AIR_HLOC_FIELD(localiser.ransac.min_iterations))},
+      {"ransac_max_iterations", Int(AIR_HLOC_FIELD(localiser.ransac.max_iterations))},
+      {"refine_loss_scale", Double(AIR_HLOC_FIELD(localiser.refine.loss_scale))},
+      {"refine_max_iterations", Int(AIR_HLOC_FIELD(localiser.refine.max_num_iterations))},
+      {"compute_covariance", BoolRef(AIR_HLOC_FIELD(localiser.refine.compute_covariance))},
+      {"early_exit", BoolRef(AIR_HLOC_FIELD(localiser.early_exit.enabled))},
+      {"early_exit_min_inliers", Int(AIR_HLOC_FIELD(localiser.early_exit.min_inliers))},
+      {"early_exit_min_next_inlier_ratio",
+       Double(AIR_HLOC_FIELD(localiser.early_exit.min_next_inlier_ratio))},
+      {"min_inliers", Int(AIR_HLOC_FIELD(localiser.min_inliers))},
+      {"num_threads", Int(AIR_HLOC_FIELD(localiser.num_threads))},
+  };
+  return readers;
+}
+
+#undef AIR_HLOC_FIELD
+
+// Keys that belong to others in the node's private namespace (image_transport's choice of
+// transport, diagnostic_updater's period): not typos.
+bool IsForeignKey(const std::string& key) {
+  return key == "image_transport" || key == "diagnostic_period" || key == "use_sim_time";
+}
+
+void Require(bool ok, const std::string& message) {
+  if (!ok) throw std::invalid_argument(message);
+}
+
+}  // namespace
+
+std::vector<std::string> NodeParameterNames() {
+  std::vector<std::string> names;
+  for (const auto& r : Readers()) names.push_back(r.first);
+  return names;
+}
+
+void NodeOptions::Check() const {
+  Require(!map_path.empty(), "parameter ~map_path is required (a map from air_hloc_build_map)");
+  Require(!map_frame.empty(), "parameter ~map_frame must not be empty");
+  Require(!odom_frame.empty(), "parameter ~odom_frame must not be empty");
+  Require(map_frame != odom_frame, "parameters ~map_frame and ~odom_frame must differ (both '" +
+                                       map_frame + "')");
+  Require(transform_tolerance >= 0, "parameter ~transform_tolerance must be >= 0 s");
+  Require(tf_timeout >= 0 && tf_timeout <= 10, "parameter ~tf_timeout must be in [0, 10] s");
+  Require(tf_republish_rate >= 0 && tf_republish_rate <= 1000,
+          "parameter ~tf_republish_rate must be in [0, 1000] Hz");
+  Require(max_rate >= 0, "parameter ~max_rate must be >= 0 Hz (0: no limit)");
+  Require(skip_hard_max_age > 0, "parameter ~skip_hard_max_age must be > 0 s");
+  Require(relocalise_timeout > 0, "parameter ~relocalise_timeout must be > 0 s");
+  try {
+    localiser.Check();
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("bad localiser parameter: ") + e.what());
+  }
+}
+
+TfBridgeOptions NodeOptions::TfOptions() const {
+  TfBridgeOptions tf;
+  tf.map_frame = map_frame;
+  tf.odom_frame = odom_frame;
+  tf.publish_tf = publish_tf;
+  tf.transform_tolerance = transform_tolerance;
+  tf.tf_timeout = tf_timeout;
+  tf.republish_rate = tf_republish_rate;
+  return tf;
+}
+
+bool NodeOptionsFromXmlRpc(const XmlRpc::XmlRpcValue& params, NodeOptions* options,
+                           std::vector<std::string>* unknown, std::string* error) {
+  if (params.getType() == XmlRpc::XmlRpcValue::TypeInvalid) return true;  // nothing set
+  if (params.getType() != XmlRpc::XmlRpcValue::TypeStruct) {
+    if (error) *error = "the node's parameters are not a dictionary";
+    return false;
+  }
+  std::map<std::string, bool> known;
+  for (const auto& r : Readers()) known[r.first] = true;
+  if (unknown) {
+    for (auto it = params.begin(); it != params.end(); ++it) {
+      if (!known.count(it->first) && !IsForeignKey(it->first)) unknown->push_back(it->first);
+    }
+  }
+  for (const auto& r : Readers()) {
+    if (!params.hasMember(r.first)) continue;
+    std::string message;
+    if (!r.second(params[r.first], options, &message)) {
+      if (error) *error = "parameter ~" + r.first + ": " + message;
+      return false;
+    }
+  }
+  return true;
+}
+
+bool LoadNodeOptions(const ros::NodeHandle& private_nh, NodeOptions* options,
+                     std::string* error) {
+  XmlRpc::XmlRpcValue params;
+  // The whole private namespace in one call; absent when no parameter is set.
+  private_nh.getParam(private_nh.getNamespace(), params);
+  std::vector<std::string> unknown;
+  if (!NodeOptionsFromXmlRpc(params, options, &unknown, error)) return false;
+  if (!unknown.empty()) {
+    std::string list;
+    for (const std::string& k : unknown) list += (list.empty() ? "" : ", ") + k;
+    ROS_WARN("ignoring unknown parameters in %s: %s (typo?)", private_nh.getNamespace().c_str(),
+             list.c_str());
+  }
+  try {
+    options->Check();
+  } catch (const std::invalid_argument& e) {
+    if (error) *error = e.what();
+    return false;
+  }
+  return true;
+}
+
+}  // namespace air_hloc

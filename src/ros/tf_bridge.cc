@@ -1,1 +1,116 @@
-// placeholder
+#include "air_hloc/ros/tf_bridge.h"
+
+#include <cstdio>
+
+#include <geometry_msgs/TransformStamped.h>
+#include <tf2/exceptions.h>
+
+#include "air_hloc/ros/msg_conversion.h"
+
+namespace air_hloc {
+
+Rigid3d MapFromOdom(const Rigid3d& map_from_camera, const Rigid3d& odom_from_camera) {
+  return map_from_camera * odom_from_camera.Inverse();
+}
+
+ros::Time NextCorrectionStamp(const ros::Time& now, const ros::Duration& tolerance,
+                              const ros::Time& previous) {
+  const ros::Time candidate = now + tolerance;
+  if (previous.isZero() || candidate > previous) return candidate;
+  // A clock that jumped back by more than a second is a restarted bag, not jitter: start
+  // again from the new time instead of stamping into the old future.
+  if ((previous - candidate).toSec() > 1.0) return candidate;
+  return previous + ros::Duration(0, 1000);
+}
+
+TfBridge::TfBridge(ros::NodeHandle nh, const TfBridgeOptions& options, tf2_ros::Buffer* buffer)
+    : options_(options), buffer_(buffer) {
+  if (options_.publish_tf && options_.republish_rate > 0) {
+    timer_ = nh.createTimer(ros::Duration(1.0 / options_.republish_rate), &TfBridge::OnTimer,
+                            this);
+  }
+}
+
+bool LookupRigid(const tf2_ros::Buffer& buffer, const std::string& target,
+                 const std::string& source, const ros::Time& stamp, const ros::Duration& timeout,
+                 Rigid3d* target_from_source, std::string* error) {
+  if (source.empty()) {
+    if (error) *error = "no source frame (empty frame_id), so " + target + "->? cannot be looked up";
+    return false;
+  }
+  // Polls against the wall clock instead of passing the timeout to tf2: tf2 measures it in
+  // ROS time, which stands still when a replayed bag is paused or has ended.
+  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(timeout.toSec());
+  while (true) {
+    try {
+      const geometry_msgs::TransformStamped t = buffer.lookupTransform(target, source, stamp);
+      *target_from_source = FromTransformMsg(t.transform);
+      return true;
+    } catch (const tf2::TransformException& e) {
+      if (ros::WallTime::now() >= deadline || !ros::ok()) {
+        if (error) {
+          char when[64];
+          snprintf(when, sizeof(when), "%.3f within %.3f s", stamp.toSec(), timeout.toSec());
+          *error = "no tf " + target + "->" + source + " at t=" + when + ": " + e.what();
+        }
+        return false;
+      }
+    }
+    ros::WallDuration(0.005).sleep();
+  }
+}
+
+bool TfBridge::LookupOdomFromCamera(const std::string& camera_frame, const ros::Time& stamp,
+                                    Rigid3d* odom_from_camera, std::string* error) const {
+  return LookupRigid(*buffer_, options_.odom_frame, camera_frame, stamp,
+                     ros::Duration(options_.tf_timeout), odom_from_camera, error);
+}
+
+bool TfBridge::Correct(const Rigid3d& map_from_camera, const std::string& camera_frame,
+                       const ros::Time& stamp, Rigid3d* map_from_odom, std::string* error) {
+  Rigid3d odom_from_camera;
+  if (!LookupOdomFromCamera(camera_frame, stamp, &odom_from_camera, error)) return false;
+  const Rigid3d correction = MapFromOdom(map_from_camera, odom_from_camera);
+  if (map_from_odom) *map_from_odom = correction;
+  SetCorrection(correction);
+  return true;
+}
+
+void TfBridge::SetCorrection(const Rigid3d& map_from_odom) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  map_from_odom_ = map_from_odom;
+  has_correction_ = true;
+  Broadcast();
+}
+
+void TfBridge::Reset() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  has_correction_ = false;
+  last_stamp_ = ros::Time();
+}
+
+bool TfBridge::HasCorrection() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return has_correction_;
+}
+
+void TfBridge::Broadcast() {
+  if (!options_.publish_tf || !has_correction_) return;
+  const ros::Time now = ros::Time::now();
+  if (now.isZero()) return;  // simulated time before the first /clock
+  geometry_msgs::TransformStamped t;
+  t.header.stamp =
+      NextCorrectionStamp(now, ros::Duration(options_.transform_tolerance), last_stamp_);
+  t.header.frame_id = options_.map_frame;
+  t.child_frame_id = options_.odom_frame;
+  t.transform = ToTransformMsg(map_from_odom_);
+  last_stamp_ = t.header.stamp;
+  broadcaster_.sendTransform(t);
+}
+
+void TfBridge::OnTimer(const ros::TimerEvent&) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Broadcast();
+}
+
+}  // namespace air_hloc

@@ -1,1 +1,87 @@
-// placeholder
+// air_hloc_build_map: posed mapping images (7-Scenes layout) -> one binary map file.
+#include <cstdio>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "air_hloc/dataset/seven_scenes.h"
+#include "air_hloc/map/builder.h"
+#include "air_hloc/map/map_file.h"
+#include "air_hloc/util/timer.h"
+
+int main(int argc, char** argv) {
+  using namespace air_hloc;
+  CLI::App app{"Build an AIR-HLoc map from posed mapping images (the TrainSplit sequences)."};
+  std::string dataset, out, precision = "float16";
+  MapBuilderOptions options;
+  bool no_depth = false, quiet = false;
+  app.add_option("--dataset", dataset, "dataset root in the 7-Scenes layout")->required();
+  app.add_option("--out", out, "map file to write")->required();
+  app.add_flag("--no-depth", no_depth, "triangulate 3D points instead of lifting depth");
+  app.add_option("--max-keypoints", options.sift.max_keypoints, "SIFT keypoint cap")
+      ->capture_default_str();
+  app.add_option("--max-image-size", options.sift.max_image_size, "longest image side")
+      ->capture_default_str();
+  app.add_option("--precision", precision, "descriptor storage: float32, float16, uint8")
+      ->capture_default_str();
+  app.add_option("--vlad-clusters", options.vlad.num_clusters, "VLAD codebook size")
+      ->capture_default_str();
+  app.add_option("--vlad-pca", options.vlad.pca_dim, "PCA-whitened VLAD dimension (0: none)")
+      ->capture_default_str();
+  app.add_option("--pairs-per-image", options.pairs_per_image, "covisible pairs per image")
+      ->capture_default_str();
+  app.add_option("--threads", options.num_threads, "worker threads (0: all cores)")
+      ->capture_default_str();
+  app.add_flag("--quiet", quiet, "no progress output");
+  CLI11_PARSE(app, argc, argv);
+
+  options.use_depth = !no_depth;
+  if (!DescriptorPrecisionFromName(precision, &options.sift.descriptor_precision)) {
+    std::cerr << "air_hloc_build_map: error: --precision '" << precision
+              << "' is not one of float32, float16, uint8\n";
+    return 2;
+  }
+  try {
+    options.Check();
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "air_hloc_build_map: error: " << e.what() << "\n";
+    return 2;
+  }
+  std::string error;
+  PosedImageSet images;
+  if (!ReadSevenScenes(dataset, Split::kTrain, &images, &error)) {
+    std::cerr << "air_hloc_build_map: error: " << error << "\n";
+    return 1;
+  }
+  Timer timer;
+  std::string last_stage;
+  auto progress = [&](int done, int total, const std::string& stage) {
+    if (quiet) return;
+    if (stage != last_stage && !last_stage.empty()) std::fprintf(stderr, "\n");
+    last_stage = stage;
+    std::fprintf(stderr, "\r[%7.1f s] %-9s %d/%d", timer.ElapsedMs() / 1000.0, stage.c_str(),
+                 done, total);
+    std::fflush(stderr);
+  };
+  Map map;
+  if (!BuildMap(options, images, &map, &error, progress)) {
+    std::cerr << "\nair_hloc_build_map: error: " << error << "\n";
+    return 1;
+  }
+  if (!quiet) std::fprintf(stderr, "\n");
+  const double build_s = timer.ElapsedMs() / 1000.0;
+  if (!WriteMap(out, map, &error)) {
+    std::cerr << "air_hloc_build_map: error: " << error << "\n";
+    return 1;
+  }
+  size_t observations = 0, keypoints = 0;
+  for (const MapImage& im : map.images) {
+    keypoints += im.features.size();
+    for (int64_t id : im.point3d_ids) observations += id != kNoPoint3D;
+  }
+  std::printf("map %s: %d images, %zu keypoints, %zu 3D points, %zu observations, "
+              "%s depth, built in %.1f s\n",
+              out.c_str(), map.NumImages(), keypoints, map.points3d.size(), observations,
+              options.use_depth ? "with" : "without", build_s);
+  return 0;
+}

@@ -1,1 +1,63 @@
-// placeholder
+// air_hloc_evaluate: accuracy of a results file against a dataset's ground truth.
+#include <cstdio>
+#include <iostream>
+#include <map>
+
+#include <CLI/CLI.hpp>
+
+#include "air_hloc/dataset/hloc_io.h"
+#include "air_hloc/dataset/seven_scenes.h"
+#include "air_hloc/eval/metrics.h"
+
+namespace {
+
+void PrintRow(const std::string& label, const air_hloc::EvaluationSummary& s) {
+  std::printf("%-8s %5d %5d %9.3f %9.3f %8.2f %8.2f", label.c_str(), s.num_queries,
+              s.num_queries - s.num_localised, s.mean_position_m, s.median_position_m,
+              s.mean_rotation_deg, s.median_rotation_deg);
+  for (double r : s.recalls) std::printf(" %8.1f%%", 100.0 * r);
+  std::printf("\n");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace air_hloc;
+  CLI::App app{"Evaluate localisation results: ATE/ARE (mean, median) and recalls."};
+  std::string results_path, dataset;
+  app.add_option("--results", results_path, "results: name qw qx qy qz tx ty tz")->required();
+  app.add_option("--dataset", dataset, "7-Scenes dataset with the TestSplit ground truth")
+      ->required();
+  CLI11_PARSE(app, argc, argv);
+
+  std::string error;
+  std::vector<PoseResult> results;
+  PosedImageSet gt;
+  std::vector<PoseError> errors;
+  if (!ReadResults(results_path, &results, &error) ||
+      !ReadSevenScenes(dataset, Split::kTest, &gt, &error) ||
+      !ComputePoseErrors(results, gt, &errors, &error)) {
+    std::cerr << "air_hloc_evaluate: error: " << error << "\n";
+    return 1;
+  }
+  const auto thresholds = DefaultRecallThresholds();
+  std::printf("%-8s %5s %5s %9s %9s %8s %8s", "subset", "n", "fail", "ATE_mean", "ATE_med",
+              "ARE_mean", "ARE_med");
+  for (const auto& t : thresholds) {
+    char buf[32];
+    std::snprintf(buf, sizeof(buf), "%gm,%gdeg", t.meters, t.degrees);
+    std::printf(" %9s", buf);
+  }
+  std::printf("\n");
+  PrintRow("all", Summarise(errors, thresholds));
+  // Per condition (day, blur, night) when the dataset says.
+  std::map<std::string, std::vector<PoseError>> by_condition;
+  for (size_t i = 0; i < gt.images.size(); ++i) {
+    if (!gt.images[i].condition.empty()) by_condition[gt.images[i].condition].push_back(errors[i]);
+  }
+  if (by_condition.size() > 1) {
+    for (const auto& [condition, subset] : by_condition)
+      PrintRow(condition, Summarise(subset, thresholds));
+  }
+  return 0;
+}

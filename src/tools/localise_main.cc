@@ -1,1 +1,192 @@
-// placeholder
+// air_hloc_localise: batch localisation of query images against a map.
+#include <cstdio>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "air_hloc/dataset/hloc_io.h"
+#include "air_hloc/dataset/seven_scenes.h"
+#include "air_hloc/eval/localise_log.h"
+#include "air_hloc/eval/metrics.h"
+#include "air_hloc/localiser.h"
+#include "air_hloc/map/map_file.h"
+#include "air_hloc/util/file_util.h"
+#include "air_hloc/util/timer.h"
+
+namespace {
+
+constexpr char kTool[] = "air_hloc_localise: error: ";
+
+struct Query {
+  std::string name;
+  std::string path;
+  air_hloc::Camera camera;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace air_hloc;
+  CLI::App app{"Localise query images against an AIR-HLoc map."};
+  std::string map_path, dataset, queries_path, images_root, out, log_path, mode = "air", preset;
+  LocaliserOptions options;
+  options.early_exit.enabled = true;
+  bool no_calibrated = false, no_early_exit = false, quiet = false;
+  app.add_option("--map", map_path, "map file from air_hloc_build_map")->required();
+  auto* ds = app.add_option("--dataset", dataset, "7-Scenes dataset: localise its TestSplit");
+  auto* ql = app.add_option("--queries", queries_path, "hloc query list: name MODEL w h params");
+  app.add_option("--images", images_root, "image root for --queries");
+  ds->excludes(ql);
+  app.add_option("--out", out, "results file (name qw qx qy qz tx ty tz)")->required();
+  app.add_option("--log", log_path, "per-query CSV log");
+  app.add_option("--mode", mode, "air or fixed")->capture_default_str();
+  app.add_option("--k", options.air.k, "images retrieved")->capture_default_str();
+  app.add_option("--preset", preset, "AIR thresholds: netvlad, netvlad_aachen, eigenplaces");
+  auto* gl = app.add_option("--gamma-low", options.air.gamma_low, "AIR hard/medium threshold");
+  auto* gh = app.add_option("--gamma-high", options.air.gamma_high, "AIR medium/easy threshold");
+  app.add_option("--alpha", options.air.alpha, "k fraction for easy queries")->capture_default_str();
+  app.add_option("--beta", options.air.beta, "k fraction for medium queries")->capture_default_str();
+  app.add_option("--n", options.air.n, "retrievals averaged for the score")->capture_default_str();
+  app.add_option("--min-inliers", options.min_inliers, "PnP inliers to count as localised")
+      ->capture_default_str();
+  app.add_option("--ratio", options.matcher.ratio, "Lowe ratio")->capture_default_str();
+  app.add_option("--ransac-threshold", options.ransac.max_error, "RANSAC threshold (px)")
+      ->capture_default_str();
+  app.add_option("--ransac-iterations", options.ransac.max_iterations, "RANSAC iteration cap")
+      ->capture_default_str();
+  app.add_option("--ambiguity-ratio", options.ambiguity_ratio,
+                 "reject a pose when a distinct second pose has this fraction of its inliers "
+                 "(0: off)")
+      ->capture_default_str();
+  app.add_flag("--no-calibrated", no_calibrated, "ignore the map's calibrated thresholds");
+  app.add_flag("--no-early-exit", no_early_exit, "match all k* images");
+  app.add_option("--threads", options.num_threads, "matching threads (0: all cores)")
+      ->capture_default_str();
+  app.add_flag("--quiet", quiet, "no per-query output");
+  CLI11_PARSE(app, argc, argv);
+
+  if (dataset.empty() && queries_path.empty()) {
+    std::cerr << kTool << "give --dataset DIR or --queries LIST --images ROOT\n";
+    return 2;
+  }
+  if (!queries_path.empty() && images_root.empty()) {
+    std::cerr << kTool << "--queries needs --images ROOT\n";
+    return 2;
+  }
+  if (!RetrievalModeFromName(mode, &options.air.mode)) {
+    std::cerr << kTool << "--mode '" << mode << "' is not air or fixed\n";
+    return 2;
+  }
+  if (!preset.empty()) {
+    const AirOptions keep = options.air;
+    if (!ApplyAirPreset(preset, &options.air)) {
+      std::cerr << kTool << "unknown --preset '" << preset << "'\n";
+      return 2;
+    }
+    options.air.mode = keep.mode;
+    options.air.k = keep.k;
+    options.air.alpha = keep.alpha;
+    options.air.beta = keep.beta;
+    options.air.n = keep.n;
+  }
+  // Explicit thresholds win over the map's calibrated ones.
+  options.use_calibrated_thresholds = !no_calibrated && preset.empty() && gl->count() == 0 &&
+                                      gh->count() == 0;
+  options.early_exit.enabled = !no_early_exit;
+
+  std::string error;
+  std::vector<Query> queries;
+  if (!dataset.empty()) {
+    PosedImageSet set;
+    if (!ReadSevenScenes(dataset, Split::kTest, &set, &error)) {
+      std::cerr << kTool << error << "\n";
+      return 1;
+    }
+    for (const PosedImage& im : set.images)
+      queries.push_back({im.name, im.image_path, set.cameras[im.camera_id]});
+  } else {
+    std::vector<QueryEntry> entries;
+    if (!ReadQueryList(queries_path, &entries, &error)) {
+      std::cerr << kTool << error << "\n";
+      return 1;
+    }
+    for (const QueryEntry& e : entries)
+      queries.push_back({e.name, JoinPath(images_root, e.name), e.camera});
+  }
+  for (const Query& q : queries) {
+    if (!FileExists(q.path)) {
+      std::cerr << kTool << "query image " << q.path << " does not exist\n";
+      return 1;
+    }
+  }
+
+  Map map;
+  Timer load_timer;
+  if (!ReadMap(map_path, &map, &error)) {
+    std::cerr << kTool << error << "\n";
+    return 1;
+  }
+  const double load_ms = load_timer.ElapsedMs();
+  std::unique_ptr<Localiser> localiser;
+  try {
+    localiser = std::make_unique<Localiser>(map, options);
+  } catch (const std::invalid_argument& e) {
+    std::cerr << kTool << e.what() << "\n";
+    return 2;
+  }
+  const AirOptions& air = localiser->effective_air();
+  if (!quiet) {
+    std::fprintf(stderr, "map: %d images, %zu points, loaded in %.0f ms; mode %s k=%d",
+                 map.NumImages(), map.points3d.size(), load_ms, mode.c_str(), air.k);
+    if (air.mode == RetrievalMode::kAir)
+      std::fprintf(stderr, " gamma=(%.3f, %.3f)%s early_exit=%s", air.gamma_low, air.gamma_high,
+                   options.use_calibrated_thresholds && map.calibrated.valid ? " (calibrated)" : "",
+                   options.early_exit.enabled ? "on" : "off");
+    std::fprintf(stderr, "\n");
+  }
+
+  std::vector<PoseResult> results;
+  std::vector<LocaliseLogRow> rows;
+  std::vector<double> ratios, t1, t2, t3, t4, pairs;
+  for (size_t i = 0; i < queries.size(); ++i) {
+    const Query& q = queries[i];
+    LocaliseLogRow row;
+    row.name = q.name;
+    const cv::Mat image = cv::imread(q.path, cv::IMREAD_COLOR);
+    if (image.empty()) {
+      row.result.message = "cannot read image " + q.path;
+      std::cerr << "air_hloc_localise: warning: " << row.result.message << "\n";
+    } else if (!localiser->Localise(image, q.camera, &row.result)) {
+      std::cerr << "air_hloc_localise: warning: " << q.name << ": " << row.result.message << "\n";
+    }
+    const LocaliseResult& r = row.result;
+    if (r.success) results.push_back({q.name, r.cam_from_world});
+    if (r.k > 0) ratios.push_back(static_cast<double>(r.k_star) / r.k);
+    pairs.push_back(r.pairs_matched);
+    t1.push_back(r.times.features_ms);
+    t2.push_back(r.times.retrieval_ms);
+    t3.push_back(r.times.matching_ms);
+    t4.push_back(r.times.pose_ms);
+    if (!quiet) {
+      std::fprintf(stderr, "[%zu/%zu] %s S=%.3f %s k*=%d pairs=%d inliers=%d %s %.0f ms\n", i + 1,
+                   queries.size(), q.name.c_str(), r.score, DifficultyName(r.difficulty).c_str(),
+                   r.k_star, r.pairs_matched, r.num_inliers,
+                   r.success ? "ok" : ("FAILED: " + r.message).c_str(), r.times.total_ms());
+    }
+    rows.push_back(std::move(row));
+  }
+  if (!WriteResults(out, results, &error) ||
+      (!log_path.empty() && !WriteLocaliseLog(log_path, rows, &error))) {
+    std::cerr << kTool << error << "\n";
+    return 1;
+  }
+  double mean_ratio = 0, mean_pairs = 0;
+  for (double r : ratios) mean_ratio += r / ratios.size();
+  for (double p : pairs) mean_pairs += p / pairs.size();
+  std::printf("localised %zu / %zu queries; retrieved ratio k*/k %.3f; pairs matched %.2f\n",
+              results.size(), queries.size(), mean_ratio, mean_pairs);
+  std::printf("median ms: features %.1f, retrieval %.1f, matching %.1f, pose %.1f\n", Median(t1),
+              Median(t2), Median(t3), Median(t4));
+  return 0;
+}

@@ -18,6 +18,8 @@ struct PosedImage {
   bool has_pose = false;
   Rigid3d cam_from_world;  // inverse of the file's world_from_camera
   std::string condition;   // from queries.txt when present (day, blur, night), else empty
+  // From queries.txt: metres to the nearest mapping camera; negative when unknown.
+  double distance_to_map_m = -1;
 };
 
 struct PosedImageSet {
@@ -28,8 +30,16 @@ struct PosedImageSet {
 
 enum class Split { kTrain, kTest };
 
+// Used when a dataset has no intrinsics.txt (the 7-Scenes calibration).
+Camera SevenScenesDefaultCamera();
+
 // Reads one split. Depth is attached where the depth file exists. Fails with a message
 // naming the file and line for missing or malformed files.
+// - intrinsics.txt ("w h fx fy cx cy", '#' comments) is optional: real 7-Scenes has none,
+//   so it defaults to SevenScenesDefaultCamera() (640x480, f = 585, centre (320, 240)).
+// - Frames are seq-XX/frame-*.color.{jpg,png}, sorted by name. A training frame without
+//   a pose file is an error; a test frame without one gets has_pose = false.
+// - queries.txt ("name condition distance", name without ".color.jpg") is optional.
 bool ReadSevenScenes(const std::string& root, Split split, PosedImageSet* set, std::string* error);
 
 // Parses "sequence5", "sequence05", "seq-05", "5"; false for anything else.

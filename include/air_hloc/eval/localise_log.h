@@ -10,13 +10,20 @@ namespace air_hloc {
 
 // The fixed leading columns; extra columns follow them.
 extern const char* const kLocaliseLogHeader;
+// The extra columns after kLocaliseLogHeader, with their leading comma.
+extern const char* const kLocaliseLogExtraColumns;
+
+// RFC 4180 quoting: wraps in double quotes, doubles inner quotes; newlines become spaces
+// so that every row stays on one line.
+std::string CsvQuote(const std::string& field);
 
 struct LocaliseLogRow {
   std::string name;
   LocaliseResult result;
 };
 
-// Written atomically.
+// Header kLocaliseLogHeader + kLocaliseLogExtraColumns, then one row per query: difficulty
+// as easy/medium/hard, success as 1/0, the message always quoted. Written atomically.
 bool WriteLocaliseLog(const std::string& path, const std::vector<LocaliseLogRow>& rows,
                       std::string* error);
 

@@ -28,7 +28,8 @@ std::vector<RecallThreshold> DefaultRecallThresholds();
 struct EvaluationSummary {
   int num_queries = 0;
   int num_localised = 0;
-  // Over localised queries only; unlocalised ones count as failures in the recalls.
+  // Over localised queries only (NaN when none is localised); unlocalised ones count as
+  // failures in the recalls.
   double mean_position_m = 0;
   double median_position_m = 0;
   double mean_rotation_deg = 0;
@@ -41,12 +42,15 @@ EvaluationSummary Summarise(const std::vector<PoseError>& errors,
                             const std::vector<RecallThreshold>& thresholds);
 
 // Errors of the results against the ground truth, one per ground-truth query (queries
-// missing from results are unlocalised). Fails if a result names an unknown query.
+// missing from results are unlocalised). Fails if a result names an unknown query, a query
+// twice, or a ground-truth image has no pose. A result may name a query with or without its
+// ".color.jpg" suffix.
 bool ComputePoseErrors(const std::vector<PoseResult>& results, const PosedImageSet& ground_truth,
                        std::vector<PoseError>* errors, std::string* error);
 
+// NaN for an empty input.
 double Median(std::vector<double> values);
-// p in [0, 100], linear interpolation.
+// p in [0, 100] (clamped), linear interpolation between order statistics; NaN when empty.
 double Percentile(std::vector<double> values, double p);
 
 }  // namespace air_hloc

@@ -30,4 +30,10 @@ struct MatcherOptions {
 void MatchDescriptors(const MatcherOptions& options, const DescriptorMatrix& query,
                       const DescriptorMatrix& db, std::vector<FeatureMatch>* matches);
 
+// OpenBLAS's thread count for the GEMM (process-wide setting). Callers that already match
+// pairs in parallel (the localiser, the map builder) should set 1: nested BLAS threads
+// oversubscribe the cores and were measured slower. num_threads <= 0: all cores.
+void SetMatcherBlasThreads(int num_threads);
+int MatcherBlasThreads();
+
 }  // namespace air_hloc

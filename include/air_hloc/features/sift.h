@@ -5,6 +5,15 @@
 
 namespace air_hloc {
 
+// How descriptors are stored in the map file (and rounded to at extraction, so that query
+// and map descriptors see the same quantisation). Matching always runs in float32.
+enum class DescriptorPrecision { kFloat32, kFloat16, kUint8 };
+bool DescriptorPrecisionFromName(const std::string& name, DescriptorPrecision* precision);
+std::string DescriptorPrecisionName(DescriptorPrecision precision);
+// Rounds descriptors in place to what the precision can store (float16: IEEE half;
+// uint8: RootSIFT values in [0, 1] at 1/255 steps, then re-normalised).
+void QuantizeDescriptors(DescriptorPrecision precision, DescriptorMatrix* descriptors);
+
 struct SiftOptions {
   // Keypoint cap, strongest first; hloc's and COLMAP's 2048 default for localisation.
   int max_keypoints = 2048;
@@ -22,6 +31,8 @@ struct SiftOptions {
   bool normalize_contrast = true;
   // RootSIFT (Arandjelovic & Zisserman): L1-normalise, square-root; result is unit L2.
   bool root_sift = true;
+  // Map storage precision: float16 halves the map with no measurable loss for RootSIFT.
+  DescriptorPrecision descriptor_precision = DescriptorPrecision::kFloat16;
 
   void Check() const;  // Throws std::invalid_argument.
 };

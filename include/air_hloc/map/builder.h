@@ -28,6 +28,9 @@ struct MapBuilderOptions {
   double merge_distance = 0.05;
   // Covisible pairs per image for matching (by pose proximity and viewing direction).
   int pairs_per_image = 8;
+  // Matches of a pair are kept within this Sampson distance (px) of the epipolar geometry
+  // given by the known poses.
+  double max_epipolar_error = 4.0;
   TriangulationOptions triangulation;
   int num_threads = 0;  // 0: hardware concurrency.
 

@@ -18,6 +18,8 @@ struct TriangulationOptions {
   int min_track_length = 2;
   // Refine each point with Ceres (Huber loss) on its kept observations.
   bool refine = true;
+  // Huber loss scale (px) of the refinement.
+  double refine_loss_scale = 1.0;
 
   void Check() const;
 };
@@ -35,7 +37,9 @@ struct TriangulationResult {
 };
 
 // DLT over all observations, then outlier removal by reprojection error, cheirality and
-// angle checks, then optional refinement. False if the track does not survive.
+// angle checks, then optional refinement. False if the track does not survive (or on bad
+// input: a null camera, an invalid camera, non-finite values). Observations whose pixel
+// cannot be undistorted are dropped as outliers. Throws std::invalid_argument on bad options.
 bool TriangulateTrack(const TriangulationOptions& options,
                       const std::vector<TrackObservation>& track, TriangulationResult* result);
 

@@ -53,7 +53,12 @@ inline int RequiredIterations(int num_inliers, int num_data, int sample_size, do
   const double p_good = std::pow(ratio, sample_size);
   if (p_good <= std::numeric_limits<double>::epsilon()) return std::numeric_limits<int>::max();
   if (p_good >= 1.0) return 0;
-  return static_cast<int>(std::ceil(std::log(1.0 - confidence) / std::log(1.0 - p_good)));
+  // log1p keeps precision for small p_good; the clamp avoids overflowing the int cast
+  // (undefined behaviour) when the inlier ratio is tiny.
+  const double required = std::ceil(std::log(1.0 - confidence) / std::log1p(-p_good));
+  if (!(required < static_cast<double>(std::numeric_limits<int>::max())))
+    return std::numeric_limits<int>::max();
+  return static_cast<int>(required);
 }
 }  // namespace internal
 
@@ -75,8 +80,10 @@ RansacStats LoRansac(const RansacOptions& options, const Estimator& estimator, M
   double best_score = std::numeric_limits<double>::infinity();
   int max_iterations = options.max_iterations;
 
-  // MSAC: truncated quadratic score, robust to the threshold choice.
-  auto score_model = [&](const Model& m, std::vector<int>* inl) {
+  // MSAC: truncated quadratic score, robust to the threshold choice. Scoring stops early
+  // (returning infinity) once the partial score reaches `bound`: such a model cannot win.
+  auto score_model = [&](const Model& m, std::vector<int>* inl,
+                         double bound = std::numeric_limits<double>::infinity()) {
     double score = 0;
     inl->clear();
     for (int i = 0; i < n; ++i) {
@@ -87,6 +94,7 @@ RansacStats LoRansac(const RansacOptions& options, const Estimator& estimator, M
       } else {
         score += thr2;
       }
+      if (score >= bound) return std::numeric_limits<double>::infinity();
     }
     return score;
   };
@@ -94,7 +102,6 @@ RansacStats LoRansac(const RansacOptions& options, const Estimator& estimator, M
   std::uniform_int_distribution<int> dist(0, n - 1);
   int it = 0;
   for (; it < max_iterations; ++it) {
-    if (it >= options.min_iterations && it >= max_iterations) break;
     for (int j = 0; j < s; ++j) {
       int idx;
       bool dup;
@@ -107,7 +114,7 @@ RansacStats LoRansac(const RansacOptions& options, const Estimator& estimator, M
     models.clear();
     estimator.MinimalSolve(sample, &models);
     for (const Model& m : models) {
-      const double score = score_model(m, &inliers);
+      const double score = score_model(m, &inliers, best_score);
       if (score >= best_score) continue;
       Model refined = m;
       std::vector<int> refined_inliers = inliers;
@@ -132,6 +139,19 @@ RansacStats LoRansac(const RansacOptions& options, const Estimator& estimator, M
       const int required = internal::RequiredIterations(static_cast<int>(best_inliers->size()), n,
                                                         s, options.confidence);
       max_iterations = std::max(options.min_iterations, std::min(options.max_iterations, required));
+    }
+  }
+  // Final local optimisation on the best model: the LO loop above stops at its iteration
+  // cap (or is skipped for small inlier sets), so one more pass can still gain inliers.
+  if (static_cast<int>(best_inliers->size()) >= options.lo_min_inliers) {
+    Model candidate = *best_model;
+    estimator.LocalOptimize(*best_inliers, &candidate);
+    ++stats.num_local_optimisations;
+    const double candidate_score = score_model(candidate, &inliers);
+    if (candidate_score < best_score) {
+      best_score = candidate_score;
+      *best_model = candidate;
+      best_inliers->swap(inliers);
     }
   }
   stats.num_iterations = it;

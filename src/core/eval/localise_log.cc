@@ -1,1 +1,69 @@
-// placeholder
+#include "air_hloc/eval/localise_log.h"
+
+#include <cstdio>
+
+#include "air_hloc/util/file_util.h"
+
+namespace air_hloc {
+namespace {
+
+// Written here rather than through DifficultyName so the log format cannot drift.
+const char* DifficultyColumn(Difficulty difficulty) {
+  switch (difficulty) {
+    case Difficulty::kEasy:
+      return "easy";
+    case Difficulty::kMedium:
+      return "medium";
+    case Difficulty::kHard:
+      return "hard";
+  }
+  return "hard";
+}
+
+// Names are quoted only when they need it, so ordinary rows stay easy to grep.
+std::string CsvField(const std::string& field) {
+  if (field.find_first_of(",\"\r\n") == std::string::npos) return field;
+  return CsvQuote(field);
+}
+
+}  // namespace
+
+const char* const kLocaliseLogHeader =
+    "name,score,difficulty,k,k_star,matches,inliers,success,t_features_ms,t_retrieval_ms,"
+    "t_matching_ms,t_pose_ms";
+const char* const kLocaliseLogExtraColumns = ",pairs_matched,correspondences,message";
+
+std::string CsvQuote(const std::string& field) {
+  std::string out = "\"";
+  for (char c : field) {
+    if (c == '"') {
+      out += "\"\"";
+    } else if (c == '\n' || c == '\r') {
+      out += ' ';
+    } else {
+      out += c;
+    }
+  }
+  out += '"';
+  return out;
+}
+
+bool WriteLocaliseLog(const std::string& path, const std::vector<LocaliseLogRow>& rows,
+                      std::string* error) {
+  std::string text = std::string(kLocaliseLogHeader) + kLocaliseLogExtraColumns + "\n";
+  char buffer[512];
+  for (const LocaliseLogRow& row : rows) {
+    const LocaliseResult& r = row.result;
+    std::snprintf(buffer, sizeof(buffer), ",%.6f,%s,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%d,%d,",
+                  r.score, DifficultyColumn(r.difficulty), r.k, r.k_star, r.num_matches,
+                  r.num_inliers, r.success ? 1 : 0, r.times.features_ms, r.times.retrieval_ms,
+                  r.times.matching_ms, r.times.pose_ms, r.pairs_matched, r.num_correspondences);
+    text += CsvField(row.name);
+    text += buffer;
+    text += CsvQuote(r.message);
+    text += '\n';
+  }
+  return WriteFileAtomically(path, text, error);
+}
+
+}  // namespace air_hloc

@@ -1,0 +1,119 @@
+// Per-pair matcher cost against a bare cblas_sgemm of the same shape (Nq x D times D x Nd),
+// which is the floor for a GEMM-based matcher. Run:
+//   air_hloc_matcher_bench [--blas_threads=N] [benchmark flags]
+// The reported "ratio" counter is MatchDescriptors time / sgemm time (the issue asks <= 1.7).
+#include <benchmark/benchmark.h>
+#include <cblas.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <functional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "air_hloc/features/matcher.h"
+
+namespace air_hloc {
+namespace {
+
+constexpr int kDim = 128;
+
+// Non-negative unit rows like RootSIFT, with db = noisy copies of query so that the
+// ratio test and mutual check do real work.
+void MakeDescriptors(int n, uint32_t seed, DescriptorMatrix* query, DescriptorMatrix* db) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  std::normal_distribution<float> noise(0.f, 0.05f);
+  query->resize(n, kDim);
+  db->resize(n, kDim);
+  for (int i = 0; i < n; ++i) {
+    for (int d = 0; d < kDim; ++d) {
+      const float v = u(rng) * u(rng);
+      (*query)(i, d) = v;
+      (*db)(i, d) = std::max(0.f, v + noise(rng));
+    }
+  }
+  query->rowwise().normalize();
+  db->rowwise().normalize();
+}
+
+// Fastest of reps calls (ms): robust to other processes on a shared machine, which the
+// mean that Google Benchmark reports is not.
+double MinTimeMs(int reps, const std::function<void()>& f) {
+  f();  // warm-up (scratch allocation, BLAS thread start)
+  double best = 1e30;
+  for (int r = 0; r < reps; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    best = std::min(
+        best,
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  return best;
+}
+
+void BM_Sgemm(benchmark::State& state) {
+  const int n = int(state.range(0));
+  DescriptorMatrix q, d;
+  MakeDescriptors(n, 1, &q, &d);
+  std::vector<float> sim(size_t(n) * n);
+  for (auto _ : state) {
+    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, n, n, kDim, 1.f, q.data(), kDim, d.data(),
+                kDim, 0.f, sim.data(), n);
+    benchmark::DoNotOptimize(sim.data());
+    benchmark::ClobberMemory();
+  }
+  state.counters["GFLOPS"] = benchmark::Counter(2.0 * n * n * kDim * state.iterations() / 1e9,
+                                                benchmark::Counter::kIsRate);
+}
+
+void BM_MatchDescriptors(benchmark::State& state) {
+  const int n = int(state.range(0));
+  DescriptorMatrix q, d;
+  MakeDescriptors(n, 1, &q, &d);
+  std::vector<float> sim(size_t(n) * n);
+  MatcherOptions options;
+  std::vector<FeatureMatch> matches;
+  // Same-process sgemm reference for the ratio counter.
+  const double sgemm_ms = MinTimeMs(30, [&] {
+    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, n, n, kDim, 1.f, q.data(), kDim, d.data(),
+                kDim, 0.f, sim.data(), n);
+  });
+  for (auto _ : state) {
+    MatchDescriptors(options, q, d, &matches);
+    benchmark::DoNotOptimize(matches.data());
+  }
+  const double match_ms = MinTimeMs(30, [&] { MatchDescriptors(options, q, d, &matches); });
+  state.counters["matches"] = double(matches.size());
+  state.counters["sgemm_ms"] = sgemm_ms;
+  state.counters["match_ms"] = match_ms;
+  state.counters["ratio"] = match_ms / sgemm_ms;
+}
+
+BENCHMARK(BM_Sgemm)->Arg(1024)->Arg(2048)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MatchDescriptors)->Arg(1024)->Arg(2048)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace air_hloc
+
+int main(int argc, char** argv) {
+  // Our own flag, consumed before Google Benchmark parses the rest.
+  int blas_threads = 1;
+  for (int i = 1; i < argc; ++i) {
+    if (std::strncmp(argv[i], "--blas_threads=", 15) == 0) {
+      blas_threads = std::stoi(argv[i] + 15);
+      for (int j = i; j + 1 < argc; ++j) argv[j] = argv[j + 1];
+      --argc;
+      --i;
+    }
+  }
+  air_hloc::SetMatcherBlasThreads(blas_threads);
+  std::printf("OpenBLAS threads: %d (%s)\n", air_hloc::MatcherBlasThreads(), openblas_get_config());
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -1,0 +1,49 @@
+# Parameters of air_hloc_node (private namespace). Loaded by launch/air_hloc.launch; every
+# value is checked at start-up and a bad one stops the node with one error line.
+# Defaults below are the node's built-in defaults.
+
+# --- map and frames ---------------------------------------------------------------------
+# map_path: set by the launch file's `map` argument (a file from air_hloc_build_map).
+map_frame: map              # REP-105 frame the map (and ~pose) is in
+odom_frame: odom            # the VIO's frame; the node broadcasts map_frame -> odom_frame
+publish_tf: true            # false: only ~pose and ~result, no map->odom
+transform_tolerance: 0.1    # s, map->odom is stamped this far ahead (lookups at "now" work)
+tf_timeout: 0.1             # s, wait for odom->camera at the image stamp before giving up
+tf_republish_rate: 20.0     # Hz, republication of the last correction (0: only on updates)
+
+# --- scheduling -------------------------------------------------------------------------
+max_rate: 0.0               # Hz, localise at most this often by image stamp (0: no limit;
+                            # frames arriving while busy are dropped either way)
+skip_hard_queries: false    # skip queries AIR rates hard while the VIO is healthy
+skip_hard_max_age: 5.0      # s, VIO counts as healthy this long after a correction
+relocalise_timeout: 5.0     # s, ~relocalise with no image waits this long for a frame
+
+# --- retrieval and AIR (adaptive k) -----------------------------------------------------
+mode: air                   # air: match the top k* <= k; fixed: match all k (HLoc)
+k: 10                       # images retrieved
+preset: ""                  # threshold preset: netvlad, netvlad_aachen, eigenplaces, or ""
+gamma_low: 0.4              # S < gamma_low: hard (k* = k)
+gamma_high: 0.6             # S >= gamma_high: easy (k* = ceil(alpha k)); between: medium
+alpha: 0.5                  # fraction of k matched for easy queries
+beta: 0.7                   # fraction of k matched for medium queries
+n: 3                        # retrievals averaged for the score S
+use_calibrated_thresholds: true  # use the map's calibrated gamma_* when it has them
+
+# --- matching (feature extraction settings are stored in the map) -----------------------
+ratio: 0.8                  # Lowe's ratio test (1: off)
+mutual: true                # mutual nearest neighbours only
+max_distance: 2.0           # descriptor distance cap (unit vectors: 0..2; 2: off)
+
+# --- pose -------------------------------------------------------------------------------
+ransac_max_error: 8.0       # px, PnP inlier threshold
+ransac_confidence: 0.9999
+ransac_min_iterations: 50
+ransac_max_iterations: 10000
+min_inliers: 20             # fewer PnP inliers: not localised
+refine_loss_scale: 1.0      # px, Cauchy loss of the refinement
+refine_max_iterations: 50
+compute_covariance: true    # pose covariance on ~pose (zeros when off)
+early_exit: false           # match in rank order, stop at the first verified pose
+early_exit_min_inliers: 60
+early_exit_min_next_inlier_ratio: 0.3
+num_threads: 0              # matching threads (0: all cores)

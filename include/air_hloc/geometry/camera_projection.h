@@ -1,0 +1,56 @@
+// Templated distortion/projection of the camera models, shared by Camera (double) and the
+// Ceres cost functions (Jets) so that refinement and evaluation use the same model.
+#pragma once
+
+#include <limits>
+
+#include "air_hloc/geometry/camera.h"
+
+namespace air_hloc {
+
+// Normalised image plane (x, y) -> pixel (u, v) with the model's distortion (COLMAP
+// conventions). params must hold CameraModelNumParams(model) values.
+template <typename T>
+inline void NormalizedToImageT(CameraModel model, const double* params, const T& x, const T& y,
+                               T* u, T* v) {
+  switch (model) {
+    case CameraModel::kSimplePinhole:
+      *u = params[0] * x + params[1];
+      *v = params[0] * y + params[2];
+      return;
+    case CameraModel::kPinhole:
+      *u = params[0] * x + params[2];
+      *v = params[1] * y + params[3];
+      return;
+    case CameraModel::kSimpleRadial: {
+      const T r2 = x * x + y * y;
+      const T radial = 1.0 + params[3] * r2;
+      *u = params[0] * (radial * x) + params[1];
+      *v = params[0] * (radial * y) + params[2];
+      return;
+    }
+    case CameraModel::kRadial: {
+      const T r2 = x * x + y * y;
+      const T radial = 1.0 + r2 * (params[3] + params[4] * r2);
+      *u = params[0] * (radial * x) + params[1];
+      *v = params[0] * (radial * y) + params[2];
+      return;
+    }
+    case CameraModel::kOpenCV: {
+      const double k1 = params[4], k2 = params[5], p1 = params[6], p2 = params[7];
+      const T xx = x * x, yy = y * y, xy = x * y;
+      const T r2 = xx + yy;
+      const T radial = 1.0 + r2 * (k1 + k2 * r2);
+      const T xd = radial * x + 2.0 * p1 * xy + p2 * (r2 + 2.0 * xx);
+      const T yd = radial * y + 2.0 * p2 * xy + p1 * (r2 + 2.0 * yy);
+      *u = params[0] * xd + params[2];
+      *v = params[1] * yd + params[3];
+      return;
+    }
+  }
+  // Not a valid enumerator: no projection.
+  *u = T(std::numeric_limits<double>::quiet_NaN());
+  *v = T(std::numeric_limits<double>::quiet_NaN());
+}
+
+}  // namespace air_hloc

@@ -1,0 +1,63 @@
+// Conversions between the core's types and ROS messages. No node state here, so that the
+// conventions (REP-103 covariance order, a_from_b poses) are unit-tested in one place.
+#pragma once
+
+#include <string>
+
+#include <boost/array.hpp>
+#include <geometry_msgs/Pose.h>
+#include <geometry_msgs/PoseWithCovariance.h>
+#include <geometry_msgs/Transform.h>
+#include <opencv2/core.hpp>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
+
+#include "air_hloc/LocalisationResult.h"
+#include "air_hloc/geometry/camera.h"
+#include "air_hloc/geometry/rigid3.h"
+#include "air_hloc/localiser.h"
+
+namespace air_hloc {
+
+using RosCovariance = boost::array<double, 36>;
+
+// A Pose message holds frame b's pose in frame a, i.e. the transform a_from_b.
+geometry_msgs::Pose ToPoseMsg(const Rigid3d& a_from_b);
+Rigid3d FromPoseMsg(const geometry_msgs::Pose& pose);
+geometry_msgs::Transform ToTransformMsg(const Rigid3d& a_from_b);
+Rigid3d FromTransformMsg(const geometry_msgs::Transform& transform);
+
+// The core's covariance is ordered [rotation (3), camera centre (3)] (see pose/refine.h);
+// ROS (REP-103, PoseWithCovariance) wants [x, y, z, rot_x, rot_y, rot_z], row-major, with
+// rotations about the fixed (world) axes, as the core's are. So only the blocks swap.
+RosCovariance CovarianceToRos(const Matrix6d& core_covariance);
+Matrix6d CovarianceFromRos(const RosCovariance& ros_covariance);
+
+// map_from_camera with its covariance, from a successful result.
+geometry_msgs::PoseWithCovariance ToPoseWithCovariance(const LocaliseResult& result);
+
+// sensor_msgs/CameraInfo -> Camera. K (not P) gives the intrinsics, since the node is fed
+// the unrectified image; binning and ROI are applied. Distortion: none or all-zero ->
+// PINHOLE; plumb_bob (or rational_polynomial) whose only non-zero terms are k1, k2, p1, p2
+// -> OPENCV. Anything else (k3 != 0, fisheye) fails with a message: feed image_rect then.
+bool CameraFromCameraInfo(const sensor_msgs::CameraInfo& info, Camera* camera,
+                          std::string* error);
+// The inverse, for the bag tool and tests (plumb_bob, k3 = 0; P = [K | 0]).
+sensor_msgs::CameraInfo CameraInfoFromCamera(const Camera& camera);
+
+// Encodings the node can localise on: 8-bit mono, colour and Bayer. False with a message
+// naming the encoding otherwise (32FC1 depth, 16UC1, ...).
+bool CheckImageEncoding(const std::string& encoding, std::string* error);
+// Checks the encoding, the data size and the size against the camera, then converts to
+// an 8-bit cv::Mat (mono8 stays mono8, the rest becomes bgr8). Never throws.
+bool ImageToMat(const sensor_msgs::Image& image, const Camera& camera, cv::Mat* mat,
+                std::string* error);
+// A bgr8 or mono8 message from an 8-bit cv::Mat (1 or 3 channels).
+sensor_msgs::Image MatToImage(const cv::Mat& mat, const std::string& frame_id);
+
+// LocaliseResult -> air_hloc/LocalisationResult. The header is the caller's (image stamp,
+// map frame); delay_ms is the image stamp to publication time.
+air_hloc::LocalisationResult ToResultMsg(const LocaliseResult& result,
+                                         const std_msgs::Header& header, double delay_ms);
+
+}  // namespace air_hloc

@@ -1,0 +1,138 @@
+// The air_hloc node: images in, ~pose, ~result and the map->odom correction out, plus the
+// ~relocalise service. Scheduling only: the image callback stores the newest frame and
+// returns; one worker thread localises whatever frame is newest when it gets free, so
+// frames that arrive faster than they are processed are dropped, never queued.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include <diagnostic_updater/diagnostic_updater.h>
+#include <image_transport/image_transport.h>
+#include <ros/callback_queue.h>
+#include <ros/ros.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
+#include <tf2_ros/buffer.h>
+#include <tf2_ros/transform_listener.h>
+
+#include "air_hloc/Relocalise.h"
+#include "air_hloc/localiser.h"
+#include "air_hloc/map/map.h"
+#include "air_hloc/ros/node_options.h"
+#include "air_hloc/ros/tf_bridge.h"
+
+namespace air_hloc {
+
+class LocaliserNode {
+ public:
+  // nh: topics in (image, camera_info, remapped by the launch file); private_nh: ~pose,
+  // ~result, ~relocalise. Throws std::invalid_argument if the localiser rejects the
+  // options or the map.
+  LocaliserNode(ros::NodeHandle nh, ros::NodeHandle private_nh, const NodeOptions& options,
+                std::shared_ptr<const Map> map);
+  ~LocaliserNode();
+
+  LocaliserNode(const LocaliserNode&) = delete;
+  LocaliserNode& operator=(const LocaliserNode&) = delete;
+
+ private:
+  // A frame that passed the input checks.
+  struct Frame {
+    sensor_msgs::ImageConstPtr image;
+    Camera camera;
+    uint64_t sequence = 0;  // counts accepted frames, for the service's "next frame"
+  };
+
+  // Outcome of one attempt, for publishing and diagnostics.
+  struct Attempt {
+    LocaliseResult result;
+    bool ran = false;      // false: bad input, result.message says why
+    bool skipped = false;  // hard query skipped while the VIO is healthy
+    double runtime_ms = 0;
+  };
+
+  void ImageCallback(const sensor_msgs::ImageConstPtr& image);
+  void CameraInfoCallback(const sensor_msgs::CameraInfoConstPtr& info);
+  void WorkerLoop();
+  void Process(const Frame& frame);
+  // Localises one image; k > 0 overrides the configured k. allow_skip: the live path.
+  Attempt Run(const cv::Mat& image, const Camera& camera, const std::string& camera_frame,
+              const ros::Time& stamp, int k, bool allow_skip) const;
+  bool VioHealthy(const std::string& camera_frame, const ros::Time& stamp) const;
+  // Publishes ~pose (on success) and ~result; computes and broadcasts the correction when
+  // asked. Returns whether a correction was applied; *tf_error says why not.
+  bool Publish(const Attempt& attempt, const std_msgs::Header& image_header,
+               bool apply_correction, std::string* tf_error);
+  bool RelocaliseService(air_hloc::Relocalise::Request& request,
+                         air_hloc::Relocalise::Response& response);
+  void ResetForTimeJump(const ros::Time& from, const ros::Time& to);
+  void Diagnose(diagnostic_updater::DiagnosticStatusWrapper& status);
+  void OnDiagnosticsTimer(const ros::TimerEvent& event);
+
+  NodeOptions options_;
+  std::shared_ptr<const Map> map_;
+  std::unique_ptr<Localiser> localiser_;
+
+  ros::NodeHandle nh_;
+  ros::NodeHandle private_nh_;
+  // The service waits for frames, so it runs on its own queue and thread and never holds
+  // up the image callbacks.
+  ros::CallbackQueue service_queue_;
+  std::unique_ptr<ros::AsyncSpinner> service_spinner_;
+
+  tf2_ros::Buffer tf_buffer_;
+  std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
+  std::unique_ptr<TfBridge> tf_bridge_;
+
+  image_transport::ImageTransport image_transport_;
+  image_transport::Subscriber image_sub_;
+  ros::Subscriber camera_info_sub_;
+  ros::Publisher pose_pub_;
+  ros::Publisher result_pub_;
+  ros::ServiceServer relocalise_srv_;
+  diagnostic_updater::Updater diagnostics_;
+  ros::Timer diagnostics_timer_;
+
+  // Input state, guarded by mutex_.
+  mutable std::mutex mutex_;
+  std::condition_variable frame_cv_;
+  bool stop_ = false;
+  bool have_camera_ = false;
+  Camera camera_;
+  std::string camera_error_;  // why the last camera_info was rejected
+  std::unique_ptr<Frame> pending_;
+  std::shared_ptr<const Frame> latest_;  // newest accepted frame, for the service
+  uint64_t frame_sequence_ = 0;
+  ros::Time last_stamp_;           // newest image stamp seen
+  ros::Time last_accepted_stamp_;  // for max_rate
+
+  // Statistics for diagnostics, guarded by mutex_.
+  struct Stats {
+    std::deque<ros::Time> arrivals;  // last few seconds of image arrivals (ROS time)
+    uint64_t received = 0;
+    uint64_t rejected = 0;
+    uint64_t dropped = 0;    // superseded before the worker got to them
+    uint64_t throttled = 0;  // by max_rate
+    uint64_t processed = 0;
+    uint64_t localised = 0;
+    uint64_t skipped = 0;
+    double last_delay_ms = 0;
+    double last_runtime_ms = 0;
+    int last_inliers = 0;
+    std::deque<int> recent_k_star;
+    ros::Time last_success;  // image stamp of the last success
+    std::string last_input_error;
+    std::string last_tf_error;  // empty after a successful correction
+  } stats_;
+
+  std::thread worker_;
+};
+
+}  // namespace air_hloc

@@ -1,0 +1,62 @@
+// The node's parameters: everything the core exposes plus map, frames and rates. Read from
+// the private namespace (loaded from config/air_hloc.yaml by the launch files) and checked
+// once at start-up, so that a bad value stops the node with one clear line.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <ros/node_handle.h>
+#include <xmlrpcpp/XmlRpcValue.h>
+
+#include "air_hloc/localiser.h"
+#include "air_hloc/ros/tf_bridge.h"
+
+namespace air_hloc {
+
+struct NodeOptions {
+  // Map file written by air_hloc_build_map (required).
+  std::string map_path;
+  // REP-105 frames: the correction is published as map_frame -> odom_frame.
+  std::string map_frame = "map";
+  std::string odom_frame = "odom";
+  // Broadcast map->odom; off: only ~pose and ~result are published.
+  bool publish_tf = true;
+  double transform_tolerance = 0.1;  // s, future-dating of map->odom
+  double tf_timeout = 0.1;           // s, wait for odom->camera at the image stamp
+  double tf_republish_rate = 20.0;   // Hz, republication of the last correction; 0: off
+  // Localise at most this often, by image stamp; 0: as fast as the pipeline goes.
+  double max_rate = 0.0;  // Hz
+  // Skip hard queries (after retrieval, before matching) while the VIO is healthy: odom->
+  // camera is available and the last correction is younger than skip_hard_max_age. The
+  // paper's suggestion: hard queries cost the most and fail the most, and VIO bridges them.
+  bool skip_hard_queries = false;
+  double skip_hard_max_age = 5.0;  // s
+  // ~relocalise with an empty image waits this long for the next frame.
+  double relocalise_timeout = 5.0;  // s
+  // AIR threshold preset applied before gamma_low/gamma_high ("", "netvlad",
+  // "netvlad_aachen", "eigenplaces").
+  std::string preset;
+  // The core pipeline's options (feature extraction settings come from the map).
+  LocaliserOptions localiser;
+
+  // Throws std::invalid_argument with a message naming the parameter.
+  void Check() const;
+  TfBridgeOptions TfOptions() const;
+};
+
+// Fills options from a parameter struct (the private namespace as one XmlRpc value), keeping
+// defaults for absent keys. False with a message naming the parameter for a wrong type or an
+// unknown enum value; names of keys it does not know are added to *unknown. Does not call
+// Check().
+bool NodeOptionsFromXmlRpc(const XmlRpc::XmlRpcValue& params, NodeOptions* options,
+                           std::vector<std::string>* unknown, std::string* error);
+
+// Reads the node handle's namespace (the private one), warns once about unknown keys and
+// runs Check(). False with one line in *error.
+bool LoadNodeOptions(const ros::NodeHandle& private_nh, NodeOptions* options, std::string* error);
+
+// Every parameter the node reads, for documentation checks.
+std::vector<std::string> NodeParameterNames();
+
+}  // namespace air_hloc

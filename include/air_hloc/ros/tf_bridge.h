@@ -1,0 +1,77 @@
+// The tf side of the node: turns a map_from_camera pose into the map->odom correction a VIO
+// stack expects (REP-105), broadcasts it future-dated, and keeps republishing it.
+#pragma once
+
+#include <mutex>
+#include <string>
+
+#include <ros/ros.h>
+#include <tf2_ros/buffer.h>
+#include <tf2_ros/transform_broadcaster.h>
+
+#include "air_hloc/geometry/rigid3.h"
+
+namespace air_hloc {
+
+// map_from_odom = map_from_camera * inverse(odom_from_camera): the odom frame's pose in the
+// map such that the VIO's camera pose, seen through the map, is the localised one.
+Rigid3d MapFromOdom(const Rigid3d& map_from_camera, const Rigid3d& odom_from_camera);
+
+// The future-dated stamp for a broadcast at `now`: now + tolerance, but strictly after the
+// previous one (tf2 drops repeated stamps and out-of-order samples confuse interpolation).
+ros::Time NextCorrectionStamp(const ros::Time& now, const ros::Duration& tolerance,
+                              const ros::Time& previous);
+
+// target_from_source from a tf2 buffer (lookupTransform(target, source, stamp)); false with
+// a message naming the frames and the stamp. Waits up to timeout (wall clock) for the data.
+bool LookupRigid(const tf2_ros::Buffer& buffer, const std::string& target,
+                 const std::string& source, const ros::Time& stamp, const ros::Duration& timeout,
+                 Rigid3d* target_from_source, std::string* error);
+
+struct TfBridgeOptions {
+  std::string map_frame = "map";
+  std::string odom_frame = "odom";
+  bool publish_tf = true;
+  // Broadcasts are stamped this far in the future so that lookups at "now" succeed between
+  // republications (as amcl does).
+  double transform_tolerance = 0.1;  // s
+  // How long to wait for odom->camera at the image stamp.
+  double tf_timeout = 0.1;  // s
+  // Republication rate of the last correction; 0 disables the timer.
+  double republish_rate = 20.0;  // Hz
+};
+
+class TfBridge {
+ public:
+  // buffer must outlive the bridge (the node owns it, with its listener).
+  TfBridge(ros::NodeHandle nh, const TfBridgeOptions& options, tf2_ros::Buffer* buffer);
+
+  // odom_from_camera at the stamp; false with a message naming frames and stamp.
+  bool LookupOdomFromCamera(const std::string& camera_frame, const ros::Time& stamp,
+                            Rigid3d* odom_from_camera, std::string* error) const;
+  // Computes map_from_odom from a localised map_from_camera, stores it and (publish_tf)
+  // broadcasts it. False, keeping the previous correction, when the lookup fails.
+  bool Correct(const Rigid3d& map_from_camera, const std::string& camera_frame,
+               const ros::Time& stamp, Rigid3d* map_from_odom, std::string* error);
+  // Stores and broadcasts a given correction.
+  void SetCorrection(const Rigid3d& map_from_odom);
+  // Forgets the correction and the last stamp (time went backwards: a looping bag).
+  void Reset();
+  bool HasCorrection() const;
+  const TfBridgeOptions& options() const { return options_; }
+
+ private:
+  void Broadcast();  // with mutex_ held
+  void OnTimer(const ros::TimerEvent& event);
+
+  TfBridgeOptions options_;
+  tf2_ros::Buffer* buffer_;
+  tf2_ros::TransformBroadcaster broadcaster_;
+  ros::Timer timer_;
+  mutable std::mutex mutex_;
+  bool has_correction_ = false;
+  Rigid3d map_from_odom_;
+  ros::Time last_stamp_;
+};
+
+}  // namespace air_hloc

@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Installs, builds, runs every test (gtests and rostests) and ends with "N passed, M failed".
+set -euo pipefail
+source "$(dirname "$0")/env.sh"
+[ "${AIR_HLOC_SKIP_INSTALL:-0}" = 1 ] || "$AIR_HLOC_ROOT/scripts/install_deps.sh"
+air_hloc_build
+results="$AIR_HLOC_WS/build/test_results/air_hloc"
+rm -rf "$results"
+# run_tests builds the tests and writes one JUnit XML per test binary / rostest;
+# it does not fail on test failures, the summary does.
+air_hloc_build run_tests -j1 || true
+/usr/bin/python3 "$AIR_HLOC_ROOT/scripts/test_summary.py" "$results"

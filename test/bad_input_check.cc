@@ -1,0 +1,218 @@
+// rostest checker for test/bad_input.test: feeds air_hloc_node bad input and checks that it
+// says so on /rosout, keeps running and still answers afterwards. No tf is published in
+// this test, so a localised frame also exercises the missing-tf path.
+#include <mutex>
+#include <vector>
+
+#include <diagnostic_msgs/DiagnosticArray.h>
+#include <gtest/gtest.h>
+#include <ros/ros.h>
+#include <rosgraph_msgs/Log.h>
+#include <sensor_msgs/image_encodings.h>
+
+#include "air_hloc/LocalisationResult.h"
+#include "air_hloc/Relocalise.h"
+#include "ros_test_util.h"
+
+namespace air_hloc {
+namespace {
+
+class BadInputTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    ros::NodeHandle pnh("~");
+    std::string dataset;
+    pnh.param<std::string>("dataset", dataset, "");
+    pnh.param<std::string>("node", node_, "/air_hloc");
+    std::string error;
+    ASSERT_TRUE(test::LoadQueryFrame(dataset, 5, &frame_, &error)) << error;
+    ros::NodeHandle nh;
+    rosout_sub_ = nh.subscribe<rosgraph_msgs::Log>("/rosout", 1000, [](const rosgraph_msgs::LogConstPtr& m) {
+      if (m->name != node_ || m->level < rosgraph_msgs::Log::WARN) return;
+      std::lock_guard<std::mutex> lock(mutex_);
+      warnings_.push_back(m->msg);
+    });
+    result_sub_ = nh.subscribe<air_hloc::LocalisationResult>(
+        node_ + "/result", 10, [](const air_hloc::LocalisationResultConstPtr& m) {
+          std::lock_guard<std::mutex> lock(mutex_);
+          results_.push_back(*m);
+        });
+    diagnostics_sub_ = nh.subscribe<diagnostic_msgs::DiagnosticArray>(
+        "/diagnostics", 10, [](const diagnostic_msgs::DiagnosticArrayConstPtr& m) {
+          std::lock_guard<std::mutex> lock(mutex_);
+          for (const auto& s : m->status) {
+            if (s.name.find("localisation") != std::string::npos) diagnostics_.push_back(s);
+          }
+        });
+    image_pub_ = nh.advertise<sensor_msgs::Image>("/camera/image_raw", 1);
+    info_pub_ = nh.advertise<sensor_msgs::CameraInfo>("/camera/camera_info", 1);
+    ASSERT_TRUE(ros::service::waitForService(node_ + "/relocalise", ros::Duration(120)));
+    ASSERT_TRUE(test::WaitFor(
+        [] {
+          return image_pub_.getNumSubscribers() > 0 && info_pub_.getNumSubscribers() > 0 &&
+                 rosout_sub_.getNumPublishers() > 0 && result_sub_.getNumPublishers() > 0;
+        },
+        30));
+    ros::WallDuration(0.5).sleep();  // the node's side of the connections
+  }
+  static void TearDownTestSuite() {
+    rosout_sub_.shutdown();
+    result_sub_.shutdown();
+    diagnostics_sub_.shutdown();
+    image_pub_.shutdown();
+    info_pub_.shutdown();
+  }
+
+  // Waits for a warning from the node containing `needle`.
+  static bool Warned(const std::string& needle, double timeout = 10) {
+    return test::WaitFor(
+        [&] {
+          std::lock_guard<std::mutex> lock(mutex_);
+          for (const std::string& w : warnings_) {
+            if (w.find(needle) != std::string::npos) return true;
+          }
+          return false;
+        },
+        timeout);
+  }
+  static std::string AllWarnings() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    std::string all;
+    for (const std::string& w : warnings_) all += "  " + w + "\n";
+    return all;
+  }
+  static void PublishInfo() {
+    sensor_msgs::CameraInfo info = frame_.camera_info;
+    info.header.stamp = ros::Time::now();
+    info_pub_.publish(info);
+    ros::WallDuration(0.2).sleep();
+  }
+  static sensor_msgs::Image Stamped(sensor_msgs::Image image, const ros::Time& t) {
+    image.header.stamp = t;
+    return image;
+  }
+  static bool NodeAnswers() {
+    air_hloc::Relocalise srv;
+    srv.request.image = frame_.image;
+    srv.request.camera_info = frame_.camera_info;
+    return ros::service::call(node_ + "/relocalise", srv) && srv.response.success;
+  }
+
+  static std::string node_;
+  static test::FixtureFrame frame_;
+  static std::mutex mutex_;
+  static std::vector<std::string> warnings_;
+  static std::vector<air_hloc::LocalisationResult> results_;
+  static std::vector<diagnostic_msgs::DiagnosticStatus> diagnostics_;
+  static ros::Subscriber rosout_sub_, result_sub_, diagnostics_sub_;
+  static ros::Publisher image_pub_, info_pub_;
+};
+
+std::string BadInputTest::node_;
+test::FixtureFrame BadInputTest::frame_;
+std::mutex BadInputTest::mutex_;
+std::vector<std::string> BadInputTest::warnings_;
+std::vector<air_hloc::LocalisationResult> BadInputTest::results_;
+std::vector<diagnostic_msgs::DiagnosticStatus> BadInputTest::diagnostics_;
+ros::Subscriber BadInputTest::rosout_sub_, BadInputTest::result_sub_,
+    BadInputTest::diagnostics_sub_;
+ros::Publisher BadInputTest::image_pub_, BadInputTest::info_pub_;
+
+// The tests run in this order; each leaves the node in use for the next.
+TEST_F(BadInputTest, ImageBeforeCameraInfo) {
+  image_pub_.publish(Stamped(frame_.image, ros::Time::now()));
+  EXPECT_TRUE(Warned("no camera_info")) << AllWarnings();
+  EXPECT_TRUE(NodeAnswers());
+}
+
+TEST_F(BadInputTest, UnsupportedEncoding) {
+  PublishInfo();
+  sensor_msgs::Image depth;
+  depth.header.frame_id = "camera_optical";
+  depth.header.stamp = ros::Time::now();
+  depth.width = frame_.image.width;
+  depth.height = frame_.image.height;
+  depth.encoding = sensor_msgs::image_encodings::TYPE_32FC1;
+  depth.step = depth.width * 4;
+  depth.data.assign(depth.step * depth.height, 0);
+  image_pub_.publish(depth);
+  EXPECT_TRUE(Warned("32FC1")) << AllWarnings();
+  EXPECT_TRUE(NodeAnswers());
+}
+
+TEST_F(BadInputTest, SizeNotMatchingCameraInfo) {
+  PublishInfo();
+  image_pub_.publish(
+      Stamped(MatToImage(cv::Mat(60, 80, CV_8UC3, cv::Scalar(1, 2, 3)), "camera_optical"),
+              ros::Time::now()));
+  EXPECT_TRUE(Warned("does not match camera_info")) << AllWarnings();
+  EXPECT_TRUE(NodeAnswers());
+}
+
+TEST_F(BadInputTest, MissingTfStillPublishesThePose) {
+  PublishInfo();
+  const ros::Time stamp = ros::Time::now();
+  image_pub_.publish(Stamped(frame_.image, stamp));
+  ASSERT_TRUE(test::WaitFor(
+      [&] {
+        std::lock_guard<std::mutex> lock(mutex_);
+        for (const auto& r : results_) {
+          if (r.header.stamp == stamp) return true;
+        }
+        return false;
+      },
+      20));
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const auto& r = results_.back();
+    EXPECT_TRUE(r.success) << r.message;
+    EXPECT_FALSE(r.corrected);  // nobody publishes odom->camera_optical here
+  }
+  EXPECT_TRUE(Warned("no map->odom correction")) << AllWarnings();
+  // The diagnostic says why, too.
+  EXPECT_TRUE(test::WaitFor(
+      [] {
+        std::lock_guard<std::mutex> lock(mutex_);
+        return !diagnostics_.empty() &&
+               diagnostics_.back().level == diagnostic_msgs::DiagnosticStatus::WARN &&
+               diagnostics_.back().message.find("correction") != std::string::npos;
+      },
+      10));
+}
+
+TEST_F(BadInputTest, StampsGoingBackwards) {
+  PublishInfo();
+  image_pub_.publish(Stamped(frame_.image, ros::Time::now() - ros::Duration(100)));
+  EXPECT_TRUE(Warned("went backwards")) << AllWarnings();
+  // And it keeps localising live frames after the reset.
+  PublishInfo();
+  const ros::Time stamp = ros::Time::now();
+  image_pub_.publish(Stamped(frame_.image, stamp));
+  EXPECT_TRUE(test::WaitFor(
+      [&] {
+        std::lock_guard<std::mutex> lock(mutex_);
+        for (const auto& r : results_) {
+          if (r.header.stamp == stamp && r.success) return true;
+        }
+        return false;
+      },
+      20));
+}
+
+TEST_F(BadInputTest, NodeStillAliveAndAnswering) {
+  std::vector<std::string> nodes;
+  ASSERT_TRUE(ros::master::getNodes(nodes));
+  EXPECT_NE(std::find(nodes.begin(), nodes.end(), node_), nodes.end());
+  EXPECT_TRUE(NodeAnswers());
+}
+
+}  // namespace
+}  // namespace air_hloc
+
+int main(int argc, char** argv) {
+  testing::InitGoogleTest(&argc, argv);
+  ros::init(argc, argv, "bad_input_check");
+  ros::AsyncSpinner spinner(2);
+  spinner.start();
+  return RUN_ALL_TESTS();
+}

@@ -1,0 +1,158 @@
+#include "air_hloc/ros/node_options.h"
+
+#include <algorithm>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include <gtest/gtest.h>
+
+namespace air_hloc {
+namespace {
+
+XmlRpc::XmlRpcValue Params() {
+  XmlRpc::XmlRpcValue p;
+  p["map_path"] = std::string("/tmp/x.map");
+  return p;
+}
+
+TEST(NodeOptions, DefaultsFollowTheCore) {
+  NodeOptions o;
+  const LocaliserOptions core;
+  EXPECT_EQ(o.localiser.air.k, core.air.k);
+  EXPECT_EQ(o.localiser.min_inliers, core.min_inliers);
+  EXPECT_EQ(o.map_frame, "map");
+  EXPECT_EQ(o.odom_frame, "odom");
+  EXPECT_THROW(o.Check(), std::invalid_argument);  // no map_path
+  o.map_path = "/tmp/x.map";
+  EXPECT_NO_THROW(o.Check());
+}
+
+TEST(NodeOptions, ReadsEveryGroup) {
+  XmlRpc::XmlRpcValue p = Params();
+  p["mode"] = std::string("fixed");
+  p["k"] = 7;
+  p["gamma_low"] = 0.3;
+  p["gamma_high"] = 1;  // an int where a double goes is fine
+  p["ratio"] = 0.9;
+  p["ransac_max_error"] = 6.0;
+  p["ransac_max_iterations"] = 500;
+  p["min_inliers"] = 30;
+  p["early_exit"] = true;
+  p["publish_tf"] = false;
+  p["odom_frame"] = std::string("vio_odom");
+  p["max_rate"] = 2.5;
+  p["skip_hard_queries"] = true;
+  NodeOptions o;
+  std::vector<std::string> unknown;
+  std::string error;
+  ASSERT_TRUE(NodeOptionsFromXmlRpc(p, &o, &unknown, &error)) << error;
+  EXPECT_TRUE(unknown.empty());
+  EXPECT_EQ(o.localiser.air.mode, RetrievalMode::kFixed);
+  EXPECT_EQ(o.localiser.air.k, 7);
+  EXPECT_DOUBLE_EQ(o.localiser.air.gamma_low, 0.3);
+  EXPECT_DOUBLE_EQ(o.localiser.air.gamma_high, 1.0);
+  EXPECT_DOUBLE_EQ(o.localiser.matcher.ratio, 0.9);
+  EXPECT_DOUBLE_EQ(o.localiser.ransac.max_error, 6.0);
+  EXPECT_EQ(o.localiser.ransac.max_iterations, 500);
+  EXPECT_EQ(o.localiser.min_inliers, 30);
+  EXPECT_TRUE(o.localiser.early_exit.enabled);
+  EXPECT_FALSE(o.publish_tf);
+  EXPECT_EQ(o.TfOptions().odom_frame, "vio_odom");
+  EXPECT_FALSE(o.TfOptions().publish_tf);
+  EXPECT_DOUBLE_EQ(o.max_rate, 2.5);
+  EXPECT_TRUE(o.skip_hard_queries);
+  EXPECT_NO_THROW(o.Check());
+}
+
+TEST(NodeOptions, WrongTypeNamesTheParameter) {
+  XmlRpc::XmlRpcValue p = Params();
+  p["k"] = std::string("ten");
+  NodeOptions o;
+  std::string error;
+  EXPECT_FALSE(NodeOptionsFromXmlRpc(p, &o, nullptr, &error));
+  EXPECT_NE(error.find("~k"), std::string::npos) << error;
+  p["k"] = 2.5;  // not an integer
+  EXPECT_FALSE(NodeOptionsFromXmlRpc(p, &o, nullptr, &error));
+  EXPECT_NE(error.find("~k"), std::string::npos) << error;
+  XmlRpc::XmlRpcValue q = Params();
+  q["mode"] = std::string("adaptive");
+  EXPECT_FALSE(NodeOptionsFromXmlRpc(q, &o, nullptr, &error));
+  EXPECT_NE(error.find("adaptive"), std::string::npos) << error;
+}
+
+TEST(NodeOptions, BadValuesFailCheckWithOneLine) {
+  auto check_fails = [](const char* key, XmlRpc::XmlRpcValue value, const std::string& needle) {
+    XmlRpc::XmlRpcValue p = Params();
+    p[key] = value;
+    NodeOptions o;
+    std::string error;
+    ASSERT_TRUE(NodeOptionsFromXmlRpc(p, &o, nullptr, &error)) << key << ": " << error;
+    try {
+      o.Check();
+      ADD_FAILURE() << key << " accepted";
+    } catch (const std::invalid_argument& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(needle), std::string::npos) << what;
+      EXPECT_EQ(what.find('\n'), std::string::npos) << what;
+    }
+  };
+  check_fails("k", 0, "k");
+  check_fails("min_inliers", 2, "min_inliers");
+  check_fails("ransac_confidence", 1.5, "confidence");
+  check_fails("max_rate", -1.0, "~max_rate");
+  check_fails("tf_timeout", -0.1, "~tf_timeout");
+  check_fails("odom_frame", std::string("map"), "must differ");
+}
+
+TEST(NodeOptions, UnknownKeysAreReported) {
+  XmlRpc::XmlRpcValue p = Params();
+  p["gama_low"] = 0.3;
+  p["image_transport"] = std::string("compressed");  // image_transport's own parameter
+  NodeOptions o;
+  std::vector<std::string> unknown;
+  std::string error;
+  ASSERT_TRUE(NodeOptionsFromXmlRpc(p, &o, &unknown, &error)) << error;
+  EXPECT_EQ(unknown, std::vector<std::string>{"gama_low"});
+}
+
+TEST(NodeOptions, PresetThenExplicitThreshold) {
+  XmlRpc::XmlRpcValue p = Params();
+  p["preset"] = std::string("eigenplaces");
+  p["gamma_low"] = 0.123;
+  NodeOptions o;
+  std::string error;
+  ASSERT_TRUE(NodeOptionsFromXmlRpc(p, &o, nullptr, &error)) << error;
+  AirOptions preset = AirOptions::EigenPlacesPreset();
+  EXPECT_DOUBLE_EQ(o.localiser.air.gamma_high, preset.gamma_high);
+  EXPECT_DOUBLE_EQ(o.localiser.air.gamma_low, 0.123);
+  p["preset"] = std::string("resnet");
+  EXPECT_FALSE(NodeOptionsFromXmlRpc(p, &o, nullptr, &error));
+  EXPECT_NE(error.find("resnet"), std::string::npos) << error;
+}
+
+TEST(NodeOptions, ShippedConfigNamesOnlyKnownParameters) {
+  // config/air_hloc.yaml is the user's reference: every key in it must be one the node
+  // reads, and every parameter the node reads must be documented there (map_path is set
+  // by the launch file).
+  std::ifstream in(std::string(AIR_HLOC_SOURCE_DIR) + "/config/air_hloc.yaml");
+  ASSERT_TRUE(in.good());
+  std::vector<std::string> keys;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#' || line[0] == ' ') continue;
+    const size_t colon = line.find(':');
+    if (colon != std::string::npos) keys.push_back(line.substr(0, colon));
+  }
+  const std::vector<std::string> names = NodeParameterNames();
+  for (const std::string& k : keys) {
+    EXPECT_NE(std::find(names.begin(), names.end(), k), names.end()) << "unknown key " << k;
+  }
+  for (const std::string& n : names) {
+    if (n == "map_path") continue;
+    EXPECT_NE(std::find(keys.begin(), keys.end(), n), keys.end()) << "undocumented " << n;
+  }
+}
+
+}  // namespace
+}  // namespace air_hloc

@@ -1,0 +1,46 @@
+// Shared by the tests that need a generated scene: makes it once per test binary.
+#pragma once
+
+#include <cstdlib>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "air_hloc/sim/scene_generator.h"
+
+namespace air_hloc {
+namespace testing {
+
+inline std::string MakeTempDir(const std::string& prefix) {
+  std::string tmpl = "/tmp/" + prefix + "XXXXXX";
+  char* dir = mkdtemp(&tmpl[0]);
+  return dir ? std::string(dir) : std::string();
+}
+
+// Small scene: two mapping sequences and one query sequence, deterministic.
+inline SceneGeneratorOptions SmallSceneOptions(uint64_t seed = 7) {
+  SceneGeneratorOptions options;
+  options.seed = seed;
+  options.num_db_sequences = 2;
+  options.db_frames_per_sequence = 30;
+  options.num_query_sequences = 1;
+  options.query_frames_per_sequence = 20;
+  options.hard_query_fraction = 0.0;
+  return options;
+}
+
+// Generates (once per process) and returns the scene's root.
+inline const std::string& SmallScene() {
+  static const std::string root = [] {
+    const std::string dir = MakeTempDir("air_hloc_scene_");
+    std::string error;
+    if (dir.empty() || !GenerateScene(SmallSceneOptions(), dir, &error)) {
+      ADD_FAILURE() << "scene generation failed: " << error;
+    }
+    return dir;
+  }();
+  return root;
+}
+
+}  // namespace testing
+}  // namespace air_hloc
