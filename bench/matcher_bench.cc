@@ -6,12 +6,14 @@
 #include <cblas.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <functional>
 #include <random>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "air_hloc/features/matcher.h"
@@ -93,8 +95,39 @@ void BM_MatchDescriptors(benchmark::State& state) {
   state.counters["ratio"] = match_ms / sgemm_ms;
 }
 
+// The localiser's pattern: k* pairs matched on fresh worker threads (one per core).
+// Arg: OpenBLAS threads. With > 1 the callers' GEMMs contend for OpenBLAS's one pool.
+void BM_ParallelPairs(benchmark::State& state) {
+  const int blas_threads = int(state.range(0));
+  constexpr int kPairs = 8, kN = 2048;
+  DescriptorMatrix q, d;
+  MakeDescriptors(kN, 2, &q, &d);
+  const int workers = std::max(1u, std::thread::hardware_concurrency());
+  const int saved = MatcherBlasThreads();
+  SetMatcherBlasThreads(blas_threads);
+  double total_ms = 0;
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::atomic<int> next(0);
+    auto work = [&] {
+      std::vector<FeatureMatch> matches;
+      for (int i = next++; i < kPairs; i = next++) MatchDescriptors(MatcherOptions(), q, d, &matches);
+    };
+    std::vector<std::thread> pool;
+    for (int t = 1; t < workers; ++t) pool.emplace_back(work);
+    work();
+    for (std::thread& t : pool) t.join();
+    total_ms +=
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  }
+  SetMatcherBlasThreads(saved);
+  state.counters["ms_per_pair"] = total_ms / (double(kPairs) * state.iterations());
+  state.counters["workers"] = workers;
+}
+
 BENCHMARK(BM_Sgemm)->Arg(1024)->Arg(2048)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MatchDescriptors)->Arg(1024)->Arg(2048)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ParallelPairs)->Arg(1)->Arg(0)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace air_hloc

@@ -188,9 +188,10 @@ def plot_metric_vs_k(runs, outdir, name, title, cls=None):
             ax.plot(ks, mean, "--s", color=COLOURS[m], alpha=0.7, markersize=4,
                     label=LABELS[m] + ", mean (localised)")
         ax.set_xlabel("k (images retrieved)")
-        ax.set_ylabel(unit)
+        ax.set_ylabel(unit + ", log scale")
+        ax.set_yscale("log")
         ax.set_title(f"{title}: {unit.split()[0]} vs k")
-        ax.grid(True, alpha=0.3)
+        ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
     return savefig(fig, outdir, name)
 
@@ -221,8 +222,10 @@ def main():
         f"AIR thresholds gamma_low = {meta.get('gamma_low')}, gamma_high = "
         f"{meta.get('gamma_high')} ({meta.get('thresholds')}), alpha = {meta.get('alpha')}, "
         f"beta = {meta.get('beta')}, n = {meta.get('n')}. Early exit: at least "
-        f"{meta.get('early_exit_min_inliers')} inliers and a next-image agreement of "
-        f"{meta.get('early_exit_min_next_inlier_ratio')}. Matching threads: {meta.get('threads')}.\n")
+        f"{meta.get('early_exit_min_inliers')} inliers, then the next image must agree (at least "
+        f"{meta.get('early_exit_min_next_agreeing', '?')} correspondences and a fraction "
+        f"{meta.get('early_exit_min_next_inlier_ratio')} within the RANSAC threshold). "
+        f"Matching threads: {meta.get('threads')}.\n")
     md.append(
         "Conventions: an unlocalised query is a failure (ATE = ARE = inf). Recalls are over all "
         "queries. Medians are over all queries (failures included, so a median is inf when half "
@@ -377,7 +380,6 @@ def main():
                              fmt(100 * s["recalls"][0], 1)])
     md.append(md_table(["class", "method", "k", "queries", "median ATE", "mean ATE",
                         "median ARE", "mean ARE", "R(0.25 m, 2 deg) %"], rows))
-    fig, axes = plt.subplots(2, 3, figsize=(15, 8))
     scores = {}
     for r in runs.get("hloc", runs.ks("hloc")[0]):
         scores[r["query"]] = fnum(r["score"])
@@ -386,28 +388,44 @@ def main():
     tertile = {}
     for i, q in enumerate(qs):
         tertile[q] = ["low S", "mid S", "high S"][min(2, 3 * i // max(1, n3))]
-    for col, c in enumerate(CLASSES):
-        for row, (key, unit) in enumerate([("ate", "ATE (m)"), ("are", "ARE (deg)")]):
-            ax = axes[row][col]
-            for m in ["hloc", "air"]:
-                ks = runs.ks(m)
-                sums = [summarise(runs.get(m, k, cls=c)) for k in ks]
-                if not sums or sums[0]["n"] == 0:
-                    continue
-                ax.plot(ks, [s["median_" + key] for s in sums], "-o", color=COLOURS[m],
-                        label=LABELS[m] + ", median")
-                ax.plot(ks, [s["mean_" + key] for s in sums], "--s", color=COLOURS[m],
-                        alpha=0.7, markersize=4, label=LABELS[m] + ", mean (localised)")
-            ax.set_title(f"{c} queries ({classes[c]}): {unit.split()[0]} vs k")
-            ax.set_xlabel("k (images retrieved)")
-            ax.set_ylabel(unit)
-            ax.grid(True, alpha=0.3)
-            if ax.lines:
-                ax.legend(fontsize=7)
-            else:
-                ax.text(0.5, 0.5, "no queries in this class", ha="center", va="center",
-                        transform=ax.transAxes)
-    md.append(f"![ATE/ARE vs k by class]({savefig(fig, outdir, 'difficulty_vs_k.png')})\n")
+
+    def group_figure(groups, name, what):
+        """groups: list of (title, predicate on a runs row)."""
+        fig, axes = plt.subplots(2, 3, figsize=(15, 8))
+        for col, (gname, pred) in enumerate(groups):
+            for row, (key, unit) in enumerate([("ate", "ATE (m)"), ("are", "ARE (deg)")]):
+                ax = axes[row][col]
+                count = 0
+                for m in ["hloc", "air"]:
+                    ks = runs.ks(m)
+                    sums = [summarise([r for r in runs.get(m, k) if pred(r)]) for k in ks]
+                    if not sums or sums[0]["n"] == 0:
+                        continue
+                    count = sums[0]["n"]
+                    ax.plot(ks, [s["median_" + key] for s in sums], "-o", color=COLOURS[m],
+                            label=LABELS[m] + ", median")
+                    ax.plot(ks, [s["mean_" + key] for s in sums], "--s", color=COLOURS[m],
+                            alpha=0.7, markersize=4, label=LABELS[m] + ", mean (localised)")
+                ax.set_title(f"{gname} ({count} queries): {unit.split()[0]} vs k")
+                ax.set_xlabel("k (images retrieved)")
+                ax.set_ylabel(unit + ", log scale")
+                ax.grid(True, which="both", alpha=0.3)
+                if ax.lines:
+                    ax.set_yscale("log")
+                    ax.legend(fontsize=7)
+                else:
+                    ax.text(0.5, 0.5, f"no {what} in this group", ha="center", va="center",
+                            transform=ax.transAxes)
+        return savefig(fig, outdir, name)
+
+    fig_classes = group_figure(
+        [(f"{c} (AIR class)", (lambda c_: lambda r: r["difficulty"] == c_)(c)) for c in CLASSES],
+        "difficulty_vs_k.png", "queries")
+    md.append(f"![ATE/ARE vs k by AIR class]({fig_classes})\n")
+    fig_tertiles = group_figure(
+        [(t, (lambda t_: lambda r: tertile[r["query"]] == t_)(t))
+         for t in ["high S", "mid S", "low S"]],
+        "score_tertiles_vs_k.png", "queries")
 
     rows = []
     for t in ["high S", "mid S", "low S"]:
@@ -424,6 +442,7 @@ def main():
                              fmt(100 * s["recalls"][0], 1), fmt(s["ratio"])])
     md.append(md_table(["S tertile", "method", "k", "queries", "median ATE", "mean ATE",
                         "median ARE", "R(0.25 m, 2 deg) %", "k*/k"], rows))
+    md.append(f"![ATE/ARE vs k by S tertile]({fig_tertiles})\n")
 
     # MLIP ----------------------------------------------------------------------------
     md.append("## MLIP: accuracy gained per extra image (HLoc)\n")

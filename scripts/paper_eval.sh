@@ -9,7 +9,7 @@
 # Binaries: $AIR_HLOC_BIN, else the catkin devel folder build/ws/devel/lib/air_hloc.
 # Knobs (environment): AIR_HLOC_MAP (existing map; calibrated into OUTDIR/calibrated.map,
 # the original is not touched), AIR_HLOC_THREADS (default 1), AIR_HLOC_TIMING_QUERIES
-# (default -1: all), AIR_HLOC_PSEUDO_QUERIES (default 120), AIR_HLOC_SWEEP_ARGS and
+# (default -1: all), AIR_HLOC_PSEUDO_QUERIES (default 200), AIR_HLOC_SWEEP_ARGS and
 # AIR_HLOC_CALIBRATE_ARGS (extra flags), AIR_HLOC_SKIP_CALIBRATION=1.
 set -euo pipefail
 if [ $# -ne 2 ]; then
@@ -50,7 +50,7 @@ if [ "${AIR_HLOC_SKIP_CALIBRATION:-0}" != 1 ]; then
   echo "== calibrate AIR's thresholds (pseudo-queries)"
   # shellcheck disable=SC2086
   "$BIN/air_hloc_calibrate" --map "$SOURCE_MAP" --out "$MAP" --quiet --threads "$THREADS" \
-      --pseudo-queries "${AIR_HLOC_PSEUDO_QUERIES:-120}" \
+      --pseudo-queries "${AIR_HLOC_PSEUDO_QUERIES:-200}" \
       --observations "$OUT/calibration_observations.csv" ${AIR_HLOC_CALIBRATE_ARGS:-} \
       | tee "$OUT/calibration.txt"
   CAL_ARGS=(--calibration-observations "$OUT/calibration_observations.csv"

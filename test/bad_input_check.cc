@@ -27,23 +27,9 @@ class BadInputTest : public ::testing::Test {
     std::string error;
     ASSERT_TRUE(test::LoadQueryFrame(dataset, 5, &frame_, &error)) << error;
     ros::NodeHandle nh;
-    rosout_sub_ = nh.subscribe<rosgraph_msgs::Log>("/rosout", 1000, [](const rosgraph_msgs::LogConstPtr& m) {
-      if (m->name != node_ || m->level < rosgraph_msgs::Log::WARN) return;
-      std::lock_guard<std::mutex> lock(mutex_);
-      warnings_.push_back(m->msg);
-    });
-    result_sub_ = nh.subscribe<air_hloc::LocalisationResult>(
-        node_ + "/result", 10, [](const air_hloc::LocalisationResultConstPtr& m) {
-          std::lock_guard<std::mutex> lock(mutex_);
-          results_.push_back(*m);
-        });
-    diagnostics_sub_ = nh.subscribe<diagnostic_msgs::DiagnosticArray>(
-        "/diagnostics", 10, [](const diagnostic_msgs::DiagnosticArrayConstPtr& m) {
-          std::lock_guard<std::mutex> lock(mutex_);
-          for (const auto& s : m->status) {
-            if (s.name.find("localisation") != std::string::npos) diagnostics_.push_back(s);
-          }
-        });
+    rosout_sub_ = nh.subscribe("/rosout", 1000, &BadInputTest::OnLog);
+    result_sub_ = nh.subscribe(node_ + "/result", 10, &BadInputTest::OnResult);
+    diagnostics_sub_ = nh.subscribe("/diagnostics", 10, &BadInputTest::OnDiagnostics);
     image_pub_ = nh.advertise<sensor_msgs::Image>("/camera/image_raw", 1);
     info_pub_ = nh.advertise<sensor_msgs::CameraInfo>("/camera/camera_info", 1);
     ASSERT_TRUE(ros::service::waitForService(node_ + "/relocalise", ros::Duration(120)));
@@ -54,6 +40,21 @@ class BadInputTest : public ::testing::Test {
         },
         30));
     ros::WallDuration(0.5).sleep();  // the node's side of the connections
+  }
+  static void OnLog(const rosgraph_msgs::LogConstPtr& m) {
+    if (m->name != node_ || m->level < rosgraph_msgs::Log::WARN) return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    warnings_.push_back(m->msg);
+  }
+  static void OnResult(const air_hloc::LocalisationResultConstPtr& m) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    results_.push_back(*m);
+  }
+  static void OnDiagnostics(const diagnostic_msgs::DiagnosticArrayConstPtr& m) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const auto& s : m->status) {
+      if (s.name.find("localisation") != std::string::npos) diagnostics_.push_back(s);
+    }
   }
   static void TearDownTestSuite() {
     rosout_sub_.shutdown();

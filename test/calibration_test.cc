@@ -1,14 +1,15 @@
 #include "air_hloc/eval/calibration.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <limits>
 #include <string>
 #include <vector>
 
-#include <gtest/gtest.h>
-
 #include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/map/builder.h"
+#include "air_hloc/util/file_util.h"
 #include "support/test_scene.h"
 
 namespace air_hloc {
@@ -256,6 +257,46 @@ TEST(CalibrationTest, BadInputFails) {
   PseudoQueryOptions pq;
   pq.exclude_radii = {-1.0};
   EXPECT_THROW(pq.Check(), std::invalid_argument);
+}
+
+TEST(CalibrationTest, ObservationsCsvRoundTrip) {
+  CalibrationOptions options;
+  std::vector<PseudoQueryObservation> obs = MonotoneData(options, 0.7, 0.45, 0.1, 5, 7);
+  obs[3].name = "seq-01/odd, \"name\".color.jpg";  // needs quoting
+  obs[4].outcomes.resize(3);                       // a short list
+  const std::string dir = testing::MakeTempDir("air_hloc_calibration_");
+  ASSERT_FALSE(dir.empty());
+  const std::string path = dir + "/obs.csv";
+  std::string error;
+  ASSERT_TRUE(WriteObservationsCsv(path, obs, &error)) << error;
+  std::vector<PseudoQueryObservation> read;
+  ASSERT_TRUE(ReadObservationsCsv(path, &read, &error)) << error;
+  ASSERT_EQ(read.size(), obs.size());
+  for (size_t i = 0; i < obs.size(); ++i) {
+    EXPECT_EQ(read[i].name, obs[i].name);
+    EXPECT_NEAR(read[i].score, obs[i].score, 1e-6);
+    ASSERT_EQ(read[i].outcomes.size(), obs[i].outcomes.size()) << i;
+    for (size_t j = 0; j < obs[i].outcomes.size(); ++j) {
+      EXPECT_EQ(read[i].outcomes[j].localised, obs[i].outcomes[j].localised);
+      EXPECT_EQ(read[i].outcomes[j].inliers, obs[i].outcomes[j].inliers);
+      EXPECT_EQ(std::isinf(read[i].outcomes[j].position_m),
+                std::isinf(obs[i].outcomes[j].position_m));
+    }
+  }
+  CalibrationResult a, b;
+  ASSERT_TRUE(CalibrateThresholds(options, obs, &a, &error)) << error;
+  ASSERT_TRUE(CalibrateThresholds(options, read, &b, &error)) << error;
+  EXPECT_NEAR(a.thresholds.gamma_high, b.thresholds.gamma_high, 1e-6);
+
+  // Malformed files fail with the file and line.
+  ASSERT_TRUE(WriteFileAtomically(path,
+                                  "name,score,k,localised,position_m,rotation_deg,"
+                                  "inliers\nseq-01/a.jpg,0.5,2,1,0.1,0.1,30\n",
+                                  &error));
+  EXPECT_FALSE(ReadObservationsCsv(path, &read, &error));
+  EXPECT_NE(error.find(path + ":2"), std::string::npos) << error;
+  ASSERT_TRUE(WriteFileAtomically(path, "a,b\n", &error));
+  EXPECT_FALSE(ReadObservationsCsv(path, &read, &error));
 }
 
 TEST(CalibrationTest, ParseFrameName) {

@@ -1,13 +1,12 @@
 #include "air_hloc/dataset/hloc_io.h"
 
+#include <gtest/gtest.h>
 #include <stdlib.h>
 
 #include <filesystem>
 #include <fstream>
 #include <random>
 #include <string>
-
-#include <gtest/gtest.h>
 
 namespace air_hloc {
 namespace {
@@ -46,13 +45,16 @@ TEST(HlocIoTest, ParsesEveryCameraModel) {
   const std::vector<ModelCase> cases = {
       {"a.jpg SIMPLE_PINHOLE 640 480 500 320 240", CameraModel::kSimplePinhole, {500, 320, 240}},
       {"b.jpg PINHOLE 640 480 500 510 320 240", CameraModel::kPinhole, {500, 510, 320, 240}},
-      {"c.jpg SIMPLE_RADIAL 640 480 500 320 240 0.01", CameraModel::kSimpleRadial,
+      {"c.jpg SIMPLE_RADIAL 640 480 500 320 240 0.01",
+       CameraModel::kSimpleRadial,
        {500, 320, 240, 0.01}},
-      {"d.jpg RADIAL 640 480 500 320 240 0.01 -0.002", CameraModel::kRadial,
+      {"d.jpg RADIAL 640 480 500 320 240 0.01 -0.002",
+       CameraModel::kRadial,
        {500, 320, 240, 0.01, -0.002}},
       {"seq-05/frame-000001.color.jpg OPENCV 1024 768 800 801 511.5 383.5 0.1 -0.05 0.001 "
        "-0.002",
-       CameraModel::kOpenCV, {800, 801, 511.5, 383.5, 0.1, -0.05, 0.001, -0.002}},
+       CameraModel::kOpenCV,
+       {800, 801, 511.5, 383.5, 0.1, -0.05, 0.001, -0.002}},
   };
   for (const ModelCase& c : cases) {
     QueryEntry entry;
@@ -73,15 +75,15 @@ TEST(HlocIoTest, ParsesEveryCameraModel) {
 
 TEST(HlocIoTest, RejectsMalformedQueryLines) {
   const std::vector<std::string> bad = {
-      "a.jpg PINHOLE 640 480 500 510 320",            // too few params
-      "a.jpg PINHOLE 640 480 500 510 320 240 0.1",    // too many params
+      "a.jpg PINHOLE 640 480 500 510 320",             // too few params
+      "a.jpg PINHOLE 640 480 500 510 320 240 0.1",     // too many params
       "my image.jpg PINHOLE 640 480 500 510 320 240",  // name with a space
-      "a.jpg FISHEYE 640 480 500 320 240",            // unknown model
-      "a.jpg PINHOLE 640.5 480 500 510 320 240",      // non-integer width
-      "a.jpg PINHOLE -640 480 500 510 320 240",       // negative width
-      "a.jpg PINHOLE 640 480 500 nan 320 240",        // not finite
-      "a.jpg PINHOLE 640 480 500 5x0 320 240",        // not a number
-      "a.jpg PINHOLE 640",                            // truncated
+      "a.jpg FISHEYE 640 480 500 320 240",             // unknown model
+      "a.jpg PINHOLE 640.5 480 500 510 320 240",       // non-integer width
+      "a.jpg PINHOLE -640 480 500 510 320 240",        // negative width
+      "a.jpg PINHOLE 640 480 500 nan 320 240",         // not finite
+      "a.jpg PINHOLE 640 480 500 5x0 320 240",         // not a number
+      "a.jpg PINHOLE 640",                             // truncated
   };
   for (const std::string& line : bad) {
     QueryEntry entry;
@@ -115,7 +117,8 @@ TEST(HlocIoTest, ReadQueryListReportsFileAndLine) {
   EXPECT_FALSE(ReadQueryList(path, &queries, &error));
   EXPECT_NE(error.find(path + ":3"), std::string::npos) << error;
 
-  WriteText(path, "q1.jpg PINHOLE 640 480 500 500 320 240\nq1.jpg PINHOLE 640 480 500 500 320 240\n");
+  WriteText(path,
+            "q1.jpg PINHOLE 640 480 500 500 320 240\nq1.jpg PINHOLE 640 480 500 500 320 240\n");
   EXPECT_FALSE(ReadQueryList(path, &queries, &error));
   EXPECT_NE(error.find(path + ":2"), std::string::npos) << error;
 
@@ -153,7 +156,8 @@ TEST(HlocIoTest, ResultsRoundTripExactly) {
   ASSERT_EQ(read.size(), results.size());
   for (size_t i = 0; i < results.size(); ++i) {
     EXPECT_EQ(read[i].name, results[i].name);
-    EXPECT_EQ(read[i].cam_from_world.rotation.coeffs(), results[i].cam_from_world.rotation.coeffs());
+    EXPECT_EQ(read[i].cam_from_world.rotation.coeffs(),
+              results[i].cam_from_world.rotation.coeffs());
     EXPECT_EQ(read[i].cam_from_world.translation, results[i].cam_from_world.translation);
   }
 
@@ -168,13 +172,13 @@ TEST(HlocIoTest, RejectsMalformedResults) {
   ASSERT_FALSE(dir.path().empty());
   const std::string path = dir.path() + "/results.txt";
   const std::vector<std::pair<std::string, std::string>> cases = {
-      {"a.jpg 1 0 0 0 1 2 3\nb.jpg 1 0 0 0 1 2\n", ":2"},          // 7 fields
-      {"a.jpg 1 0 0 0 1 2 3 4\n", ":1"},                          // 9 fields
-      {"# header\na.jpg 1 0 0 0 1 2 x\n", ":2"},                  // not a number
-      {"a.jpg 0 0 0 0 1 2 3\n", ":1"},                            // zero quaternion
-      {"a.jpg 2 0 0 0 1 2 3\n", ":1"},                            // not unit
-      {"a.jpg 1 0 0 0 1 2 inf\n", ":1"},                          // not finite
-      {"a.jpg 1 0 0 0 1 2 3\n\na.jpg 1 0 0 0 1 2 3\n", ":3"},     // duplicate
+      {"a.jpg 1 0 0 0 1 2 3\nb.jpg 1 0 0 0 1 2\n", ":2"},      // 7 fields
+      {"a.jpg 1 0 0 0 1 2 3 4\n", ":1"},                       // 9 fields
+      {"# header\na.jpg 1 0 0 0 1 2 x\n", ":2"},               // not a number
+      {"a.jpg 0 0 0 0 1 2 3\n", ":1"},                         // zero quaternion
+      {"a.jpg 2 0 0 0 1 2 3\n", ":1"},                         // not unit
+      {"a.jpg 1 0 0 0 1 2 inf\n", ":1"},                       // not finite
+      {"a.jpg 1 0 0 0 1 2 3\n\na.jpg 1 0 0 0 1 2 3\n", ":3"},  // duplicate
   };
   for (const auto& c : cases) {
     WriteText(path, c.first);

@@ -24,7 +24,9 @@ TEST(IndexTest, RanksByCosineDescending) {
   std::vector<bool> seen(40, false);
   for (size_t r = 0; r < hits.size(); ++r) {
     EXPECT_NEAR(hits[r].similarity, db.row(hits[r].image_idx).dot(query), 1e-5);
-    if (r > 0) EXPECT_GE(hits[r - 1].similarity, hits[r].similarity);
+    if (r > 0) {
+      EXPECT_GE(hits[r - 1].similarity, hits[r].similarity);
+    }
     seen[hits[r].image_idx] = true;
   }
   for (bool s : seen) EXPECT_TRUE(s);

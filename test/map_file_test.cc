@@ -1,5 +1,6 @@
 #include "air_hloc/map/map_file.h"
 
+#include <gtest/gtest.h>
 #include <stdlib.h>
 
 #include <cstring>
@@ -8,8 +9,6 @@
 #include <limits>
 #include <random>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "air_hloc/util/file_util.h"
 
@@ -97,7 +96,8 @@ Map MakeMap(DescriptorPrecision precision) {
   const int keypoints[] = {5, 0, 9};
   for (int i = 0; i < 3; ++i) {
     MapImage image;
-    image.name = "seq-0" + std::to_string(i + 1) + "/frame-00000" + std::to_string(i) + ".color.jpg";
+    image.name =
+        "seq-0" + std::to_string(i + 1) + "/frame-00000" + std::to_string(i) + ".color.jpg";
     image.camera_id = i % 2;
     image.cam_from_world = Rigid3d(
         Eigen::Quaterniond(Eigen::AngleAxisd(0.3 + i, Eigen::Vector3d(1, i, 2).normalized())),
@@ -114,8 +114,7 @@ Map MakeMap(DescriptorPrecision precision) {
     image.features.descriptors = RandomUnitRows(n, kDim, &rng);
     if (precision == DescriptorPrecision::kFloat16) {
       // Values the file stores exactly.
-      image.features.descriptors =
-          image.features.descriptors.cast<Eigen::half>().cast<float>();
+      image.features.descriptors = image.features.descriptors.cast<Eigen::half>().cast<float>();
     }
     map.images.push_back(image);
   }

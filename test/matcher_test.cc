@@ -179,7 +179,9 @@ TEST(MatcherTest, AgreesWithBruteForce) {
           EXPECT_EQ(m[k].db_idx, std::get<1>(expected[k]));
           EXPECT_NEAR(m[k].similarity, q.row(m[k].query_idx).dot(d.row(m[k].db_idx)), 1e-5);
         }
-        if (mutual && ratio == 0.8) EXPECT_GT(m.size(), 0u);
+        if (mutual && ratio == 0.8) {
+          EXPECT_GT(m.size(), 0u);
+        }
       }
     }
   }

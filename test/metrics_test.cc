@@ -1,12 +1,11 @@
 #include "air_hloc/eval/metrics.h"
 
+#include <gtest/gtest.h>
 #include <stdlib.h>
 
 #include <cmath>
 #include <filesystem>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "air_hloc/eval/localise_log.h"
 #include "air_hloc/util/file_util.h"
@@ -113,12 +112,12 @@ PoseError Err(double m, double deg, bool localised = true) {
 TEST(MetricsTest, SummaryCountsUnlocalisedAsFailures) {
   // Localised: (0.1, 1), (0.3, 3), (0.2, 6), (6, 20); two unlocalised with tiny "errors"
   // that must not count.
-  const std::vector<PoseError> errors = {Err(0.1, 1), Err(0.3, 3), Err(0.2, 6), Err(6, 20),
-                                         Err(0, 0, false), Err(0, 0, false)};
+  const std::vector<PoseError> errors = {Err(0.1, 1), Err(0.3, 3),      Err(0.2, 6),
+                                         Err(6, 20),  Err(0, 0, false), Err(0, 0, false)};
   const EvaluationSummary s = Summarise(errors, DefaultRecallThresholds());
   EXPECT_EQ(s.num_queries, 6);
   EXPECT_EQ(s.num_localised, 4);
-  EXPECT_NEAR(s.median_position_m, 0.25, 1e-12);  // median of 0.1, 0.2, 0.3, 6
+  EXPECT_NEAR(s.median_position_m, 0.25, 1e-12);   // median of 0.1, 0.2, 0.3, 6
   EXPECT_NEAR(s.median_rotation_deg, 4.5, 1e-12);  // median of 1, 3, 6, 20
   EXPECT_NEAR(s.mean_position_m, 6.6 / 4, 1e-12);
   EXPECT_NEAR(s.mean_rotation_deg, 30.0 / 4, 1e-12);

@@ -58,6 +58,8 @@ double RotationDeg(const Rigid3d& a, const Rigid3d& b) {
   return a.rotation.angularDistance(b.rotation) * 180 / M_PI;
 }
 
+bool Ready(std_srvs::Empty::Request&, std_srvs::Empty::Response&) { return true; }
+
 TEST(Replay, CorrectedPoseBeatsDriftingVio) {
   ros::NodeHandle nh;
   ros::NodeHandle pnh("~");
@@ -85,12 +87,11 @@ TEST(Replay, CorrectedPoseBeatsDriftingVio) {
         last_result = ros::WallTime::now();
       });
   // The player waits for this service: everything above is subscribed by then.
-  ros::ServiceServer ready = pnh.advertiseService<std_srvs::Empty::Request, std_srvs::Empty::Response>(
-      "ready", [](std_srvs::Empty::Request&, std_srvs::Empty::Response&) { return true; });
+  ros::ServiceServer ready = pnh.advertiseService("ready", &Ready);
 
-  // The bag is over once simulated time passes the last frame; then give the node a moment
-  // to finish the frame in hand.
-  const ros::Time last_stamp = truth.back().stamp;
+  // The bag is over once simulated time reaches the last frame (rosbag's /clock, at 100 Hz,
+  // stops just short of it); then give the node a moment to finish the frame in hand.
+  const ros::Time last_stamp = truth.back().stamp - ros::Duration(0.05);
   ASSERT_TRUE(test::WaitFor([&] { return ros::Time::now() >= last_stamp; }, timeout))
       << "the bag did not play to its end (sim time " << ros::Time::now() << ")";
   test::WaitFor(

@@ -1,5 +1,6 @@
 #include "air_hloc/geometry/rigid3.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -7,6 +8,16 @@
 
 namespace air_hloc {
 namespace {
+
+// Element-wise loop: Eigen's vectorised reductions on 4x4 matrices trip a GCC 12 AVX-512
+// false-positive warning.
+double MaxAbsDiff(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
+  double m = 0;
+  for (int i = 0; i < a.rows(); ++i) {
+    for (int j = 0; j < a.cols(); ++j) m = std::max(m, std::abs(a(i, j) - b(i, j)));
+  }
+  return m;
+}
 
 Rigid3d RandomPose(std::mt19937* rng) {
   std::normal_distribution<double> n(0.0, 1.0);
@@ -30,11 +41,12 @@ TEST(Rigid3Test, MatrixRoundTripAndComposition) {
   std::mt19937 rng(5);
   const Rigid3d a = RandomPose(&rng), b = RandomPose(&rng);
   const Rigid3d a2 = Rigid3d::FromMatrix(a.ToMatrix());
-  EXPECT_LT((a2.ToMatrix() - a.ToMatrix()).norm(), 1e-12);
-  EXPECT_LT((a.ToMatrix3x4() - a.ToMatrix().topRows<3>()).norm(), 0.0 + 1e-15);
-  EXPECT_LT(((a * b).ToMatrix() - a.ToMatrix() * b.ToMatrix()).norm(), 1e-12);
-  const Eigen::Vector3d p(1, 2, 3);
-  EXPECT_LT((a * p - a.ToMatrix3x4() * p.homogeneous()).norm(), 1e-12);
+  EXPECT_LT(MaxAbsDiff(a2.ToMatrix(), a.ToMatrix()), 1e-12);
+  EXPECT_LT(MaxAbsDiff(a.ToMatrix3x4(), a.ToMatrix().topRows<3>()), 1e-15);
+  for (const Eigen::Vector3d& p : {Eigen::Vector3d(1, 2, 3), Eigen::Vector3d(-4, 0.5, 2)}) {
+    EXPECT_LT(((a * b) * p - a * (b * p)).norm(), 1e-12);
+    EXPECT_LT((a * p - a.ToMatrix3x4() * p.homogeneous()).norm(), 1e-12);
+  }
 }
 
 TEST(Rigid3Test, FromMatrixProjectsNearlyOrthogonalRotation) {

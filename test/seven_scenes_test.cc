@@ -1,5 +1,6 @@
 #include "air_hloc/dataset/seven_scenes.h"
 
+#include <gtest/gtest.h>
 #include <stdlib.h>
 
 #include <cmath>
@@ -8,8 +9,6 @@
 #include <fstream>
 #include <sstream>
 #include <string>
-
-#include <gtest/gtest.h>
 
 namespace air_hloc {
 namespace {
@@ -61,7 +60,8 @@ class SevenScenesTest : public ::testing::Test {
   void SetUp() override {
     ASSERT_FALSE(dir_.path().empty());
     root_ = dir_.path();
-    WriteText(root_ + "/intrinsics.txt", "# width height fx fy cx cy\n\n320 240 300.5 301 159.5 119.5\n");
+    WriteText(root_ + "/intrinsics.txt",
+              "# width height fx fy cx cy\n\n320 240 300.5 301 159.5 119.5\n");
     WriteText(root_ + "/TrainSplit.txt", "sequence1\nsequence02\n\n");
     WriteText(root_ + "/TestSplit.txt", "sequence3\n");
     WriteText(root_ + "/queries.txt",

@@ -185,6 +185,32 @@ TEST_F(VladTest, PowerLawChangesEncoding) {
   EXPECT_TRUE(b.isApprox(expected, 1e-4f));
 }
 
+TEST_F(VladTest, MaxDescriptorsUsesTheFirstRows) {
+  VladOptions options = Small();
+  options.max_descriptors = 60;
+  const VladModel capped = Train(options);
+  EXPECT_EQ(capped.max_descriptors, 60);
+  VladModel all = capped;
+  all.max_descriptors = 0;
+  const DescriptorMatrix& m = images_[4];
+  ASSERT_GT(m.rows(), 60);
+  const Eigen::VectorXf a = EncodeVlad(capped, m);
+  EXPECT_TRUE(a.isApprox(EncodeVlad(all, DescriptorMatrix(m.topRows(60)))));
+  EXPECT_LT(a.dot(EncodeVlad(all, m)), 0.999f);  // the later rows would have changed it
+  // Rows beyond the cap play no part in training either.
+  std::vector<DescriptorMatrix> padded = images_;
+  for (DescriptorMatrix& p : padded) {
+    p.conservativeResize(p.rows() + 40, Eigen::NoChange);
+    p.bottomRows(40).setConstant(1.f / std::sqrt(float(kDim)));
+  }
+  std::vector<const DescriptorMatrix*> train;
+  for (const DescriptorMatrix& p : padded) train.push_back(&p);
+  VladModel padded_model;
+  std::string error;
+  ASSERT_TRUE(TrainVlad(options, train, &padded_model, &error)) << error;
+  EXPECT_TRUE(padded_model.centers == capped.centers);
+}
+
 TEST_F(VladTest, TrainingErrors) {
   VladModel model;
   std::string error;
@@ -216,6 +242,7 @@ TEST(VladOptionsTest, Check) {
   bad([](VladOptions* o) { o->power = 0; });
   bad([](VladOptions* o) { o->power = 1.5; });
   bad([](VladOptions* o) { o->pca_dim = -1; });
+  bad([](VladOptions* o) { o->max_descriptors = -1; });
 }
 
 TEST_F(VladTest, DescriptorInterface) {

@@ -27,6 +27,8 @@ struct EarlyExitOptions {
   // ...and when the next image's matches agree with it: at least this fraction of that
   // image's correspondences reproject within the RANSAC threshold.
   double min_next_inlier_ratio = 0.3;
+  // ...and at least this many of them agree.
+  int min_next_agreeing = 12;
 
   void Check() const;
 };

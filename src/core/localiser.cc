@@ -17,6 +17,8 @@ void EarlyExitOptions::Check() const {
   if (min_inliers < 4) throw std::invalid_argument("EarlyExitOptions: min_inliers must be >= 4");
   if (!(min_next_inlier_ratio >= 0 && min_next_inlier_ratio <= 1))
     throw std::invalid_argument("EarlyExitOptions: min_next_inlier_ratio must be in [0, 1]");
+  if (min_next_agreeing < 0)
+    throw std::invalid_argument("EarlyExitOptions: min_next_agreeing must be >= 0");
 }
 
 void LocaliserOptions::Check() const {
@@ -262,56 +264,47 @@ bool Localiser::Localise(const cv::Mat& image, const Camera& camera,
     return true;
   }
 
-  // Early exit: match in rank order; once a pose has enough inliers, match the next image
-  // and accept the pose if that image's correspondences agree with it.
+  // Early exit: match in rank order, a batch of (thread count) images at a time. After each
+  // batch, the pose from all but the newest image must have enough inliers and explain the
+  // newest image's correspondences; then the pose from all matched images is final.
+  const int batch = std::max(1, ResolveNumThreads(options_.num_threads));
   std::vector<PairMatches> pairs;
-  LocaliseResult candidate;
-  bool have_candidate = false;
-  for (size_t i = 0; i < to_match.size(); ++i) {
+  size_t next = 0;
+  while (next < to_match.size()) {
+    const size_t end = std::min(to_match.size(), next + batch);
     timer.Restart();
-    std::vector<PairMatches> one;
-    MatchPairs(query, {to_match[i]}, &one);
+    std::vector<PairMatches> matched;
+    MatchPairs(query, std::vector<int>(to_match.begin() + next, to_match.begin() + end), &matched);
     result->times.matching_ms += timer.ElapsedMs();
-    pairs.push_back(std::move(one[0]));
+    for (auto& pm : matched) pairs.push_back(std::move(pm));
+    next = end;
     result->pairs_matched = static_cast<int>(pairs.size());
+    if (pairs.size() < 2 || next == to_match.size()) continue;
 
     timer.Restart();
-    if (have_candidate) {
-      Correspondences next;
-      AddCorrespondences(map_, query, pairs.back(), &next);
+    const std::vector<PairMatches> earlier(pairs.begin(), pairs.end() - 1);
+    LocaliseResult candidate;
+    EstimatePose(query, camera, earlier, &candidate);
+    bool verified = false;
+    if (candidate.success && candidate.num_inliers >= options_.early_exit.min_inliers) {
+      Correspondences newest;
+      AddCorrespondences(map_, query, pairs.back(), &newest);
       int agree = 0;
       const double thr = options_.ransac.max_error;
-      for (size_t j = 0; j < next.points2d.size(); ++j) {
-        const Eigen::Vector3d pc = candidate.cam_from_world * next.points3d[j];
+      for (size_t j = 0; j < newest.points2d.size(); ++j) {
+        const Eigen::Vector3d pc = candidate.cam_from_world * newest.points3d[j];
         if (pc.z() <= 0) continue;
-        const Eigen::Vector2d px = camera.NormalizedToImage(pc.hnormalized());
-        if ((px - next.points2d[j]).norm() < thr) ++agree;
+        if ((camera.NormalizedToImage(pc.hnormalized()) - newest.points2d[j]).norm() < thr) ++agree;
       }
-      const double ratio =
-          next.points2d.empty() ? 0.0 : static_cast<double>(agree) / next.points2d.size();
-      if (ratio >= options_.early_exit.min_next_inlier_ratio) {
-        // Verified: refine once more with the extra image's correspondences.
-        EstimatePose(query, camera, pairs, result);
-        result->times.pose_ms += timer.ElapsedMs();
-        if (result->success) return true;
-      }
-      have_candidate = false;
+      verified = agree >= options_.early_exit.min_next_agreeing &&
+                 agree >= options_.early_exit.min_next_inlier_ratio * newest.points2d.size();
     }
-    const bool last = i + 1 == to_match.size();
-    EstimatePose(query, camera, pairs, &candidate);
     result->times.pose_ms += timer.ElapsedMs();
-    if (last) break;
-    if (candidate.success && candidate.num_inliers >= options_.early_exit.min_inliers)
-      have_candidate = true;
+    if (verified) break;
   }
-  // No early exit happened: the result is the pose from all matched pairs.
-  result->success = candidate.success;
-  result->message = candidate.message;
-  result->cam_from_world = candidate.cam_from_world;
-  result->covariance = candidate.covariance;
-  result->num_matches = candidate.num_matches;
-  result->num_correspondences = candidate.num_correspondences;
-  result->num_inliers = candidate.num_inliers;
+  timer.Restart();
+  EstimatePose(query, camera, pairs, result);
+  result->times.pose_ms += timer.ElapsedMs();
   return true;
 }
 

@@ -1,14 +1,13 @@
 // air_hloc_calibrate: derives AIR's gamma_low / gamma_high from the map itself (no query
 // ground truth) with held-out mapping images as pseudo-queries, and stores them in the
 // map (Map::calibrated), which air_hloc_localise --mode air then uses by default.
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
 #include <sstream>
-
-#include <CLI/CLI.hpp>
 
 #include "air_hloc/eval/calibration.h"
 #include "air_hloc/features/matcher.h"
@@ -70,7 +69,10 @@ int main(int argc, char** argv) {
   app.add_option("--min-reliable", cal.min_reliable,
                  "reliable pseudo-queries at full k needed, else fall back")
       ->capture_default_str();
+  std::string from_observations;
   app.add_option("--observations", observations_path, "write per-pseudo-query outcomes (CSV)");
+  app.add_option("--from-observations", from_observations,
+                 "re-run the choice on a saved --observations CSV instead of localising");
   app.add_option("--threads", threads, "matching threads")->capture_default_str();
   app.add_flag("--dry-run", dry_run, "report only, write no map");
   app.add_flag("--quiet", quiet, "no per-pseudo-query output");
@@ -112,28 +114,35 @@ int main(int argc, char** argv) {
     return 2;
   }
 
-  const std::vector<int> ids = SelectPseudoQueries(map, pq.num_pseudo_queries);
   std::vector<PseudoQueryObservation> observations;
   Timer timer;
-  for (size_t j = 0; j < ids.size(); ++j) {
-    const double radius = pq.exclude_radii.empty()
-                              ? 0.0
-                              : pq.exclude_radii[j % pq.exclude_radii.size()];
-    const std::vector<bool> excluded = ExcludedImages(map, ids[j], pq.exclude_frames, radius);
-    PseudoQueryObservation obs;
-    if (!ObservePseudoQuery(*localiser, ids[j], excluded, cal.k, &obs, &error)) {
+  if (!from_observations.empty()) {
+    if (!ReadObservationsCsv(from_observations, &observations, &error)) {
       std::cerr << kTool << error << "\n";
       return 1;
     }
-    if (!quiet) {
-      const PseudoQueryOutcome& full = obs.outcomes.empty() ? PseudoQueryOutcome()
-                                                            : obs.outcomes.back();
-      std::fprintf(stderr, "[%zu/%zu] %s r=%.2f S=%.3f full k: %s %.3f m %.2f deg\n", j + 1,
-                   ids.size(), obs.name.c_str(), radius, obs.score,
-                   IsReliable(cal, full) ? "reliable" : (full.localised ? "inaccurate" : "failed"),
-                   full.position_m, full.rotation_deg);
+  } else {
+    const std::vector<int> ids = SelectPseudoQueries(map, pq.num_pseudo_queries);
+    for (size_t j = 0; j < ids.size(); ++j) {
+      const double radius =
+          pq.exclude_radii.empty() ? 0.0 : pq.exclude_radii[j % pq.exclude_radii.size()];
+      const std::vector<bool> excluded = ExcludedImages(map, ids[j], pq.exclude_frames, radius);
+      PseudoQueryObservation obs;
+      if (!ObservePseudoQuery(*localiser, ids[j], excluded, cal.k, &obs, &error)) {
+        std::cerr << kTool << error << "\n";
+        return 1;
+      }
+      if (!quiet) {
+        const PseudoQueryOutcome full =
+            obs.outcomes.empty() ? PseudoQueryOutcome() : obs.outcomes.back();
+        std::fprintf(
+            stderr, "[%zu/%zu] %s r=%.2f S=%.3f full k: %s %.3f m %.2f deg\n", j + 1, ids.size(),
+            obs.name.c_str(), radius, obs.score,
+            IsReliable(cal, full) ? "reliable" : (full.localised ? "inaccurate" : "failed"),
+            full.position_m, full.rotation_deg);
+      }
+      observations.push_back(std::move(obs));
     }
-    observations.push_back(std::move(obs));
   }
   if (!observations_path.empty() &&
       !WriteObservationsCsv(observations_path, observations, &error)) {
@@ -162,8 +171,7 @@ int main(int argc, char** argv) {
   const std::string ka = "rel@" + std::to_string(result.k_easy);
   const std::string kb = "rel@" + std::to_string(result.k_medium);
   const std::string kf = "rel@" + std::to_string(cal.k);
-  std::printf("%-20s %6s %12s %12s %12s\n", "S range", "count", ka.c_str(), kb.c_str(),
-              kf.c_str());
+  std::printf("%-20s %6s %12s %12s %12s\n", "S range", "count", ka.c_str(), kb.c_str(), kf.c_str());
   const int bins = std::min<int>(4, static_cast<int>(sorted.size()));
   for (int b = 0; b < bins; ++b) {
     const size_t lo = sorted.size() * b / bins, hi = sorted.size() * (b + 1) / bins;

@@ -1,9 +1,8 @@
 // air_hloc_generate_scene: writes a deterministic synthetic dataset in the 7-Scenes layout.
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <exception>
 #include <string>
-
-#include <CLI/CLI.hpp>
 
 #include "air_hloc/sim/scene_generator.h"
 #include "air_hloc/util/timer.h"

@@ -136,7 +136,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   const AirOptions& air = localiser->effective_air();
-  if (!quiet) {
+  {
     std::fprintf(stderr, "map: %d images, %zu points, loaded in %.0f ms; mode %s k=%d",
                  map.NumImages(), map.points3d.size(), load_ms, mode.c_str(), air.k);
     if (air.mode == RetrievalMode::kAir)

@@ -8,6 +8,7 @@
 // matches gives the pose Localiser::Localise would give; the timing pass runs the real
 // Localise per setting and reports any disagreement with the emulation.
 // Outputs (OUTDIR): runs.csv, pairs.csv, timing.csv, sweep_meta.csv.
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -15,11 +16,9 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <unordered_set>
-
-#include <CLI/CLI.hpp>
-#include <opencv2/imgcodecs.hpp>
 
 #include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/eval/localise_log.h"
@@ -28,6 +27,7 @@
 #include "air_hloc/localiser.h"
 #include "air_hloc/map/map_file.h"
 #include "air_hloc/util/file_util.h"
+#include "air_hloc/util/parallel.h"
 #include "air_hloc/util/text_parse.h"
 #include "air_hloc/util/timer.h"
 
@@ -126,35 +126,31 @@ class PoseCache {
 };
 
 // The early-exit loop of Localiser::Localise (src/core/localiser.cc), on cached matches:
-// match in rank order; once the pose of the pairs so far has enough inliers, the next
-// image's correspondences must agree with it; then the pose of all pairs so far is the
-// answer. Keep in step with the localiser; the timing pass checks that they agree.
+// images are matched in rank order, a batch of (thread count) at a time; after a batch
+// that is not the last, the pose from all but the newest image must have at least
+// min_inliers inliers and explain the newest image's correspondences (at least
+// min_next_agreeing and min_next_inlier_ratio of them within the RANSAC threshold); then
+// matching stops. The answer is the pose from all matched images. Keep in step with the
+// localiser: the timing pass compares the two and reports any disagreement.
 const LocaliseResult& EmulateEarlyExit(const Localiser& localiser, const LocalFeatures& query,
-                                       const Camera& camera,
-                                       const std::vector<PairMatches>& pairs, int k_star,
-                                       PoseCache* cache, int* pairs_matched) {
+                                       const Camera& camera, const std::vector<PairMatches>& pairs,
+                                       int k_star, PoseCache* cache, int* pairs_matched) {
   const EarlyExitOptions& ee = localiser.options().early_exit;
   const double thr = localiser.options().ransac.max_error;
-  bool have_candidate = false;
-  const LocaliseResult* candidate = nullptr;
-  for (int i = 0; i < k_star; ++i) {
-    *pairs_matched = i + 1;
-    if (have_candidate) {
-      int total = 0;
-      const int agree = CountAgreeing(localiser.map(), query, camera, pairs[i],
-                                      candidate->cam_from_world, thr, &total);
-      const double ratio = total == 0 ? 0.0 : static_cast<double>(agree) / total;
-      if (ratio >= ee.min_next_inlier_ratio) {
-        const LocaliseResult& verified = cache->Get(i + 1);
-        if (verified.success) return verified;
-      }
-      have_candidate = false;
-    }
-    candidate = &cache->Get(i + 1);
-    if (i + 1 == k_star) break;
-    if (candidate->success && candidate->num_inliers >= ee.min_inliers) have_candidate = true;
+  const int batch = std::max(1, ResolveNumThreads(localiser.options().num_threads));
+  int next = 0;
+  while (next < k_star) {
+    next = std::min(k_star, next + batch);
+    *pairs_matched = next;
+    if (next < 2 || next == k_star) continue;
+    const LocaliseResult& candidate = cache->Get(next - 1);
+    if (!candidate.success || candidate.num_inliers < ee.min_inliers) continue;
+    int total = 0;
+    const int agree = CountAgreeing(localiser.map(), query, camera, pairs[next - 1],
+                                    candidate.cam_from_world, thr, &total);
+    if (agree >= ee.min_next_agreeing && agree >= ee.min_next_inlier_ratio * total) break;
   }
-  return *candidate;
+  return cache->Get(*pairs_matched);
 }
 
 struct Query {
@@ -364,19 +360,18 @@ int main(int argc, char** argv) {
       for (int i = 0; i < pairs_matched; ++i) ms += match_ms[i];
       const double ate = r->success ? PositionErrorMeters(gt, r->cam_from_world) : kInf;
       const double are = r->success ? RotationErrorDegrees(gt, r->cam_from_world) : kInf;
-      runs += prefix + s.method + "," + std::to_string(s.k) + "," + std::to_string(d.k_star) +
-              "," + std::to_string(pairs_matched) + "," + (r->success ? "1," : "0,") + Num(ate) +
-              "," + Num(are) + "," + Num(d.score) + "," +
-              DifficultyName(class_decision.difficulty) + "," + std::to_string(r->num_inliers) +
-              "," + std::to_string(r->num_correspondences) + "," +
-              Num(q.image.distance_to_map_m) + "," + Num(ms) + "\n";
-      emulated[{static_cast<int>(qi), static_cast<int>(si)}] = {d.k_star, pairs_matched,
-                                                                r->success, r->cam_from_world};
+      runs += prefix + s.method + "," + std::to_string(s.k) + "," + std::to_string(d.k_star) + "," +
+              std::to_string(pairs_matched) + "," + (r->success ? "1," : "0,") + Num(ate) + "," +
+              Num(are) + "," + Num(d.score) + "," + DifficultyName(class_decision.difficulty) +
+              "," + std::to_string(r->num_inliers) + "," + std::to_string(r->num_correspondences) +
+              "," + Num(q.image.distance_to_map_m) + "," + Num(ms) + "\n";
+      emulated[{static_cast<int>(qi), static_cast<int>(si)}] = {d.k_star, pairs_matched, r->success,
+                                                                r->cam_from_world};
     }
     if (!quiet) {
       const LocaliseResult& full = cache.Get(std::min<int>(10, static_cast<int>(pairs.size())));
-      std::fprintf(stderr, "[%zu/%zu] %s S=%.3f %s; hloc k=10: %s %.3f m\n", qi + 1,
-                   queries.size(), q.image.name.c_str(), class_decision.score,
+      std::fprintf(stderr, "[%zu/%zu] %s S=%.3f %s; hloc k=10: %s %.3f m\n", qi + 1, queries.size(),
+                   q.image.name.c_str(), class_decision.score,
                    DifficultyName(class_decision.difficulty).c_str(),
                    full.success ? "ok" : "FAILED",
                    full.success ? PositionErrorMeters(gt, full.cam_from_world) : kInf);
@@ -409,8 +404,8 @@ int main(int argc, char** argv) {
   int mismatches = 0, compared = 0;
   Timer timing_timer;
   for (int t = 0; t < num_timed; ++t) {
-    const int qi = static_cast<int>((static_cast<long>(2 * t + 1) * queries.size()) /
-                                    (2L * num_timed));
+    const int qi =
+        static_cast<int>((static_cast<long>(2 * t + 1) * queries.size()) / (2L * num_timed));
     const Query& q = queries[qi];
     const cv::Mat image = cv::imread(q.image.image_path, cv::IMREAD_COLOR);
     if (image.empty()) continue;
@@ -419,8 +414,8 @@ int main(int argc, char** argv) {
       if (!timed[si]->Localise(image, q.camera, &r)) continue;
       const Emulated& e = emulated[{qi, static_cast<int>(si)}];
       // Same decision, same pairs, same outcome and (up to float noise) the same pose.
-      bool agrees = e.k_star == r.k_star && e.pairs_matched == r.pairs_matched &&
-                    e.success == r.success;
+      bool agrees =
+          e.k_star == r.k_star && e.pairs_matched == r.pairs_matched && e.success == r.success;
       if (agrees && r.success)
         agrees = PositionErrorMeters(e.cam_from_world, r.cam_from_world) < 1e-6;
       ++compared;
@@ -429,9 +424,8 @@ int main(int argc, char** argv) {
         std::fprintf(stderr,
                      "air_hloc_sweep: warning: %s %s k=%d: Localise gives k*=%d pairs=%d "
                      "success=%d, the sweep k*=%d pairs=%d success=%d\n",
-                     q.image.name.c_str(), settings[si].method.c_str(), settings[si].k,
-                     r.k_star, r.pairs_matched, r.success, e.k_star, e.pairs_matched,
-                     e.success);
+                     q.image.name.c_str(), settings[si].method.c_str(), settings[si].k, r.k_star,
+                     r.pairs_matched, r.success, e.k_star, e.pairs_matched, e.success);
       }
       timing += CsvQuote(q.image.name) + "," + settings[si].method + "," +
                 std::to_string(settings[si].k) + "," + std::to_string(r.k_star) + "," +
@@ -456,12 +450,19 @@ int main(int argc, char** argv) {
   meta += "queries," + std::to_string(queries.size()) + "\n";
   meta += "gamma_low," + Num(air.gamma_low) + "\n";
   meta += "gamma_high," + Num(air.gamma_high) + "\n";
-  meta += std::string("thresholds,") + (calibrated ? "calibrated" : gl->count() ? "given" : "default") + "\n";
-  meta += "alpha," + Num(air.alpha) + "\nbeta," + Num(air.beta) + "\nn," + std::to_string(air.n) + "\n";
+  meta += std::string("thresholds,") +
+          (calibrated    ? "calibrated"
+           : gl->count() ? "given"
+                         : "default") +
+          "\n";
+  meta +=
+      "alpha," + Num(air.alpha) + "\nbeta," + Num(air.beta) + "\nn," + std::to_string(air.n) + "\n";
   meta += "hloc_ks," + join(hloc_ks) + "\nair_ks," + join(air_ks) + "\n";
   meta += "min_inliers," + std::to_string(base.min_inliers) + "\n";
   meta += "early_exit_min_inliers," + std::to_string(base.early_exit.min_inliers) + "\n";
   meta += "early_exit_min_next_inlier_ratio," + Num(base.early_exit.min_next_inlier_ratio) + "\n";
+  meta +=
+      "early_exit_min_next_agreeing," + std::to_string(base.early_exit.min_next_agreeing) + "\n";
   meta += "threads," + std::to_string(base.num_threads) + "\n";
   meta += "timing_queries," + std::to_string(num_timed) + "\n";
   meta += "timing_compared," + std::to_string(compared) + "\n";
@@ -472,9 +473,9 @@ int main(int argc, char** argv) {
     std::cerr << kTool << error << "\n";
     return 1;
   }
-  std::printf("swept %zu queries x %zu settings in %.0f s; timed %d queries in %.0f s; "
-              "%d of %d timed runs disagree with the sweep\n",
-              queries.size(), settings.size(), sweep_s, num_timed, timing_s, mismatches,
-              compared);
+  std::printf(
+      "swept %zu queries x %zu settings in %.0f s; timed %d queries in %.0f s; "
+      "%d of %d timed runs disagree with the sweep\n",
+      queries.size(), settings.size(), sweep_s, num_timed, timing_s, mismatches, compared);
   return 0;
 }

@@ -27,7 +27,7 @@ struct PseudoQueryOutcome {
 
 struct PseudoQueryObservation {
   std::string name;
-  double score = 0;  // S of the filtered ranking
+  double score = 0;            // S of the filtered ranking
   std::vector<int> retrieved;  // the top-k filtered images, best first
   // outcomes[j]: matching the top j + 1 images. Fewer than k entries when the filtered
   // database is smaller than k (the last entry then stands for every larger k').
@@ -44,9 +44,10 @@ struct CalibrationOptions {
   double max_position_m = 0.25;
   double max_rotation_deg = 2.0;
   // Allowed increase of a class's failure rate (matching ceil(alpha k) or ceil(beta k)
-  // images instead of k), as a fraction of the class: absorbs RANSAC-level noise, about
-  // one pseudo-query in 30.
-  double tolerance = 0.03;
+  // images instead of k), as a fraction of the class: one pseudo-query in 50 absorbs
+  // RANSAC-level noise without hiding a real loss (on the gallery map, 0.005 already keeps
+  // nearly every query hard, 0.01-0.03 make most easy).
+  double tolerance = 0.02;
   // With fewer pseudo-queries reliably localised at full k than this there is no evidence
   // about where reducing k hurts: fall back to the fallback thresholds.
   int min_reliable = 10;
@@ -103,7 +104,8 @@ bool CalibrateThresholds(const CalibrationOptions& options,
 
 struct PseudoQueryOptions {
   // Pseudo-queries, spread evenly over the map's images (all when larger than the map).
-  int num_pseudo_queries = 100;
+  // A few hundred are needed to resolve failure-rate differences of a percent or two.
+  int num_pseudo_queries = 200;
   // Same-sequence images within +-exclude_frames frames are removed from retrieval.
   int exclude_frames = 5;
   // Images whose camera centre lies within the radius (m) are removed too. The radius
@@ -140,5 +142,10 @@ bool ObservePseudoQuery(const Localiser& localiser, int query_idx,
 bool WriteObservationsCsv(const std::string& path,
                           const std::vector<PseudoQueryObservation>& observations,
                           std::string* error);
+// Reads what WriteObservationsCsv wrote (rows of one pseudo-query consecutive, k' = 1, 2,
+// ...), so that the choice can be re-run without localising again. False with *error
+// naming the file and line on malformed input.
+bool ReadObservationsCsv(const std::string& path, std::vector<PseudoQueryObservation>* observations,
+                         std::string* error);
 
 }  // namespace air_hloc

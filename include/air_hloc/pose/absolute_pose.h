@@ -33,8 +33,10 @@ class AbsolutePoseEstimator {
   double focal2_;
 };
 
-// points2d in pixels (distorted, as observed). Returns stats; *inliers empty when no model.
-// False when the input is degenerate (fewer than 4 points, mismatched sizes, collinear).
+// points2d in pixels (distorted, as observed). Returns stats; *inliers empty when no model
+// (cam_from_world is then left as it was). False when the input is degenerate (fewer than
+// 4 points, mismatched sizes, non-finite values, invalid camera, all 3D points collinear).
+// stats may be null. Throws std::invalid_argument on bad options.
 bool EstimateAbsolutePose(const RansacOptions& options, const std::vector<Eigen::Vector2d>& points2d,
                           const std::vector<Eigen::Vector3d>& points3d, const Camera& camera,
                           Rigid3d* cam_from_world, std::vector<int>* inliers,

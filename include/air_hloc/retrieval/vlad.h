@@ -18,6 +18,10 @@ struct VladOptions {
   double power = 0.5;
   // Output dimension after PCA-whitening; 0 keeps the raw K*D VLAD.
   int pca_dim = 0;
+  // Descriptors per image that VLAD aggregates: the first (strongest; SiftExtractor sorts
+  // by response) this many, 0 = all. Weak SIFT features on low-texture surfaces and noise
+  // blur the aggregate; measured on the gallery/street sets this beats using all 2048.
+  int max_descriptors = 500;
   uint64_t seed = 0;
 
   void Check() const;
@@ -29,11 +33,15 @@ struct VladModel {
   Eigen::VectorXf pca_mean;         // empty when no PCA.
   DescriptorMatrix pca_projection;  // P x (K*D), rows already scaled for whitening.
   double power = 0.5;
+  // First descriptors of an image that are encoded (VladOptions::max_descriptors); 0 = all.
+  // Must be the same for the map and its queries, so it is part of the model.
+  int max_descriptors = 500;
 
   int OutputDim() const;
 };
 
-// Learns the codebook (and PCA-whitening if requested) from mapping descriptors.
+// Learns the codebook (and PCA-whitening if requested) from mapping descriptors, one
+// matrix per image (rows strongest first).
 bool TrainVlad(const VladOptions& options, const std::vector<const DescriptorMatrix*>& descriptors,
                VladModel* model, std::string* error);
 

@@ -1,5 +1,25 @@
 // Deterministic synthetic scenes for tests and the demo: textured planes and boxes,
 // ray-cast with exact poses and depth, written in the 7-Scenes layout.
+//
+// The scene is a room [0, room_x] x [0, room_y] x [0, room_z] (world z up, metres) with
+// num_boxes boxes standing along the walls. Every surface has its own procedural texture
+// (gradients, blobs, shapes, lines, text, noise patches), so SIFT finds many distinctive
+// features and no two walls look alike. Mapping sequences are loops at about 1.5 m height
+// looking outward at the walls with a sweeping yaw; query sequences follow a mapping loop
+// 0.1-0.5 m off it with extra rotation. A seed gives byte-identical output on a given build.
+//
+// Output (same conventions as ../shared/datasets):
+//   intrinsics.txt      "w h f f (w-1)/2 (h-1)/2": pinhole, pixel centres at integers
+//   TrainSplit.txt      sequence1 .. sequence<num_db_sequences>
+//   TestSplit.txt       the query sequences that follow
+//   queries.txt         "seq-XX/frame-NNNNNN condition distance": day, night or blur, and
+//                       metres to the nearest mapping camera centre
+//   seq-XX/frame-NNNNNN.color.jpg  JPEG quality 95
+//   seq-XX/frame-NNNNNN.pose.txt   4x4 world_from_camera (camera x right, y down, z forward)
+//   seq-XX/frame-NNNNNN.depth.png  mapping frames only: uint16 mm along the optical axis;
+//                       at half resolution depth pixel (u, v) is image pixel (2u, 2v)
+// Rendering a 640x480 frame takes about 0.1 s of CPU (2x2 supersampling, mip-mapped
+// textures, one point light with box shadows).
 #pragma once
 
 #include <cstdint>
@@ -16,20 +36,23 @@ struct SceneGeneratorOptions {
   int db_frames_per_sequence = 40;
   int num_query_sequences = 1;
   int query_frames_per_sequence = 20;
-  // Room size (m).
+  // Room size (m): x and y in [4.5, 100], z in [2.2, 20].
   double room_x = 8.0;
   double room_y = 6.0;
   double room_z = 3.0;
   int num_boxes = 6;
   // Write half-resolution depth as the shared datasets do.
   bool half_resolution_depth = true;
-  // Fraction of query frames made dark or blurred (harder queries).
+  // Fraction of query frames made dark (night) or motion-blurred (blur), exactly rounded.
   double hard_query_fraction = 0.2;
 
-  void Check() const;
+  void Check() const;  // Throws std::invalid_argument.
 };
 
-// Writes intrinsics.txt, TrainSplit.txt, TestSplit.txt, queries.txt and seq-XX frames.
+// Writes intrinsics.txt, TrainSplit.txt, TestSplit.txt, queries.txt and seq-XX frames into
+// out_dir (created if missing; old frame-* files in the sequence folders written are removed
+// so that a smaller scene does not inherit stale frames). False with
+// *error for bad options or a write failure.
 bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_dir,
                    std::string* error);
 

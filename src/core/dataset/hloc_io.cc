@@ -42,8 +42,9 @@ bool ParseQueryLine(const std::string& line, QueryEntry* entry, std::string* err
   result.camera.model = model;
   if (!ParseInt(tokens[2], &result.camera.width) || !ParseInt(tokens[3], &result.camera.height) ||
       result.camera.width <= 0 || result.camera.height <= 0) {
-    if (error) *error = "width and height must be positive integers, found '" + tokens[2] +
-                        "' '" + tokens[3] + "'";
+    if (error)
+      *error = "width and height must be positive integers, found '" + tokens[2] + "' '" +
+               tokens[3] + "'";
     return false;
   }
   const int expected = CameraModelNumParams(model);
@@ -51,16 +52,16 @@ bool ParseQueryLine(const std::string& line, QueryEntry* entry, std::string* err
   if (found != expected) {
     if (error) {
       *error = tokens[1] + " takes " + std::to_string(expected) + " parameters, found " +
-               std::to_string(found) +
-               (found > expected ? " (names may not contain spaces)" : "");
+               std::to_string(found) + (found > expected ? " (names may not contain spaces)" : "");
     }
     return false;
   }
   for (int i = 0; i < found; ++i) {
     double value;
     if (!ParseDouble(tokens[4 + i], &value)) {
-      if (error) *error = "parameter " + std::to_string(i + 1) + " is not a finite number: '" +
-                          tokens[4 + i] + "'";
+      if (error)
+        *error = "parameter " + std::to_string(i + 1) + " is not a finite number: '" +
+                 tokens[4 + i] + "'";
       return false;
     }
     result.camera.params.push_back(value);
@@ -75,8 +76,7 @@ bool ParseQueryLine(const std::string& line, QueryEntry* entry, std::string* err
   return true;
 }
 
-bool ReadQueryList(const std::string& path, std::vector<QueryEntry>* queries,
-                   std::string* error) {
+bool ReadQueryList(const std::string& path, std::vector<QueryEntry>* queries, std::string* error) {
   std::string text;
   if (!ReadFileToString(path, &text, error)) return false;
   const std::vector<std::string> lines = SplitLines(text);
@@ -111,8 +111,9 @@ bool WriteResults(const std::string& path, const std::vector<PoseResult>& result
   char buffer[512];
   for (const PoseResult& r : results) {
     if (r.name.empty() || HasWhitespace(r.name)) {
-      if (error) *error = "cannot write " + path + ": result name '" + r.name +
-                          "' is empty or contains whitespace";
+      if (error)
+        *error = "cannot write " + path + ": result name '" + r.name +
+                 "' is empty or contains whitespace";
       return false;
     }
     const Eigen::Quaterniond& q = r.cam_from_world.rotation;
@@ -138,7 +139,8 @@ bool ReadResults(const std::string& path, std::vector<PoseResult>* results, std:
     const std::vector<std::string> tokens = SplitWhitespace(lines[i]);
     if (tokens.size() != 8) {
       if (error) {
-        *error = Where(path, line_no) + "expected \"name qw qx qy qz tx ty tz\" (8 fields), found " +
+        *error = Where(path, line_no) +
+                 "expected \"name qw qx qy qz tx ty tz\" (8 fields), found " +
                  std::to_string(tokens.size());
       }
       return false;

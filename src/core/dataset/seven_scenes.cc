@@ -1,13 +1,12 @@
 #include "air_hloc/dataset/seven_scenes.h"
 
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
-
-#include <Eigen/SVD>
 
 #include "air_hloc/util/file_util.h"
 #include "air_hloc/util/text_parse.h"
@@ -145,7 +144,8 @@ std::string FrameKey(const std::string& name) {
 }
 
 bool EndsWith(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+  return s.size() >= suffix.size() &&
+         s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 }  // namespace
@@ -212,14 +212,16 @@ bool ReadPoseFile(const std::string& path, Rigid3d* world_from_cam, std::string*
     return false;
   }
   const Eigen::Matrix3d r = m.topLeftCorner<3, 3>();
-  const double orthogonality = (r.transpose() * r - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  const double orthogonality =
+      (r.transpose() * r - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
   const Eigen::RowVector4d last = m.row(3);
   // Loose tolerance: 7-Scenes' KinectFusion poses are only orthonormal to a few 1e-4.
   if (orthogonality > 1e-2 || r.determinant() <= 0 ||
       (last - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-6) {
     if (error) {
-      *error = path + ": not a rigid transform (rotation block not orthonormal with det +1, or "
-                      "last row not 0 0 0 1)";
+      *error = path +
+               ": not a rigid transform (rotation block not orthonormal with det +1, or "
+               "last row not 0 0 0 1)";
     }
     return false;
   }
@@ -231,8 +233,7 @@ bool ReadPoseFile(const std::string& path, Rigid3d* world_from_cam, std::string*
   return true;
 }
 
-bool ReadSevenScenes(const std::string& root, Split split, PosedImageSet* set,
-                     std::string* error) {
+bool ReadSevenScenes(const std::string& root, Split split, PosedImageSet* set, std::string* error) {
   if (!DirectoryExists(root)) {
     if (error) *error = "dataset folder " + root + " does not exist";
     return false;

@@ -4,11 +4,13 @@
 #include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <stdexcept>
 
 #include "air_hloc/eval/localise_log.h"
 #include "air_hloc/retrieval/air.h"
 #include "air_hloc/util/file_util.h"
+#include "air_hloc/util/text_parse.h"
 
 namespace air_hloc {
 namespace {
@@ -44,11 +46,13 @@ void CalibrationOptions::Check() const {
     throw std::invalid_argument("CalibrationOptions: accuracy thresholds must be > 0");
   if (!(tolerance >= 0 && tolerance <= 1))
     throw std::invalid_argument("CalibrationOptions: tolerance must be in [0, 1]");
-  if (min_reliable < 1) throw std::invalid_argument("CalibrationOptions: min_reliable must be >= 1");
+  if (min_reliable < 1)
+    throw std::invalid_argument("CalibrationOptions: min_reliable must be >= 1");
   if (!(fallback_gamma_low >= -1 && fallback_gamma_high <= 1 &&
         fallback_gamma_low <= fallback_gamma_high))
-    throw std::invalid_argument("CalibrationOptions: need -1 <= fallback_gamma_low <= "
-                                "fallback_gamma_high <= 1");
+    throw std::invalid_argument(
+        "CalibrationOptions: need -1 <= fallback_gamma_low <= "
+        "fallback_gamma_high <= 1");
 }
 
 void PseudoQueryOptions::Check() const {
@@ -135,7 +139,8 @@ bool CalibrateThresholds(const CalibrationOptions& options,
   // Increase of the failure rate over [begin, end) at a reduced k; 0 for an empty class.
   auto increase = [&](const std::vector<int>& fail_reduced, int begin, int end) {
     if (end <= begin) return 0.0;
-    const int extra = (fail_reduced[end] - fail_reduced[begin]) - (fail_full[end] - fail_full[begin]);
+    const int extra =
+        (fail_reduced[end] - fail_reduced[begin]) - (fail_full[end] - fail_full[begin]);
     return static_cast<double>(extra) / (end - begin);
   };
   // Small slack so that a rate exactly at the tolerance passes despite rounding.
@@ -175,8 +180,8 @@ bool CalibrateThresholds(const CalibrationOptions& options,
   std::snprintf(buf, sizeof(buf),
                 "%d easy (k*=%d), %d medium (k*=%d), %d hard (k*=%d); mean pairs %.2f of %d; "
                 "reliable %.3f (full k %.3f)",
-                r.num_easy, r.k_easy, r.num_medium, r.k_medium, r.num_hard, options.k,
-                r.mean_pairs, options.k, r.reliable_rate_air, r.reliable_rate_full);
+                r.num_easy, r.k_easy, r.num_medium, r.k_medium, r.num_hard, options.k, r.mean_pairs,
+                options.k, r.reliable_rate_air, r.reliable_rate_full);
   r.reason = buf;
   *result = r;
   return true;
@@ -312,6 +317,94 @@ bool WriteObservationsCsv(const std::string& path,
     }
   }
   return WriteFileAtomically(path, out, error);
+}
+
+namespace {
+
+// Splits one CSV line, undoing CsvQuote on quoted fields.
+bool SplitCsvLine(const std::string& line, std::vector<std::string>* fields) {
+  fields->clear();
+  size_t i = 0;
+  while (true) {
+    std::string field;
+    if (i < line.size() && line[i] == '"') {
+      ++i;
+      while (true) {
+        if (i >= line.size()) return false;  // unterminated quote
+        if (line[i] == '"') {
+          if (i + 1 < line.size() && line[i + 1] == '"') {
+            field += '"';
+            i += 2;
+            continue;
+          }
+          ++i;
+          break;
+        }
+        field += line[i++];
+      }
+      if (i < line.size() && line[i] != ',') return false;
+    } else {
+      const size_t end = std::min(line.find(',', i), line.size());
+      field = line.substr(i, end - i);
+      i = end;
+    }
+    fields->push_back(field);
+    if (i >= line.size()) return true;
+    ++i;  // the comma
+  }
+}
+
+// Finite numbers or "inf" (an unlocalised outcome's error).
+bool ParseErrorValue(const std::string& token, double* value) {
+  if (token == "inf") {
+    *value = std::numeric_limits<double>::infinity();
+    return true;
+  }
+  return ParseDouble(token, value) && *value >= 0;
+}
+
+}  // namespace
+
+bool ReadObservationsCsv(const std::string& path, std::vector<PseudoQueryObservation>* observations,
+                         std::string* error) {
+  std::string text;
+  if (!ReadFileToString(path, &text, error)) return false;
+  const std::vector<std::string> lines = SplitLines(text);
+  if (lines.empty() || lines[0] != "name,score,k,localised,position_m,rotation_deg,inliers") {
+    *error = path + ":1: not a pseudo-query observations file (unexpected header)";
+    return false;
+  }
+  std::vector<PseudoQueryObservation> result;
+  std::vector<std::string> f;
+  for (size_t ln = 1; ln < lines.size(); ++ln) {
+    if (lines[ln].empty()) continue;
+    const std::string where = path + ":" + std::to_string(ln + 1) + ": ";
+    PseudoQueryOutcome o;
+    double score = 0;
+    int k = 0, localised = 0;
+    if (!SplitCsvLine(lines[ln], &f) || f.size() != 7 || !ParseDouble(f[1], &score) ||
+        !ParseInt(f[2], &k) || !ParseInt(f[3], &localised) || (localised != 0 && localised != 1) ||
+        !ParseErrorValue(f[4], &o.position_m) || !ParseErrorValue(f[5], &o.rotation_deg) ||
+        !ParseInt(f[6], &o.inliers)) {
+      *error = where +
+               "malformed row (need name,score,k,localised,position_m,rotation_deg,"
+               "inliers)";
+      return false;
+    }
+    o.localised = localised == 1;
+    if (k == 1) {
+      result.emplace_back();
+      result.back().name = f[0];
+      result.back().score = score;
+    } else if (result.empty() || result.back().name != f[0] ||
+               static_cast<int>(result.back().outcomes.size()) + 1 != k) {
+      *error = where + "rows of '" + f[0] + "' are not consecutive with k = 1, 2, ...";
+      return false;
+    }
+    result.back().outcomes.push_back(o);
+  }
+  *observations = std::move(result);
+  return true;
 }
 
 }  // namespace air_hloc

@@ -61,9 +61,8 @@ EvaluationSummary Summarise(const std::vector<PoseError>& errors,
     for (const PoseError& e : errors) {
       if (e.localised && e.position_m <= t.meters && e.rotation_deg <= t.degrees) ++hits;
     }
-    summary.recalls.push_back(errors.empty() ? 0.0
-                                             : static_cast<double>(hits) /
-                                                   static_cast<double>(errors.size()));
+    summary.recalls.push_back(
+        errors.empty() ? 0.0 : static_cast<double>(hits) / static_cast<double>(errors.size()));
   }
   return summary;
 }
@@ -105,10 +104,10 @@ bool ComputePoseErrors(const std::vector<PoseResult>& results, const PosedImageS
     e.name = ground_truth.images[i].name;
     if (matched[i] != nullptr) {
       e.localised = true;
-      e.position_m = PositionErrorMeters(ground_truth.images[i].cam_from_world,
-                                         matched[i]->cam_from_world);
-      e.rotation_deg = RotationErrorDegrees(ground_truth.images[i].cam_from_world,
-                                            matched[i]->cam_from_world);
+      e.position_m =
+          PositionErrorMeters(ground_truth.images[i].cam_from_world, matched[i]->cam_from_world);
+      e.rotation_deg =
+          RotationErrorDegrees(ground_truth.images[i].cam_from_world, matched[i]->cam_from_world);
     }
     errors->push_back(std::move(e));
   }

@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
+#include <mutex>
 #include <stdexcept>
 #include <vector>
 
@@ -81,6 +83,47 @@ inline RowBest ScanRow(const float* __restrict row, int row_idx, int n, bool col
   return rb;
 }
 
+struct Scratch {
+  std::vector<float> sim;
+  std::vector<float> col_best;
+  std::vector<int> col_idx;
+  std::vector<RowBest> rows;
+};
+
+// Takes a scratch buffer from the pool (or makes one) and gives it back on destruction.
+// The pool holds at most as many buffers as there were concurrent matches.
+class ScratchLease {
+ public:
+  ScratchLease() {
+    Pool& pool = GetPool();
+    std::lock_guard<std::mutex> lock(pool.mutex);
+    if (!pool.free.empty()) {
+      scratch_ = std::move(pool.free.back());
+      pool.free.pop_back();
+    }
+    if (!scratch_) scratch_ = std::make_unique<Scratch>();
+  }
+  ~ScratchLease() {
+    Pool& pool = GetPool();
+    std::lock_guard<std::mutex> lock(pool.mutex);
+    pool.free.push_back(std::move(scratch_));
+  }
+  ScratchLease(const ScratchLease&) = delete;
+  ScratchLease& operator=(const ScratchLease&) = delete;
+  Scratch& operator*() { return *scratch_; }
+
+ private:
+  struct Pool {
+    std::mutex mutex;
+    std::vector<std::unique_ptr<Scratch>> free;
+  };
+  static Pool& GetPool() {
+    static Pool* pool = new Pool;  // never destroyed: safe to use during static teardown
+    return *pool;
+  }
+  std::unique_ptr<Scratch> scratch_;
+};
+
 }  // namespace
 
 void MatcherOptions::Check() const {
@@ -102,12 +145,15 @@ void MatchDescriptors(const MatcherOptions& options, const DescriptorMatrix& que
   }
   const int dim = int(query.cols());
 
-  // Scratch reused across calls on the same thread (the localiser matches pairs in
-  // parallel, one pair per thread); avoids a 16 MB allocation + page faults per pair.
-  thread_local std::vector<float> sim;
-  thread_local std::vector<float> col_best;
-  thread_local std::vector<int> col_idx;
-  thread_local std::vector<RowBest> rows;
+  // Scratch from a process-wide pool: the localiser matches pairs on freshly spawned
+  // threads, so thread_local buffers would be re-allocated (and page-faulted, ~16 MB for
+  // 2048 x 2048) on every query.
+  ScratchLease lease;
+  Scratch& scratch = *lease;
+  std::vector<float>& sim = scratch.sim;
+  std::vector<float>& col_best = scratch.col_best;
+  std::vector<int>& col_idx = scratch.col_idx;
+  std::vector<RowBest>& rows = scratch.rows;
   sim.resize(size_t(nq) * nd);
   col_best.assign(nd, -std::numeric_limits<float>::infinity());
   col_idx.assign(nd, 0);

@@ -81,7 +81,8 @@ bool Map::Validate(std::string* error) const {
   for (size_t p = 0; p < points3d.size(); ++p) {
     if (!points3d[p].xyz.allFinite() || !std::isfinite(points3d[p].error) ||
         points3d[p].track_length < 0) {
-      return Fail(error, "3D point " + std::to_string(p) + " is not finite or has a negative track");
+      return Fail(error,
+                  "3D point " + std::to_string(p) + " is not finite or has a negative track");
     }
   }
 

@@ -22,6 +22,28 @@
 namespace air_hloc {
 namespace {
 
+// Counts an aggregate's fields (the largest N for which T{x1, ..., xN} compiles), so that a
+// field added to a stored options struct breaks the build here instead of silently not
+// being saved.
+struct AnyField {
+  template <typename U>
+  operator U() const;  // declared only: used in unevaluated contexts
+};
+// The fallback comes first so that the recursive call below can see it.
+template <typename T, typename... Fields>
+constexpr size_t FieldCount(long) {
+  return sizeof...(Fields);
+}
+template <typename T, typename... Fields>
+constexpr auto FieldCount(int) -> decltype(T{Fields{}..., AnyField{}}, size_t{}) {
+  return FieldCount<T, Fields..., AnyField>(0);
+}
+static_assert(FieldCount<SiftOptions>(0) == 9,
+              "SiftOptions changed: store the new field in map_file.cc and bump kMapFileVersion");
+static_assert(FieldCount<CalibratedThresholds>(0) == 3,
+              "CalibratedThresholds changed: store the new field in map_file.cc and bump "
+              "kMapFileVersion");
+
 constexpr char kMagic[8] = {'A', 'I', 'R', 'H', 'L', 'O', 'C', '\0'};
 constexpr size_t kHeaderSize = 24;
 constexpr size_t kTableEntrySize = 24;
@@ -57,19 +79,26 @@ enum DType : uint32_t { kFloat32 = 1, kInt64 = 2, kFloat16 = 3, kUint8 = 4 };
 
 uint64_t ElementSize(DType dtype) {
   switch (dtype) {
-    case kFloat32: return 4;
-    case kInt64: return 8;
-    case kFloat16: return 2;
-    case kUint8: return 1;
+    case kFloat32:
+      return 4;
+    case kInt64:
+      return 8;
+    case kFloat16:
+      return 2;
+    case kUint8:
+      return 1;
   }
   return 1;
 }
 
 DType DescriptorDType(DescriptorPrecision precision) {
   switch (precision) {
-    case DescriptorPrecision::kFloat16: return kFloat16;
-    case DescriptorPrecision::kUint8: return kUint8;
-    default: return kFloat32;
+    case DescriptorPrecision::kFloat16:
+      return kFloat16;
+    case DescriptorPrecision::kUint8:
+      return kUint8;
+    default:
+      return kFloat32;
   }
 }
 
@@ -335,10 +364,10 @@ bool ParseArray(const Span& span, DType dtype, ArrayView* view, std::string* err
   const uint64_t element = ElementSize(dtype);
   const uint64_t available = span.size - kArrayHeaderSize;
   // Division instead of rows * cols * element, which could overflow.
-  const bool fits = view->cols == 0 || view->rows == 0 ||
-                    (view->cols <= available / element &&
-                     view->rows == available / element / view->cols &&
-                     available % (element * view->cols) == 0);
+  const bool fits =
+      view->cols == 0 || view->rows == 0 ||
+      (view->cols <= available / element && view->rows == available / element / view->cols &&
+       available % (element * view->cols) == 0);
   if (!fits || ((view->rows == 0 || view->cols == 0) && available != 0)) {
     *error = "array of " + std::to_string(view->rows) + " x " + std::to_string(view->cols) +
              " does not match its section size " + std::to_string(span.size);
@@ -391,8 +420,8 @@ struct ImageRecord {
   uint32_t descriptor_dim = 0;
 };
 
-bool ParseImages(const Span& span, std::vector<MapImage>* images,
-                 std::vector<ImageRecord>* records, std::string* error) {
+bool ParseImages(const Span& span, std::vector<MapImage>* images, std::vector<ImageRecord>* records,
+                 std::string* error) {
   ByteReader r(span.data, span.size);
   uint64_t count;
   // 4 (name length) + 4 (camera) + 56 (pose) + 8 (keypoints) + 4 (dim) bytes at least.
@@ -552,9 +581,9 @@ bool WriteMap(const std::string& path, const Map& map, std::string* error) {
     if (descriptor_dtype == kFloat32) {
       descriptors.AddRaw(f.descriptors.data(), sizeof(float) * f.descriptors.size());
     } else {
-      descriptors.chunks.push_back({f.descriptors.data(), static_cast<size_t>(f.descriptors.size()),
-                                    descriptor_dtype == kFloat16 ? Chunk::kFloatToHalf
-                                                                 : Chunk::kFloatToUint8});
+      descriptors.chunks.push_back(
+          {f.descriptors.data(), static_cast<size_t>(f.descriptors.size()),
+           descriptor_dtype == kFloat16 ? Chunk::kFloatToHalf : Chunk::kFloatToUint8});
     }
     point_ids.AddRaw(image.point3d_ids.data(), sizeof(int64_t) * image.point3d_ids.size());
   }
@@ -647,8 +676,9 @@ bool WriteMap(const std::string& path, const Map& map, std::string* error) {
   const uint32_t crc = out.crc();
   if (!file.Write(&crc, sizeof(crc), error)) return false;
   if (file.Size() != file_size) {
-    if (error) *error = "internal error: wrote " + std::to_string(file.Size()) + " bytes, expected " +
-                        std::to_string(file_size);
+    if (error)
+      *error = "internal error: wrote " + std::to_string(file.Size()) + " bytes, expected " +
+               std::to_string(file_size);
     return false;
   }
   return file.Commit(error);

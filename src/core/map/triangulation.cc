@@ -23,30 +23,32 @@ struct PreparedObservation {
   Eigen::Vector2d normalized;  // undistorted
 };
 
-// Linear triangulation (DLT) on undistorted normalised points. The world origin is moved to
-// `origin` (near the cameras) so that large map coordinates do not spoil the conditioning
-// of the normal equations.
+// Linear triangulation (DLT) on undistorted normalised points, in the inhomogeneous form
+// A [x; 1] = 0 solved by least squares. The world origin is moved to `origin` (near the
+// cameras) and each row normalised, so the 3x3 normal equations stay well conditioned;
+// a point near infinity makes them singular, which is reported as failure.
 bool TriangulateDlt(const std::vector<PreparedObservation>& obs, const std::vector<int>& active,
                     const Eigen::Vector3d& origin, Eigen::Vector3d* xyz) {
-  Eigen::Matrix4d ata = Eigen::Matrix4d::Zero();
+  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d atb = Eigen::Vector3d::Zero();
   for (int k : active) {
     const PreparedObservation& o = obs[k];
-    Eigen::Matrix<double, 3, 4> proj;
-    proj.leftCols<3>() = o.rotation;
-    proj.col(3) = o.rotation * origin + o.translation;
+    const Eigen::Vector3d t = o.rotation * origin + o.translation;
     for (int r = 0; r < 2; ++r) {
-      Eigen::Matrix<double, 1, 4> row = o.normalized[r] * proj.row(2) - proj.row(r);
-      const double norm = row.norm();
+      Eigen::Vector3d row =
+          o.normalized[r] * o.rotation.row(2).transpose() - o.rotation.row(r).transpose();
+      double rhs = o.normalized[r] * t.z() - t[r];
+      const double norm = std::sqrt(row.squaredNorm() + rhs * rhs);
       if (!(norm > 0)) continue;
       row /= norm;
-      ata.noalias() += row.transpose() * row;
+      rhs /= norm;
+      ata.noalias() += row * row.transpose();
+      atb += row * rhs;
     }
   }
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(ata);
-  if (eig.info() != Eigen::Success) return false;
-  const Eigen::Vector4d v = eig.eigenvectors().col(0);               // smallest eigenvalue
-  if (!(std::abs(v[3]) > 1e-12 * v.head<3>().norm())) return false;  // at infinity
-  *xyz = v.head<3>() / v[3] + origin;
+  const Eigen::LDLT<Eigen::Matrix3d> ldlt(ata);
+  if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-14)) return false;
+  *xyz = origin - ldlt.solve(atb);
   return xyz->allFinite();
 }
 

@@ -145,8 +145,9 @@ int SolveP3P(const Eigen::Vector3d bearings[3], const Eigen::Vector3d points[3],
   }
   const Eigen::Matrix3d xw_inv = Cofactor(xw).transpose() / xw_det;
 
-  // Conics of the distance constraints, divided by a12 / a23 to stay scale-free:
-  // D1 = M01 - (a01/a12) M12, D2 = M02 - (a02/a12) M12.
+  // Homogeneous conics from pairs of distance constraints l' Mij l = aij, divided by a12 so
+  // that they do not depend on the scene scale: D1 = M01 - (a01/a12) M12,
+  // D2 = M02 - (a02/a12) M12.
   const double r1 = a[0] / a[2], r2 = a[1] / a[2];
   Eigen::Matrix3d d1, d2;
   d1 << 1.0, -b[0], 0.0,           //

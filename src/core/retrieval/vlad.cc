@@ -19,8 +19,14 @@ using RowMatrixXf = DescriptorMatrix;
 // Uniform double in [0, 1) from the generator's bits: portable, unlike std distributions.
 double Uniform01(std::mt19937_64* rng) { return double((*rng)() >> 11) * 0x1.0p-53; }
 
+// The first `rows` rows of a row-major matrix, without a copy.
+using ConstRows = Eigen::Map<const RowMatrixXf>;
+ConstRows TopRows(const RowMatrixXf& m, Eigen::Index rows) {
+  return ConstRows(m.data(), rows, m.cols());
+}
+
 // C = A * B^T for row-major A (n x d), B (m x d).
-void MultiplyTransposed(const RowMatrixXf& a, const RowMatrixXf& b, RowMatrixXf* c) {
+void MultiplyTransposed(const ConstRows& a, const RowMatrixXf& b, RowMatrixXf* c) {
   c->resize(a.rows(), b.rows());
   if (a.rows() == 0 || b.rows() == 0) return;
   cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, int(a.rows()), int(b.rows()), int(a.cols()),
@@ -28,7 +34,7 @@ void MultiplyTransposed(const RowMatrixXf& a, const RowMatrixXf& b, RowMatrixXf*
 }
 
 // Nearest centre per row: argmax of x.c - |c|^2/2 (the |x|^2 term is common).
-void Assign(const RowMatrixXf& x, const RowMatrixXf& centers, std::vector<int>* assignment,
+void Assign(const ConstRows& x, const RowMatrixXf& centers, std::vector<int>* assignment,
             std::vector<float>* sq_distance = nullptr) {
   RowMatrixXf dots;
   MultiplyTransposed(x, centers, &dots);
@@ -94,7 +100,7 @@ void KMeans(const RowMatrixXf& x, int k, int iterations, std::mt19937_64* rng,
   std::vector<int> assignment, previous;
   std::vector<float> sq_distance;
   for (int it = 0; it < iterations; ++it) {
-    Assign(x, *centers, &assignment, &sq_distance);
+    Assign(TopRows(x, x.rows()), *centers, &assignment, &sq_distance);
     if (assignment == previous) break;
     RowMatrixXf sums = RowMatrixXf::Zero(k, x.cols());
     std::vector<int> counts(k, 0);
@@ -124,8 +130,17 @@ void KMeans(const RowMatrixXf& x, int k, int iterations, std::mt19937_64* rng,
   }
 }
 
+// The rows VLAD aggregates: the first max_descriptors (strongest first).
+Eigen::Index UsedRows(int max_descriptors, const DescriptorMatrix& descriptors) {
+  if (max_descriptors <= 0) return descriptors.rows();
+  return std::min<Eigen::Index>(max_descriptors, descriptors.rows());
+}
+
 // Raw VLAD: per-cluster residual sums, intra-normalised, signed power-law, L2.
-Eigen::VectorXf EncodeRaw(const VladModel& model, const DescriptorMatrix& descriptors) {
+// Only the first model.max_descriptors descriptors are used.
+Eigen::VectorXf EncodeRaw(const VladModel& model, const DescriptorMatrix& all_descriptors) {
+  const ConstRows descriptors =
+      TopRows(all_descriptors, UsedRows(model.max_descriptors, all_descriptors));
   const int k = int(model.centers.rows());
   const int d = int(model.centers.cols());
   Eigen::VectorXf vlad = Eigen::VectorXf::Zero(Eigen::Index(k) * d);
@@ -168,6 +183,9 @@ void VladOptions::Check() const {
   if (!(power > 0 && power <= 1))
     throw std::invalid_argument("VladOptions: power must be in (0, 1]");
   if (pca_dim < 0) throw std::invalid_argument("VladOptions: pca_dim must be >= 0");
+  if (max_descriptors < 0) {
+    throw std::invalid_argument("VladOptions: max_descriptors must be >= 0 (0: all)");
+  }
 }
 
 int VladModel::OutputDim() const {
@@ -197,7 +215,7 @@ bool TrainVlad(const VladOptions& options, const std::vector<const DescriptorMat
       return fail("image " + std::to_string(i) + " has descriptor dimension " +
                   std::to_string(m->cols()) + ", expected " + std::to_string(dim));
     }
-    total += m->rows();
+    total += UsedRows(options.max_descriptors, *m);
   }
   if (total < options.num_clusters) {
     return fail("only " + std::to_string(total) + " descriptors for " +
@@ -222,8 +240,8 @@ bool TrainVlad(const VladOptions& options, const std::vector<const DescriptorMat
     size_t image = 0;
     int64_t image_start = 0;
     for (Eigen::Index s = 0; s < sample_size; ++s) {
-      while (ids[s] >= image_start + descriptors[image]->rows()) {
-        image_start += descriptors[image]->rows();
+      while (ids[s] >= image_start + UsedRows(options.max_descriptors, *descriptors[image])) {
+        image_start += UsedRows(options.max_descriptors, *descriptors[image]);
         ++image;
       }
       sample.row(s) = descriptors[image]->row(ids[s] - image_start);
@@ -232,6 +250,7 @@ bool TrainVlad(const VladOptions& options, const std::vector<const DescriptorMat
 
   VladModel result;
   result.power = options.power;
+  result.max_descriptors = options.max_descriptors;
   KMeans(sample, options.num_clusters, options.kmeans_iterations, &rng, &result.centers);
 
   if (options.pca_dim > 0) {
@@ -248,7 +267,7 @@ bool TrainVlad(const VladOptions& options, const std::vector<const DescriptorMat
     result.pca_mean = x.colwise().mean().transpose();
     x.rowwise() -= result.pca_mean.transpose();
     RowMatrixXf gram;
-    MultiplyTransposed(x, x, &gram);
+    MultiplyTransposed(TopRows(x, x.rows()), x, &gram);
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram.cast<double>());
     if (eig.info() != Eigen::Success) return fail("eigen-decomposition failed");
     // Ascending eigenvalues; keep the largest, skipping numerically null ones.

@@ -6,18 +6,19 @@
 // SIFT finds plenty of distinctive features and VLAD can tell the walls apart.
 #include "air_hloc/sim/scene_generator.h"
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
 #include <functional>
-#include <stdexcept>
-#include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <stdexcept>
+#include <vector>
 
 #include "air_hloc/util/file_util.h"
 
@@ -28,6 +29,8 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
 // Texture resolution: about one texel per image pixel at 2 m with f = 525.
 constexpr double kTexelsPerMeter = 256.0;
+// Cap per surface so that large rooms do not need gigabytes of texture (coarser there).
+constexpr double kMaxTexelsPerSurface = 24e6;
 // Anti-aliasing: samples per pixel along each axis.
 constexpr int kSupersample = 2;
 constexpr double kCameraHeight = 1.5;
@@ -92,6 +95,7 @@ enum class SurfaceKind { kWall, kFloor, kCeiling, kBox };
 struct Texture {
   double width_m = 1;
   double height_m = 1;
+  double texels_per_m = kTexelsPerMeter;
   std::vector<cv::Mat> levels;  // CV_8UC3 mip pyramid, level 0 full resolution
 };
 
@@ -102,12 +106,24 @@ cv::Scalar HsvToBgr(double hue_deg, double saturation, double value) {
   const double m = value - c;
   double r = 0, g = 0, b = 0;
   switch (static_cast<int>(hue_deg / 60.0)) {
-    case 0: r = c, g = x; break;
-    case 1: r = x, g = c; break;
-    case 2: g = c, b = x; break;
-    case 3: g = x, b = c; break;
-    case 4: r = x, b = c; break;
-    default: r = c, b = x; break;
+    case 0:
+      r = c, g = x;
+      break;
+    case 1:
+      r = x, g = c;
+      break;
+    case 2:
+      g = c, b = x;
+      break;
+    case 3:
+      g = x, b = c;
+      break;
+    case 4:
+      r = x, b = c;
+      break;
+    default:
+      r = c, b = x;
+      break;
   }
   return cv::Scalar(b + m, g + m, r + m);
 }
@@ -135,8 +151,7 @@ Palette MakePalette(SurfaceKind kind, Rng* rng) {
   for (int k = 0; k < 6; ++k) {
     double h = hue + rng->Normal() * 35.0;
     if (rng->Chance(0.25)) h += 180.0;
-    palette.colors.push_back(
-        HsvToBgr(h, rng->Uniform(s_lo, s_hi), rng->Uniform(v_lo, v_hi)));
+    palette.colors.push_back(HsvToBgr(h, rng->Uniform(s_lo, s_hi), rng->Uniform(v_lo, v_hi)));
   }
   return palette;
 }
@@ -198,8 +213,8 @@ void DrawElement(cv::Mat* img, double size_px, const Palette& palette, Rng* rng)
     cv::polylines(*img, std::vector<std::vector<cv::Point>>{pts}, false, color, thickness,
                   cv::LINE_AA, kShift);
   } else if (type < 83) {
-    static const int kFonts[] = {cv::FONT_HERSHEY_SIMPLEX, cv::FONT_HERSHEY_DUPLEX,
-                                 cv::FONT_HERSHEY_COMPLEX, cv::FONT_HERSHEY_TRIPLEX,
+    static const int kFonts[] = {cv::FONT_HERSHEY_SIMPLEX,        cv::FONT_HERSHEY_DUPLEX,
+                                 cv::FONT_HERSHEY_COMPLEX,        cv::FONT_HERSHEY_TRIPLEX,
                                  cv::FONT_HERSHEY_SCRIPT_SIMPLEX, cv::FONT_HERSHEY_PLAIN};
     static const char kChars[] = "ABCDEFGHJKLMNPQRSTUVWXYZ0123456789abdefghkmnqrt#&@%";
     std::string text;
@@ -209,7 +224,8 @@ void DrawElement(cv::Mat* img, double size_px, const Palette& palette, Rng* rng)
     int baseline = 0;
     const cv::Size unit = cv::getTextSize(text, font, 1.0, 1, &baseline);
     const double scale = std::max(0.3, size_px / std::max(1, unit.height));
-    const int thickness = std::max(1, std::min(10, static_cast<int>(scale * rng->Uniform(0.6, 2.0))));
+    const int thickness =
+        std::max(1, std::min(10, static_cast<int>(scale * rng->Uniform(0.6, 2.0))));
     cv::putText(*img, text, cv::Point(cvRound(centre.x), cvRound(centre.y)), font, scale, color,
                 thickness, cv::LINE_AA);
   } else if (type < 94) {
@@ -241,8 +257,11 @@ Texture MakeTexture(double width_m, double height_m, SurfaceKind kind, Rng* rng)
   Texture texture;
   texture.width_m = width_m;
   texture.height_m = height_m;
-  const cv::Size size(std::max(8, static_cast<int>(std::ceil(width_m * kTexelsPerMeter))),
-                      std::max(8, static_cast<int>(std::ceil(height_m * kTexelsPerMeter))));
+  const double texels_per_m =
+      std::min(kTexelsPerMeter, std::sqrt(kMaxTexelsPerSurface / (width_m * height_m)));
+  texture.texels_per_m = texels_per_m;
+  const cv::Size size(std::max(8, static_cast<int>(std::ceil(width_m * texels_per_m))),
+                      std::max(8, static_cast<int>(std::ceil(height_m * texels_per_m))));
   const Palette palette = MakePalette(kind, rng);
 
   // Base: smooth colour gradient between a few palette colours, plus blotches at two scales.
@@ -255,9 +274,11 @@ Texture MakeTexture(double width_m, double height_m, SurfaceKind kind, Rng* rng)
   }
   cv::Mat base;
   cv::resize(base_grid, base, size, 0, 0, cv::INTER_LINEAR);
-  const int coarse_w = static_cast<int>(width_m * 3) + 2, coarse_h = static_cast<int>(height_m * 3) + 2;
+  const int coarse_w = static_cast<int>(width_m * 3) + 2,
+            coarse_h = static_cast<int>(height_m * 3) + 2;
   base += SmoothField(size, coarse_w, coarse_h, 3, 30, rng);
-  const int fine_w = static_cast<int>(width_m * 14) + 2, fine_h = static_cast<int>(height_m * 14) + 2;
+  const int fine_w = static_cast<int>(width_m * 14) + 2,
+            fine_h = static_cast<int>(height_m * 14) + 2;
   cv::Mat fine = SmoothField(size, fine_w, fine_h, 1, 14, rng);
   cv::Mat fine3;
   cv::merge(std::vector<cv::Mat>{fine, fine, fine}, fine3);
@@ -272,7 +293,7 @@ Texture MakeTexture(double width_m, double height_m, SurfaceKind kind, Rng* rng)
   if (kind == SurfaceKind::kBox) density = 60;
   const int count = static_cast<int>(density * width_m * height_m) + 3;
   std::vector<double> sizes(count);
-  for (double& s : sizes) s = rng->LogUniform(0.012, 0.45) * kTexelsPerMeter;
+  for (double& s : sizes) s = rng->LogUniform(0.012, 0.45) * texels_per_m;
   std::sort(sizes.begin(), sizes.end(), std::greater<double>());
   for (double s : sizes) DrawElement(&img, s, palette, rng);
 
@@ -315,7 +336,14 @@ inline Eigen::Vector3f SampleLevel(const cv::Mat& img, double x, double y) {
 // Trilinear (mip-mapped) lookup; (s, t) in metres with t upwards; footprint in level-0 texels.
 Eigen::Vector3f SampleTexture(const Texture& texture, double s, double t, double footprint) {
   const int num_levels = static_cast<int>(texture.levels.size());
-  const double level = std::clamp(std::log2(std::max(footprint, 1e-6)), 0.0, num_levels - 1.0);
+  // log2 from the float's exponent and mantissa bits, linear within an octave: plenty for
+  // choosing mip levels, and much cheaper than std::log2.
+  const float x = static_cast<float>(std::max(footprint, 1e-6));
+  uint32_t bits;
+  std::memcpy(&bits, &x, sizeof(bits));
+  const double log2_x = static_cast<int>((bits >> 23) & 0xff) - 127 +
+                        static_cast<double>(bits & 0x7fffff) / (1 << 23);
+  const double level = std::clamp(log2_x, 0.0, num_levels - 1.0);
   const int l0 = static_cast<int>(level);
   const int l1 = std::min(l0 + 1, num_levels - 1);
   const float w = static_cast<float>(level - l0);
@@ -342,6 +370,9 @@ struct Box {
   int texture[5] = {0, 0, 0, 0, 0};  // faces +x, -x, +y, -y, top
   // Half extents of the world-aligned bounding rectangle.
   double ext_x = 0.5, ext_y = 0.5;
+  // Bounding sphere, for a cheap rejection before the slab test.
+  Eigen::Vector3d sphere_centre = Eigen::Vector3d::Zero();
+  double sphere_radius2 = 1;
 };
 
 struct Scene {
@@ -390,8 +421,14 @@ void CastRoom(const Scene& scene, const Eigen::Vector3d& o, const Eigen::Vector3
 }
 
 // Slab test in the box frame; returns the entry parameter and face, or false.
-bool IntersectBox(const Box& box, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
-                  double t_max, double* t_hit, int* face, Eigen::Vector3d* local_hit) {
+bool IntersectBox(const Box& box, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double t_max,
+                  double* t_hit, int* face, Eigen::Vector3d* local_hit) {
+  // Most rays miss most boxes: reject with the bounding sphere first.
+  const Eigen::Vector3d oc = box.sphere_centre - o;
+  const double along = oc.dot(d);
+  const double dd = d.squaredNorm();
+  if (oc.squaredNorm() - along * along / dd > box.sphere_radius2) return false;
+  if (along < 0 && oc.squaredNorm() > box.sphere_radius2) return false;  // behind the origin
   const double ox = o.x() - box.centre.x(), oy = o.y() - box.centre.y();
   const Eigen::Vector3d lo(box.cos_yaw * ox + box.sin_yaw * oy,
                            -box.sin_yaw * ox + box.cos_yaw * oy, o.z());
@@ -430,8 +467,7 @@ bool IntersectBox(const Box& box, const Eigen::Vector3d& o, const Eigen::Vector3
   return true;
 }
 
-void CastBoxes(const Scene& scene, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
-               Hit* hit) {
+void CastBoxes(const Scene& scene, const Eigen::Vector3d& o, const Eigen::Vector3d& d, Hit* hit) {
   for (const Box& box : scene.boxes) {
     double t;
     int face;
@@ -441,11 +477,31 @@ void CastBoxes(const Scene& scene, const Eigen::Vector3d& o, const Eigen::Vector
     hit->texture = box.texture[face];
     Eigen::Vector3d local_normal = Eigen::Vector3d::Zero();
     switch (face) {
-      case 0: local_normal.x() = 1; hit->s = p.y() + box.hy; hit->u = p.z(); break;
-      case 1: local_normal.x() = -1; hit->s = box.hy - p.y(); hit->u = p.z(); break;
-      case 2: local_normal.y() = 1; hit->s = box.hx - p.x(); hit->u = p.z(); break;
-      case 3: local_normal.y() = -1; hit->s = p.x() + box.hx; hit->u = p.z(); break;
-      default: local_normal.z() = 1; hit->s = p.x() + box.hx; hit->u = p.y() + box.hy; break;
+      case 0:
+        local_normal.x() = 1;
+        hit->s = p.y() + box.hy;
+        hit->u = p.z();
+        break;
+      case 1:
+        local_normal.x() = -1;
+        hit->s = box.hy - p.y();
+        hit->u = p.z();
+        break;
+      case 2:
+        local_normal.y() = 1;
+        hit->s = box.hx - p.x();
+        hit->u = p.z();
+        break;
+      case 3:
+        local_normal.y() = -1;
+        hit->s = p.x() + box.hx;
+        hit->u = p.z();
+        break;
+      default:
+        local_normal.z() = 1;
+        hit->s = p.x() + box.hx;
+        hit->u = p.y() + box.hy;
+        break;
     }
     hit->normal = Eigen::Vector3d(box.cos_yaw * local_normal.x() - box.sin_yaw * local_normal.y(),
                                   box.sin_yaw * local_normal.x() + box.cos_yaw * local_normal.y(),
@@ -479,7 +535,7 @@ Eigen::Vector3f Shade(const Scene& scene, const Hit& hit, const Eigen::Vector3d&
   // Pixel footprint on the surface: t / f across the ray, stretched by the incidence angle
   // (square root: a compromise between blur and aliasing at grazing angles).
   const double footprint =
-      hit.t / (focal * kSupersample) / std::sqrt(std::max(cos_view, 0.05)) * kTexelsPerMeter;
+      hit.t / (focal * kSupersample) / std::sqrt(std::max(cos_view, 0.05)) * texture.texels_per_m;
   const Eigen::Vector3f albedo = SampleTexture(texture, hit.s, hit.u, footprint);
   const Eigen::Vector3d to_light = scene.light - p;
   const double distance = to_light.norm();
@@ -528,7 +584,8 @@ Scene MakeScene(const SceneGeneratorOptions& options) {
       const int wall = rng.Int(4);  // 0: y=0, 1: y=Y, 2: x=0, 3: x=X
       const double along = rng.Uniform(0.25, 0.8);
       const double depth = rng.Uniform(0.15, std::min(0.4, band * 0.4));
-      box.height = rng.Chance(0.2) ? rng.Uniform(1.7, std::min(2.2, Z - 0.3)) : rng.Uniform(0.3, 1.3);
+      box.height =
+          rng.Chance(0.2) ? rng.Uniform(1.7, std::min(2.2, Z - 0.3)) : rng.Uniform(0.3, 1.3);
       const double wall_angle = (wall < 2 ? 0.0 : kPi / 2) + rng.Uniform(-12, 12) * kDeg;
       box.hx = along;
       box.hy = depth;
@@ -543,10 +600,18 @@ Scene MakeScene(const SceneGeneratorOptions& options) {
       const double d = rng.Uniform(ext_perp + 0.03, band - ext_perp);
       const double a = rng.Uniform(ext_along + 0.1, wall_length - ext_along - 0.1);
       switch (wall) {
-        case 0: box.centre = Eigen::Vector2d(a, d); break;
-        case 1: box.centre = Eigen::Vector2d(a, Y - d); break;
-        case 2: box.centre = Eigen::Vector2d(d, a); break;
-        default: box.centre = Eigen::Vector2d(X - d, a); break;
+        case 0:
+          box.centre = Eigen::Vector2d(a, d);
+          break;
+        case 1:
+          box.centre = Eigen::Vector2d(a, Y - d);
+          break;
+        case 2:
+          box.centre = Eigen::Vector2d(d, a);
+          break;
+        default:
+          box.centre = Eigen::Vector2d(X - d, a);
+          break;
       }
       bool overlaps = false;
       for (const Box& other : scene.boxes) {
@@ -556,6 +621,8 @@ Scene MakeScene(const SceneGeneratorOptions& options) {
         }
       }
       if (overlaps) continue;
+      box.sphere_centre = Eigen::Vector3d(box.centre.x(), box.centre.y(), box.height / 2);
+      box.sphere_radius2 = box.hx * box.hx + box.hy * box.hy + box.height * box.height / 4;
       // Faces: +x and -x are hy-wide, +y and -y hx-wide, top 2hx x 2hy.
       box.texture[0] = add_texture(2 * box.hy, box.height, SurfaceKind::kBox);
       box.texture[1] = add_texture(2 * box.hy, box.height, SurfaceKind::kBox);
@@ -613,7 +680,8 @@ PathPoint LoopPoint(const SceneGeneratorOptions& o, const LoopPath& path, double
   const Eigen::Vector2d centre(o.room_x / 2, o.room_y / 2);
   const double wobble = 1.0 + 0.06 * std::sin(3 * theta + path.wobble_phase);
   PathPoint p;
-  p.position = centre + wobble * Eigen::Vector2d(path.rx * std::cos(theta), path.ry * std::sin(theta));
+  p.position =
+      centre + wobble * Eigen::Vector2d(path.rx * std::cos(theta), path.ry * std::sin(theta));
   p.outward = std::atan2(p.position.y() - centre.y(), p.position.x() - centre.x());
   return p;
 }
@@ -636,9 +704,11 @@ CameraPose QueryPose(const SceneGeneratorOptions& o, const LoopPath& loop, const
                      double theta) {
   PathPoint p = LoopPoint(o, loop, theta);
   const double offset =
-      q.offset_sign * (0.1 + (kQueryOffsetMax - 0.1) * (0.5 + 0.5 * std::sin(1.7 * theta + q.offset_phase)));
+      q.offset_sign *
+      (0.1 + (kQueryOffsetMax - 0.1) * (0.5 + 0.5 * std::sin(1.7 * theta + q.offset_phase)));
   p.position += offset * Eigen::Vector2d(std::cos(p.outward), std::sin(p.outward));
-  const double yaw = LoopYaw(loop, p, theta) + q.yaw_bias + 12.0 * kDeg * std::sin(1.3 * theta + q.yaw_phase);
+  const double yaw =
+      LoopYaw(loop, p, theta) + q.yaw_bias + 12.0 * kDeg * std::sin(1.3 * theta + q.yaw_phase);
   const double pitch = (-4.0 + 7.0 * std::sin(2.3 * theta + q.pitch_phase)) * kDeg;
   const double roll = 2.0 * std::sin(1.1 * theta + q.pitch_phase) * kDeg;
   const double height = kCameraHeight + 0.15 * std::sin(1.9 * theta + q.height_phase);
@@ -665,7 +735,8 @@ Frame Render(const Scene& scene, const SceneGeneratorOptions& o, const CameraPos
       cv::Vec3f* color_row = frame.color.ptr<cv::Vec3f>(v);
       float* depth_row = frame.depth.ptr<float>(v);
       for (int u = 0; u < o.width; ++u) {
-        const Eigen::Vector3d centre_dir = R * Eigen::Vector3d((u - cx) / o.focal, (v - cy) / o.focal, 1);
+        const Eigen::Vector3d centre_dir =
+            R * Eigen::Vector3d((u - cx) / o.focal, (v - cy) / o.focal, 1);
         depth_row[u] = static_cast<float>(Cast(scene, origin, centre_dir).t);
         Eigen::Vector3f sum = Eigen::Vector3f::Zero();
         for (int sy = 0; sy < kSupersample; ++sy) {
@@ -690,9 +761,12 @@ enum class Condition { kMapping, kDay, kNight, kBlur };
 
 const char* ConditionName(Condition c) {
   switch (c) {
-    case Condition::kNight: return "night";
-    case Condition::kBlur: return "blur";
-    default: return "day";
+    case Condition::kNight:
+      return "night";
+    case Condition::kBlur:
+      return "blur";
+    default:
+      return "day";
   }
 }
 
@@ -719,7 +793,8 @@ cv::Mat ApplyCamera(const cv::Mat& color, Condition condition, Rng* rng) {
     constexpr int kShift = 4;
     cv::Mat kernel8 = cv::Mat::zeros(length + 2, length + 2, CV_8U);
     const cv::Point2d c((length + 1) / 2.0, (length + 1) / 2.0);
-    const cv::Point2d half(std::cos(angle) * (length - 1) / 2.0, std::sin(angle) * (length - 1) / 2.0);
+    const cv::Point2d half(std::cos(angle) * (length - 1) / 2.0,
+                           std::sin(angle) * (length - 1) / 2.0);
     auto fixed = [](const cv::Point2d& p) {
       return cv::Point(cvRound(p.x * (1 << kShift)), cvRound(p.y * (1 << kShift)));
     };
@@ -795,11 +870,28 @@ bool WriteFrame(const std::string& dir, int index, const SceneGeneratorOptions& 
 bool InsideAnyBox(const Scene& scene, const Eigen::Vector3d& c, double clearance) {
   for (const Box& box : scene.boxes) {
     if (std::abs(c.x() - box.centre.x()) < box.ext_x + clearance &&
-        std::abs(c.y() - box.centre.y()) < box.ext_y + clearance && c.z() < box.height + clearance) {
+        std::abs(c.y() - box.centre.y()) < box.ext_y + clearance &&
+        c.z() < box.height + clearance) {
       return true;
     }
   }
   return false;
+}
+
+// Creates a sequence folder, removing frames of an earlier, larger scene.
+bool PrepareSequenceDir(const std::string& dir, std::string* error) {
+  if (!MakeDirectories(dir, error)) return false;
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
+    if (entry.path().filename().string().rfind("frame-", 0) == 0) {
+      std::filesystem::remove(entry.path(), ec);
+    }
+  }
+  if (ec) {
+    if (error) *error = "cannot clean " + dir + ": " + ec.message();
+    return false;
+  }
+  return true;
 }
 
 std::string SequenceDir(int sequence) {
@@ -854,7 +946,8 @@ bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_
     LoopPath& l = loops[i];
     // Loops at different radii, so mapping sequences see the walls from different distances.
     const double fraction = std::clamp(
-        0.45 + 0.5 * (i + 0.5) / options.num_db_sequences + path_rng.Uniform(-0.05, 0.05), 0.3, 1.0);
+        0.45 + 0.5 * (i + 0.5) / options.num_db_sequences + path_rng.Uniform(-0.05, 0.05), 0.3,
+        1.0);
     l.rx = fraction * inner_x / 1.06;  // the wobble adds up to 6 %
     l.ry = fraction * inner_y / 1.06;
     l.phase = path_rng.Uniform(0, 2 * kPi);
@@ -948,7 +1041,7 @@ bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_
   uint64_t frame_counter = 0;
   for (int i = 0; i < options.num_db_sequences; ++i) {
     const std::string dir = JoinPath(out_dir, SequenceDir(i + 1));
-    if (!MakeDirectories(dir, error)) return false;
+    if (!PrepareSequenceDir(dir, error)) return false;
     for (int j = 0; j < options.db_frames_per_sequence; ++j) {
       Rng frame_rng(options.seed, kStreamFrame + frame_counter++);
       const Frame frame = Render(scene, options, db_poses[i][j]);
@@ -959,7 +1052,7 @@ bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_
   for (int q = 0; q < options.num_query_sequences; ++q) {
     const int sequence = options.num_db_sequences + q + 1;
     const std::string dir = JoinPath(out_dir, SequenceDir(sequence));
-    if (!MakeDirectories(dir, error)) return false;
+    if (!PrepareSequenceDir(dir, error)) return false;
     for (int j = 0; j < options.query_frames_per_sequence; ++j) {
       const CameraPose& pose = query_poses[q][j];
       const Condition condition = conditions[q * options.query_frames_per_sequence + j];
@@ -970,7 +1063,8 @@ bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_
       if (!WriteFrame(dir, j, options, pose, frame, image, false, error)) return false;
       double nearest = 1e30;
       for (const auto& seq : db_poses) {
-        for (const CameraPose& db : seq) nearest = std::min(nearest, (db.centre - pose.centre).norm());
+        for (const CameraPose& db : seq)
+          nearest = std::min(nearest, (db.centre - pose.centre).norm());
       }
       std::snprintf(line, sizeof(line), "%s/frame-%06d %s %.3f\n", SequenceDir(sequence).c_str(), j,
                     ConditionName(condition), nearest);

@@ -42,8 +42,7 @@ void SyncDirectory(const std::string& dir) {
   }
 }
 
-bool WriteAll(int fd, const char* data, size_t size, std::string* error,
-              const std::string& path) {
+bool WriteAll(int fd, const char* data, size_t size, std::string* error, const std::string& path) {
   while (size > 0) {
     const ssize_t n = write(fd, data, size);
     if (n < 0) {
@@ -158,8 +157,7 @@ void AtomicFileWriter::Abort() {
   size_ = 0;
 }
 
-bool WriteFileAtomically(const std::string& path, const std::string& contents,
-                         std::string* error) {
+bool WriteFileAtomically(const std::string& path, const std::string& contents, std::string* error) {
   AtomicFileWriter writer;
   return writer.Open(path, error) && writer.Write(contents.data(), contents.size(), error) &&
          writer.Commit(error);

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Issue-2 benchmark on the shared datasets: map build time, size and load time; fixed k=10 and
+# AIR k=10 accuracy, retrieved ratio, pairs matched and per-stage median/p95 times.
+# Usage: scripts/benchmark.sh [DATASET_DIR ...]   (default: ../shared/datasets/{gallery,street})
+# Prints a Markdown table; maps and logs go to $AIR_HLOC_BENCH_DIR (default build/bench).
+set -euo pipefail
+source "$(dirname "$0")/env.sh"
+BIN="${AIR_HLOC_BIN:-$AIR_HLOC_WS/devel/lib/air_hloc}"
+OUT="${AIR_HLOC_BENCH_DIR:-$AIR_HLOC_ROOT/build/bench}"
+mkdir -p "$OUT"
+if [ $# -eq 0 ]; then
+  set -- "$AIR_HLOC_ROOT/../shared/datasets/gallery" "$AIR_HLOC_ROOT/../shared/datasets/street"
+fi
+for ds in "$@"; do
+  name=$(basename "$ds")
+  map="$OUT/$name.map"
+  if [ ! -f "$map" ] || [ "${AIR_HLOC_REBUILD:-0}" = 1 ]; then
+    /usr/bin/time -f "%e" -o "$OUT/$name.build_s" "$BIN/air_hloc_build_map" --dataset "$ds" \
+        --out "$map" --quiet > "$OUT/$name.build.txt"
+    if [ -x "$BIN/air_hloc_calibrate" ]; then
+      "$BIN/air_hloc_calibrate" --map "$map" > "$OUT/$name.calibrate.txt"
+    fi
+  fi
+  for mode in fixed air; do
+    "$BIN/air_hloc_localise" --map "$map" --dataset "$ds" --mode "$mode" --k 10 \
+        --out "$OUT/$name.$mode.txt" --log "$OUT/$name.$mode.csv" --quiet \
+        > "$OUT/$name.$mode.summary" 2> "$OUT/$name.$mode.stderr"
+    "$BIN/air_hloc_evaluate" --results "$OUT/$name.$mode.txt" --dataset "$ds" \
+        > "$OUT/$name.$mode.eval"
+  done
+done
+/usr/bin/python3 "$AIR_HLOC_ROOT/scripts/benchmark_table.py" "$OUT" "$@"

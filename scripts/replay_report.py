@@ -1,0 +1,230 @@
+#!/usr/bin/python3
+"""Reports how well air_hloc_node corrected a drifting VIO during a bag replay.
+
+Reads a bag recorded during the replay (launch/replay.launch record:=FILE records /tf,
+/tf_static, the node's ~result and the ground truth) and, at every ground-truth frame,
+looks up the corrected camera pose map->odom->base_link->camera_optical through the
+recorded tf, the way a tf2 client would (interpolating between samples), and the VIO's
+own odom->camera_optical. Prints the localised fraction, corrected vs VIO error (median,
+p95) and the computation delay (median, p95); --json writes the same numbers.
+
+Needs only rosbag (messages are decoded from the definitions stored in the bag).
+
+    replay_report.py --bag record.bag [--ground-truth replay.ground_truth.csv] [--json out.json]
+"""
+import argparse
+import bisect
+import json
+import math
+import sys
+
+import numpy as np
+import rosbag
+
+
+def quat_to_matrix(x, y, z, w):
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def slerp(q0, q1, s):
+    q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
+    dot = float(np.dot(q0, q1))
+    if dot < 0:
+        q1, dot = -q1, -dot
+    if dot > 0.9995:
+        q = q0 + s * (q1 - q0)
+        return q / np.linalg.norm(q)
+    theta = math.acos(dot)
+    return (math.sin((1 - s) * theta) * q0 + math.sin(s * theta) * q1) / math.sin(theta)
+
+
+def rigid(q, t):
+    m = np.eye(4)
+    m[:3, :3] = quat_to_matrix(*q)
+    m[:3, 3] = t
+    return m
+
+
+class TfHistory:
+    """parent_from_child samples per child frame, looked up like tf2 (no extrapolation)."""
+
+    def __init__(self):
+        self.dynamic = {}  # child -> (parent, [stamps], [(q, t)])
+        self.static = {}   # child -> (parent, 4x4)
+
+    def add(self, transform, static):
+        child = transform.child_frame_id.lstrip('/')
+        parent = transform.header.frame_id.lstrip('/')
+        r, t = transform.transform.rotation, transform.transform.translation
+        q, p = (r.x, r.y, r.z, r.w), (t.x, t.y, t.z)
+        if static:
+            self.static[child] = (parent, rigid(q, p))
+            return
+        _, stamps, values = self.dynamic.setdefault(child, (parent, [], []))
+        stamp = transform.header.stamp.to_sec()
+        i = bisect.bisect_left(stamps, stamp)
+        if i < len(stamps) and stamps[i] == stamp:
+            values[i] = (q, p)
+        else:
+            stamps.insert(i, stamp)
+            values.insert(i, (q, p))
+
+    def parent_from_child(self, child, stamp):
+        if child in self.static:
+            return self.static[child]
+        if child not in self.dynamic:
+            return None, None
+        parent, stamps, values = self.dynamic[child]
+        if not stamps or stamp < stamps[0] - 1e-9 or stamp > stamps[-1] + 1e-9:
+            return parent, None
+        i = bisect.bisect_left(stamps, stamp - 1e-9)
+        if abs(stamps[i] - stamp) <= 1e-9 or i == 0:
+            q, p = values[i]
+            return parent, rigid(q, p)
+        t0, t1 = stamps[i - 1], stamps[i]
+        s = (stamp - t0) / (t1 - t0)
+        (q0, p0), (q1, p1) = values[i - 1], values[i]
+        return parent, rigid(slerp(q0, q1, s), (1 - s) * np.array(p0) + s * np.array(p1))
+
+    def lookup(self, target, source, stamp):
+        """target_from_source at stamp, or None."""
+        def to_root(frame):
+            chain, m = [frame], np.eye(4)
+            while True:
+                parent, pm = self.parent_from_child(chain[-1], stamp)
+                if parent is None:
+                    return chain, m, True
+                if pm is None:
+                    return chain, m, False
+                m = pm @ m
+                chain.append(parent)
+                if len(chain) > 64:
+                    return chain, m, False
+        chain_s, root_from_source, ok_s = to_root(source)
+        chain_t, root_from_target, ok_t = to_root(target)
+        if not (ok_s and ok_t) or chain_s[-1] != chain_t[-1]:
+            return None
+        return np.linalg.inv(root_from_target) @ root_from_source
+
+
+def errors(estimate, truth):
+    dp = float(np.linalg.norm(estimate[:3, 3] - truth[:3, 3]))
+    r = estimate[:3, :3].T @ truth[:3, :3]
+    angle = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(r) - 1) / 2))))
+    return dp, angle
+
+
+def stats(values):
+    if not values:
+        return {'median': float('nan'), 'p95': float('nan'), 'n': 0}
+    v = np.asarray(values, float)
+    return {'median': float(np.median(v)), 'p95': float(np.percentile(v, 95)), 'n': len(v)}
+
+
+def read_ground_truth_csv(path):
+    truth = []
+    with open(path) as f:
+        for line in f:
+            if not line.strip() or line.startswith('#'):
+                continue
+            c = line.strip().split(',')
+            tx, ty, tz, qx, qy, qz, qw = (float(v) for v in c[3:10])
+            truth.append((float(c[0]), rigid((qx, qy, qz, qw), (tx, ty, tz))))
+    return truth
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--bag', required=True, help='bag recorded during the replay')
+    ap.add_argument('--ground-truth', help='side CSV from air_hloc_make_bag (default: the '
+                    '/ground_truth/camera_pose topic in the recorded bag)')
+    ap.add_argument('--node', default='/air_hloc')
+    ap.add_argument('--map-frame', default='map')
+    ap.add_argument('--odom-frame', default='odom')
+    ap.add_argument('--camera-frame', default='camera_optical')
+    ap.add_argument('--json', help='also write the numbers here')
+    args = ap.parse_args()
+
+    tf = TfHistory()
+    results, truth_topic = [], []
+    with rosbag.Bag(args.bag) as bag:
+        for topic, msg, _ in bag.read_messages(
+                topics=['/tf', '/tf_static', args.node + '/result', '/ground_truth/camera_pose']):
+            if topic in ('/tf', '/tf_static'):
+                for t in msg.transforms:
+                    tf.add(t, topic == '/tf_static')
+            elif topic == '/ground_truth/camera_pose':
+                p, q = msg.pose.position, msg.pose.orientation
+                truth_topic.append((msg.header.stamp.to_sec(),
+                                    rigid((q.x, q.y, q.z, q.w), (p.x, p.y, p.z))))
+            else:
+                results.append(msg)
+    truth = read_ground_truth_csv(args.ground_truth) if args.ground_truth else truth_topic
+    if not truth:
+        sys.exit('replay_report.py: no ground truth (give --ground-truth or record '
+                 '/ground_truth/camera_pose)')
+
+    corrected_p, corrected_r, vio_p, vio_r = [], [], [], []
+    for stamp, map_from_camera in truth:
+        est = tf.lookup(args.map_frame, args.camera_frame, stamp)
+        if est is not None:
+            dp, dr = errors(est, map_from_camera)
+            corrected_p.append(dp)
+            corrected_r.append(dr)
+        vio = tf.lookup(args.odom_frame, args.camera_frame, stamp)
+        if vio is not None:  # the simulated VIO starts at the true pose: odom = map there
+            dp, dr = errors(vio, map_from_camera)
+            vio_p.append(dp)
+            vio_r.append(dr)
+
+    truth_stamps = {round(s, 6) for s, _ in truth}
+    frame_results = [r for r in results if round(r.header.stamp.to_sec(), 6) in truth_stamps]
+    localised = [r for r in frame_results if r.success]
+    report = {
+        'frames': len(truth),
+        'processed': len(frame_results),
+        'localised': len(localised),
+        'localised_fraction': len(localised) / len(truth),
+        'frames_with_correction': len(corrected_p),
+        'corrected_position_m': stats(corrected_p),
+        'corrected_rotation_deg': stats(corrected_r),
+        'vio_position_m': stats(vio_p),
+        'vio_rotation_deg': stats(vio_r),
+        'delay_ms': stats([r.delay_ms for r in frame_results]),
+        'runtime_ms': stats([r.t_features_ms + r.t_retrieval_ms + r.t_matching_ms + r.t_pose_ms
+                             for r in frame_results]),
+        'mean_k_star': float(np.mean([r.k_star for r in frame_results])) if frame_results else 0,
+        'mean_k': float(np.mean([r.k for r in frame_results])) if frame_results else 0,
+    }
+
+    def row(name, s, unit, scale=1.0):
+        return '  %-28s median %8.3f %-3s  p95 %8.3f %-3s  (n=%d)' % (
+            name, s['median'] * scale, unit, s['p95'] * scale, unit, s['n'])
+
+    print('replay report: %s' % args.bag)
+    print('  frames %d, processed %d (the rest dropped while busy), localised %d: %.1f%% of '
+          'frames' % (report['frames'], report['processed'], report['localised'],
+                      100 * report['localised_fraction']))
+    print('  frames with a map->odom correction in tf: %d' % report['frames_with_correction'])
+    print(row('corrected position error', report['corrected_position_m'], 'cm', 100))
+    print(row('VIO position error', report['vio_position_m'], 'cm', 100))
+    print(row('corrected rotation error', report['corrected_rotation_deg'], 'deg'))
+    print(row('VIO rotation error', report['vio_rotation_deg'], 'deg'))
+    print(row('computation delay', report['delay_ms'], 'ms'))
+    print(row('pipeline runtime', report['runtime_ms'], 'ms'))
+    print('  mean k* %.2f of k %.2f' % (report['mean_k_star'], report['mean_k']))
+    if args.json:
+        with open(args.json + '.tmp', 'w') as f:
+            json.dump(report, f, indent=2)
+        import os
+        os.replace(args.json + '.tmp', args.json)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
