@@ -71,6 +71,7 @@ add_library(air_hloc_core
   src/core/pose/p3p.cc
   src/core/pose/absolute_pose.cc
   src/core/pose/refine.cc
+  src/core/pose/pose_confidence.cc
   src/core/dataset/seven_scenes.cc
   src/core/dataset/hloc_io.cc
   src/core/eval/metrics.cc
@@ -184,6 +185,7 @@ if(AIR_HLOC_TESTS)
   air_hloc_gtest(p3p_test test/p3p_test.cc)
   air_hloc_gtest(absolute_pose_test test/absolute_pose_test.cc)
   air_hloc_gtest(refine_test test/refine_test.cc)
+  air_hloc_gtest(pose_confidence_test test/pose_confidence_test.cc)
   air_hloc_gtest(seven_scenes_test test/seven_scenes_test.cc)
   air_hloc_gtest(hloc_io_test test/hloc_io_test.cc)
   air_hloc_gtest(metrics_test test/metrics_test.cc)

@@ -14,20 +14,23 @@ tf_republish_rate: 20.0     # Hz, republication of the last correction (0: only 
 # --- scheduling -------------------------------------------------------------------------
 max_rate: 0.0               # Hz, localise at most this often by image stamp (0: no limit;
                             # frames arriving while busy are dropped either way)
-skip_hard_queries: false    # skip queries AIR rates hard while the VIO is healthy
+skip_hard_queries: false    # skip queries AIR rates hard while the VIO is healthy (the
+                            # other queries then match all k* images: no early exit)
 skip_hard_max_age: 5.0      # s, VIO counts as healthy this long after a correction
 relocalise_timeout: 5.0     # s, ~relocalise with no image waits this long for a frame
 
 # --- retrieval and AIR (adaptive k) -----------------------------------------------------
 mode: air                   # air: match the top k* <= k; fixed: match all k (HLoc)
 k: 10                       # images retrieved
+# The map's calibrated thresholds (air_hloc_calibrate) win over preset and gamma_* unless
+# use_calibrated_thresholds is false.
+use_calibrated_thresholds: true
 preset: ""                  # threshold preset: netvlad, netvlad_aachen, eigenplaces, or ""
 gamma_low: 0.4              # S < gamma_low: hard (k* = k)
 gamma_high: 0.6             # S >= gamma_high: easy (k* = ceil(alpha k)); between: medium
 alpha: 0.5                  # fraction of k matched for easy queries
 beta: 0.7                   # fraction of k matched for medium queries
 n: 3                        # retrievals averaged for the score S
-use_calibrated_thresholds: true  # use the map's calibrated gamma_* when it has them
 
 # --- matching (feature extraction settings are stored in the map) -----------------------
 ratio: 0.8                  # Lowe's ratio test (1: off)
@@ -43,7 +46,7 @@ min_inliers: 20             # fewer PnP inliers: not localised
 refine_loss_scale: 1.0      # px, Cauchy loss of the refinement
 refine_max_iterations: 50
 compute_covariance: true    # pose covariance on ~pose (zeros when off)
-early_exit: false           # match in rank order, stop at the first verified pose
+early_exit: true            # match in rank order, stop at the first verified pose (AIR mode)
 early_exit_min_inliers: 60
 early_exit_min_next_inlier_ratio: 0.3
 num_threads: 0              # matching threads (0: all cores)

@@ -25,7 +25,7 @@
   </include>
 
   <node pkg="rosbag" type="play" name="player" required="$(arg required)" output="$(arg output)"
-        args="--clock --quiet -r $(arg rate) $(arg play_args) $(arg bag)"
+        args="--clock --hz=1000 --quiet -r $(arg rate) $(arg play_args) $(arg bag)"
         launch-prefix="$(find air_hloc)/scripts/wait_for_service.py /$(arg node_name)/relocalise $(arg ready_timeout) --"/>
 
   <node if="$(eval record != '')" pkg="rosbag" type="record" name="recorder"

@@ -248,19 +248,25 @@ def main():
     if k_head is not None:
         md.append(f"## Headline: fixed k = {k_head} vs AIR k = {k_head} vs AIR + early exit\n")
         rows = []
+        base_tm = None
         for m in METHODS:
             s = summarise(runs.get(m, k_head))
             t = t_by.get((m, k_head), [])
             tm = float(np.median([fnum(x["matching_ms"]) for x in t])) if t else float("nan")
             tt = float(np.median([fnum(x["total_ms"]) for x in t])) if t else float("nan")
+            if m == "hloc":
+                base_tm = tm
+            rel = (f"{100 * (tm / base_tm - 1):+.0f}%"
+                   if base_tm and not math.isnan(tm) and m != "hloc" else "-")
             rows.append([LABELS[m]] + [fmt(100 * x, 1) for x in s["recalls"]] +
-                        [fmt(s["median_ate"]), fmt(s["median_are"], 2), fmt(s["ratio"]),
-                         fmt(s["pairs"], 2), fmt(tm, 1), fmt(tt, 1)])
+                        [fmt(s["median_ate"]), fmt(s["median_are"], 2), fmt(s["pairs_ratio"]),
+                         fmt(s["pairs"], 2), fmt(tm, 1), rel, fmt(tt, 1)])
         md.append(md_table(["method"] + [n + " %" for n in rec_names] +
-                           ["median ATE (m)", "median ARE (deg)", "k*/k", "pairs matched",
-                            "matching ms (median)", "total ms (median)"], rows))
-        md.append("k*/k is the retrieved ratio (AIR's k* over k; for early exit the images "
-                  "AIR allowed, while *pairs matched* counts those actually matched). "
+                           ["median ATE (m)", "median ARE (deg)", "retrieved ratio",
+                            "pairs matched", "matching ms (median)", "vs HLoc",
+                            "total ms (median)"], rows))
+        md.append("Retrieved ratio = images matched / k (AIR: k*/k; with early exit the images "
+                  "actually matched, at most k*). "
                   "Times are medians of the real `Localiser::Localise` per setting "
                   f"(timing.csv, {meta.get('timing_queries')} queries).\n")
         conds = sorted({r["condition"] for r in runs.rows})

@@ -120,8 +120,13 @@ ros::Subscriber BadInputTest::rosout_sub_, BadInputTest::result_sub_,
 ros::Publisher BadInputTest::image_pub_, BadInputTest::info_pub_;
 
 // The tests run in this order; each leaves the node in use for the next.
-TEST_F(BadInputTest, ImageBeforeCameraInfo) {
-  image_pub_.publish(Stamped(frame_.image, ros::Time::now()));
+TEST_F(BadInputTest, ImagesBeforeCameraInfo) {
+  // The node holds one image for the first camera_info (they race on separate
+  // connections); the ones after it are dropped with a warning.
+  for (int i = 0; i < 3; ++i) {
+    image_pub_.publish(Stamped(frame_.image, ros::Time::now()));
+    ros::WallDuration(0.1).sleep();
+  }
   EXPECT_TRUE(Warned("no camera_info")) << AllWarnings();
   EXPECT_TRUE(NodeAnswers());
 }

@@ -1,12 +1,11 @@
-#include "air_hloc/eval/calibration.h"
-
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <limits>
 #include <string>
 #include <vector>
 
+#include <gtest/gtest.h>
+
+#include "air_hloc/eval/calibration.h"
 #include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/map/builder.h"
 #include "air_hloc/util/file_util.h"
@@ -359,9 +358,15 @@ TEST(CalibrationTest, ExcludedImagesCoverNeighboursAndRadius) {
 // The whole pseudo-query path on a generated scene: the filtered ranking never contains
 // an excluded image, and a pseudo-query close to the map is localised accurately.
 TEST(CalibrationTest, ObservePseudoQueryOnGeneratedScene) {
-  const std::string& root = testing::SmallScene();
-  PosedImageSet set;
+  // Smaller than testing::SmallScene(): only the mapping images are used here.
+  SceneGeneratorOptions scene = testing::SmallSceneOptions();
+  scene.db_frames_per_sequence = 16;
+  scene.query_frames_per_sequence = 2;
+  const std::string root = testing::MakeTempDir("air_hloc_calibration_scene_");
   std::string error;
+  ASSERT_FALSE(root.empty());
+  ASSERT_TRUE(GenerateScene(scene, root, &error)) << error;
+  PosedImageSet set;
   ASSERT_TRUE(ReadSevenScenes(root, Split::kTrain, &set, &error)) << error;
   MapBuilderOptions build;
   build.num_threads = 1;

@@ -118,6 +118,7 @@ TEST_F(VladTest, OrderInvariantAndRetrievesPerturbedCopies) {
 TEST_F(VladTest, PcaWhitening) {
   VladOptions options = Small();
   options.pca_dim = 12;
+  options.whitening = 1.0;
   const VladModel model = Train(options);
   EXPECT_EQ(model.OutputDim(), 12);
   EXPECT_EQ(model.pca_projection.rows(), 12);
@@ -138,6 +139,18 @@ TEST_F(VladTest, PcaWhitening) {
   const double scale = cov(0, 0);
   EXPECT_GT(scale, 0);
   EXPECT_TRUE(cov.isApprox(scale * Eigen::MatrixXd::Identity(12, 12), 1e-3));
+
+  // Without whitening the projection is a rotation: orthonormal rows, variances decreasing.
+  options.whitening = 0.0;
+  const VladModel plain = Train(options);
+  const Eigen::MatrixXf gram = plain.pca_projection * plain.pca_projection.transpose();
+  EXPECT_TRUE(gram.isApprox(Eigen::MatrixXf::Identity(12, 12), 1e-3f));
+  Eigen::VectorXd variance = Eigen::VectorXd::Zero(12);
+  for (size_t i = 0; i < images_.size(); ++i) {
+    const Eigen::VectorXf v = EncodeVlad(raw, images_[i]);
+    variance += (plain.pca_projection * (v - plain.pca_mean)).cast<double>().array().square().matrix();
+  }
+  for (int p = 1; p < 12; ++p) EXPECT_GE(variance[p - 1], variance[p] * 0.999);
 
   // More dimensions than training images allow is clamped to the rank (n - 1).
   options.pca_dim = 1000;
@@ -243,6 +256,7 @@ TEST(VladOptionsTest, Check) {
   bad([](VladOptions* o) { o->power = 1.5; });
   bad([](VladOptions* o) { o->pca_dim = -1; });
   bad([](VladOptions* o) { o->max_descriptors = -1; });
+  bad([](VladOptions* o) { o->whitening = 1.5; });
 }
 
 TEST_F(VladTest, DescriptorInterface) {

@@ -43,10 +43,16 @@ struct LocaliserOptions {
   bool use_calibrated_thresholds = true;
   // Fewer RANSAC inliers than this: not localised.
   int min_inliers = 20;
-  // Ambiguity check against repeated structure: RANSAC runs again on the correspondences
-  // the best pose does not explain; a second pose at least this far away with at least
-  // ambiguity_ratio times the inliers makes the result "not confident" (not localised).
-  // 0 disables the check.
+  // Confidence against repeated structure (pose/pose_confidence.h). Support is counted in
+  // distinct appearances: a query keypoint whose descriptor recurs n more times in the
+  // query (similarity >= distinct_similarity) counts 1 / (1 + n). Less distinctive support
+  // than min_distinct_support: not confident (not localised); 0 disables.
+  double distinct_similarity = 0.85;
+  double min_distinct_support = 4.0;
+  // RANSAC runs again on the correspondences the best pose does not explain; of two poses
+  // at least ambiguity_min_distance / _angle apart the one with more distinctive support
+  // is published, and none when the other has at least ambiguity_ratio times its support.
+  // 0 disables the second pose.
   double ambiguity_ratio = 0.7;
   double ambiguity_min_distance = 0.5;  // m
   double ambiguity_min_angle = 10.0;    // deg
@@ -81,6 +87,13 @@ struct LocaliseResult {
   int num_inliers = 0;
   // Inliers of the best competing pose (ambiguity check), 0 if none or disabled.
   int runner_up_inliers = 0;
+  // Distinctive support (see LocaliserOptions) of the pose and of the competing pose, and
+  // confidence = support / (support + runner-up support + min_distinct_support) in [0, 1).
+  // Filled when the check ran, also when it made the query "not confident"; then
+  // cam_from_world holds the unrefined pose that was rejected.
+  double distinct_support = 0;
+  double runner_up_support = 0;
+  double confidence = 0;
   StageTimes times;
 };
 

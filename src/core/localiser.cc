@@ -7,6 +7,7 @@
 #include <unordered_set>
 
 #include "air_hloc/pose/absolute_pose.h"
+#include "air_hloc/pose/pose_confidence.h"
 #include "air_hloc/retrieval/vlad.h"
 #include "air_hloc/util/parallel.h"
 #include "air_hloc/util/timer.h"
@@ -32,6 +33,10 @@ void LocaliserOptions::Check() const {
     throw std::invalid_argument("LocaliserOptions: ambiguity_ratio must be in [0, 1]");
   if (!(ambiguity_min_distance >= 0 && ambiguity_min_angle >= 0))
     throw std::invalid_argument("LocaliserOptions: ambiguity thresholds must be >= 0");
+  if (!(distinct_similarity > -1 && distinct_similarity <= 1))
+    throw std::invalid_argument("LocaliserOptions: distinct_similarity must be in (-1, 1]");
+  if (!(min_distinct_support >= 0))
+    throw std::invalid_argument("LocaliserOptions: min_distinct_support must be >= 0");
   if (num_threads < 0) throw std::invalid_argument("LocaliserOptions: num_threads must be >= 0");
 }
 
@@ -126,6 +131,9 @@ void Localiser::EstimatePose(const LocalFeatures& query, const Camera& camera,
   result->success = false;
   result->num_inliers = 0;
   result->runner_up_inliers = 0;
+  result->distinct_support = 0;
+  result->runner_up_support = 0;
+  result->confidence = 0;
   if (result->num_correspondences < options_.min_inliers) {
     result->message = "too few 2D-3D correspondences (" +
                       std::to_string(result->num_correspondences) + ")";
@@ -143,40 +151,35 @@ void Localiser::EstimatePose(const LocalFeatures& query, const Camera& camera,
     return;
   }
   result->num_inliers = static_cast<int>(inliers.size());
-  if (options_.ambiguity_ratio > 0) {
-    // Repeated structure (the same picture twice, symmetric rooms) gives a second pose
-    // with comparable support; then neither is trustworthy.
-    std::vector<char> is_inlier(corr.points2d.size(), 0);
-    for (int i : inliers) is_inlier[i] = 1;
-    std::vector<Eigen::Vector2d> rest2d;
-    std::vector<Eigen::Vector3d> rest3d;
-    for (size_t i = 0; i < corr.points2d.size(); ++i) {
-      if (is_inlier[i]) continue;
-      rest2d.push_back(corr.points2d[i]);
-      rest3d.push_back(corr.points3d[i]);
+  if (options_.ambiguity_ratio > 0 || options_.min_distinct_support > 0) {
+    // Repeated structure (tiled textures, the same picture twice) can give a wrong pose
+    // as many inliers as the right one; judge poses by their distinctive support.
+    PoseConfidenceOptions confidence_options;
+    confidence_options.distinct_similarity = options_.distinct_similarity;
+    confidence_options.min_distinct_support = options_.min_distinct_support;
+    confidence_options.ambiguity_ratio = options_.ambiguity_ratio;
+    confidence_options.ambiguity_min_distance = options_.ambiguity_min_distance;
+    confidence_options.ambiguity_min_angle = options_.ambiguity_min_angle;
+    confidence_options.min_inliers = options_.min_inliers;
+    PoseConfidence confidence;
+    std::string error;
+    if (!AssessPoseConfidence(confidence_options, options_.ransac, query, corr.points2d,
+                              corr.points3d, corr.query_idx, camera, cam_from_world, inliers,
+                              &confidence, &error)) {
+      result->message = error;
+      return;
     }
-    const int needed = static_cast<int>(std::ceil(options_.ambiguity_ratio * inliers.size()));
-    if (static_cast<int>(rest2d.size()) >= std::max(needed, 4)) {
-      Rigid3d second;
-      std::vector<int> second_inliers;
-      RansacStats second_stats;
-      RansacOptions ransac = options_.ransac;
-      ransac.seed += 1;
-      if (EstimateAbsolutePose(ransac, rest2d, rest3d, camera, &second, &second_inliers,
-                               &second_stats)) {
-        result->runner_up_inliers = static_cast<int>(second_inliers.size());
-        const double distance = PositionErrorMeters(cam_from_world, second);
-        const double angle = RotationErrorDegrees(cam_from_world, second);
-        if (result->runner_up_inliers >= needed &&
-            (distance > options_.ambiguity_min_distance || angle > options_.ambiguity_min_angle)) {
-          char buf[160];
-          std::snprintf(buf, sizeof(buf),
-                        "ambiguous: a second pose %.2f m / %.1f deg away has %d inliers against %zu",
-                        distance, angle, result->runner_up_inliers, inliers.size());
-          result->message = buf;
-          return;
-        }
-      }
+    cam_from_world = confidence.cam_from_world;
+    inliers = std::move(confidence.inliers);
+    result->num_inliers = static_cast<int>(inliers.size());
+    result->runner_up_inliers = confidence.runner_up_inliers;
+    result->distinct_support = confidence.distinct_support;
+    result->runner_up_support = confidence.runner_up_support;
+    result->confidence = confidence.confidence;
+    if (!confidence.confident) {
+      result->cam_from_world = cam_from_world;
+      result->message = "not confident: " + confidence.reason;
+      return;
     }
   }
   std::vector<Eigen::Vector2d> in2d;

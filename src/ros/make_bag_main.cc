@@ -32,7 +32,7 @@ struct Options {
   std::string ground_truth_csv;  // default: the bag's name with .ground_truth.csv
   std::string split = "test";
   double rate = 10.0;   // Hz
-  double drift = 0.01;  // position drift per metre travelled; yaw drift in rad per metre
+  double drift = 0.01;  // position drift per metre travelled (see VioDrift)
   uint64_t seed = 1;
   double gap = 2.0;      // s between sequences
   double start = 1000.0;  // s, stamp of the first frame
@@ -56,14 +56,16 @@ Rigid3d BaseFromCamera() {
 
 // A VIO's drift: the estimated pose is E * true pose, where the error E (odom_from_map)
 // grows with distance travelled. Per metre, the position error grows by `drift` metres in
-// a slowly wandering direction (mostly horizontal) and the heading error by a yaw rate
-// bias of about `drift` rad that itself random-walks. Yaw errors rotate about the current
-// position, so they turn the future path instead of swinging the past one.
+// a slowly wandering direction (mostly horizontal: gravity keeps z better), and the heading
+// by a yaw rate bias of about drift / 10 rad per metre that itself random-walks. Yaw errors
+// rotate about the current position, so they bend the path ahead (error growing with the
+// square of the distance, as a real VIO's does) instead of swinging the past. Together:
+// about `drift` of the distance travelled over the tens of metres of a dataset.
 class VioDrift {
  public:
   VioDrift(double drift, uint64_t seed) : drift_(drift), rng_(seed) {
     direction_ = RandomUnit();
-    yaw_rate_ = drift_ * Normal();
+    yaw_rate_ = kYawPerDrift * drift_ * Normal();
   }
 
   // Advances the error over `distance` metres at true position p (map frame).
@@ -73,7 +75,7 @@ class VioDrift {
     for (double done = 0; done < distance; done += step) {
       const double d = std::min(step, distance - done);
       direction_ = (direction_ + 0.3 * std::sqrt(d) * RandomUnit()).normalized();
-      yaw_rate_ += 0.3 * drift_ * std::sqrt(d) * Normal();
+      yaw_rate_ += 0.3 * kYawPerDrift * drift_ * std::sqrt(d) * Normal();
       const Eigen::Vector3d dp = drift_ * d * direction_;
       const double dyaw = yaw_rate_ * d;
       const Eigen::Vector3d p_odom = odom_from_map_ * p;
@@ -90,6 +92,8 @@ class VioDrift {
     Eigen::Vector3d v(Normal(), Normal(), 0.3 * Normal());  // VIO z drifts less (gravity)
     return v.norm() > 1e-9 ? v.normalized() : Eigen::Vector3d::UnitX();
   }
+
+  static constexpr double kYawPerDrift = 0.1;  // rad/m of yaw rate per unit of drift
 
   double drift_;
   std::mt19937_64 rng_;
@@ -293,7 +297,7 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_option("--drift", o.drift,
-                 "VIO drift: position error per metre travelled (and yaw rad per metre)")
+                 "VIO drift: position error per metre travelled (yaw: a tenth of it in rad/m)")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   app.add_option("--seed", o.seed, "seed of the VIO's random walk")->capture_default_str();

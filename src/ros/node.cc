@@ -86,27 +86,90 @@ void LocaliserNode::CameraInfoCallback(const sensor_msgs::CameraInfoConstPtr& in
   Camera camera;
   std::string error;
   const bool ok = CameraFromCameraInfo(*info, &camera, &error);
+  Rejection rejection = Rejection::kNone;
+  std::string why;
+  bool offered = false;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     have_camera_ = ok;
     if (ok) {
       camera_ = camera;
       camera_error_.clear();
+      // The image that beat the first camera_info to the node (different connections, so
+      // no order between them) is not lost.
+      if (awaiting_camera_) {
+        rejection = Offer(std::move(awaiting_camera_), &why);
+        offered = true;
+      }
     } else {
       camera_error_ = error;
     }
   }
   if (!ok) ROS_WARN_THROTTLE(5.0, "rejecting camera_info: %s", error.c_str());
+  if (offered) LogRejection(rejection, why);
+  if (offered && rejection == Rejection::kNone) frame_cv_.notify_all();
+}
+
+LocaliserNode::Rejection LocaliserNode::Offer(sensor_msgs::ImageConstPtr image,
+                                              std::string* why) {
+  std::string error;
+  if (!CheckImageEncoding(image->encoding, &error)) {
+    *why = error;
+    ++stats_.rejected;
+    stats_.last_input_error = *why;
+    return Rejection::kEncoding;
+  }
+  if (static_cast<int>(image->width) != camera_.width ||
+      static_cast<int>(image->height) != camera_.height) {
+    *why = "image size " + std::to_string(image->width) + "x" + std::to_string(image->height) +
+           " does not match camera_info's " + std::to_string(camera_.width) + "x" +
+           std::to_string(camera_.height);
+    ++stats_.rejected;
+    stats_.last_input_error = *why;
+    return Rejection::kSize;
+  }
+  const ros::Time stamp = image->header.stamp;
+  if (options_.max_rate > 0 && !last_accepted_stamp_.isZero() &&
+      (stamp - last_accepted_stamp_).toSec() < 0.999 / options_.max_rate) {
+    ++stats_.throttled;
+    return Rejection::kNone;
+  }
+  last_accepted_stamp_ = stamp;
+  if (pending_) ++stats_.dropped;  // the worker is busy: the older frame goes
+  auto frame = std::make_unique<Frame>();
+  frame->image = std::move(image);
+  frame->camera = camera_;
+  frame->sequence = ++frame_sequence_;
+  latest_ = std::make_shared<const Frame>(*frame);
+  pending_ = std::move(frame);
+  return Rejection::kNone;
+}
+
+void LocaliserNode::LogRejection(Rejection rejection, const std::string& why) const {
+  // One call site per cause, so that each cause is logged at once (then at most every few
+  // seconds) and one does not hide another.
+  switch (rejection) {
+    case Rejection::kNone:
+      break;
+    case Rejection::kNoCamera:
+      ROS_WARN_THROTTLE(5.0, "dropping image: %s", why.c_str());
+      break;
+    case Rejection::kEncoding:
+      ROS_WARN_THROTTLE(5.0, "dropping image: %s", why.c_str());
+      break;
+    case Rejection::kSize:
+      ROS_WARN_THROTTLE(5.0, "dropping image: %s", why.c_str());
+      break;
+  }
 }
 
 void LocaliserNode::ImageCallback(const sensor_msgs::ImageConstPtr& image) {
   // Cheap checks only: this must never block the subscriber.
   const ros::Time stamp = image->header.stamp;
   const ros::Time now = ros::Time::now();
-  std::string rejection;
+  Rejection rejection = Rejection::kNone;
+  std::string why;
   bool jumped = false;
-  bool have_camera = false;
-  bool encoding_ok = false;
   ros::Time jumped_from;
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -127,52 +190,24 @@ void LocaliserNode::ImageCallback(const sensor_msgs::ImageConstPtr& image) {
       pending_.reset();
       stats_.last_success = ros::Time();
     }
-    std::string error;
-    have_camera = have_camera_;
-    encoding_ok = CheckImageEncoding(image->encoding, &error);
     if (!have_camera_) {
-      rejection = camera_error_.empty()
-                      ? "no camera_info received yet on " + camera_info_sub_.getTopic()
-                      : "no usable camera_info (" + camera_error_ + ")";
-    } else if (!encoding_ok) {
-      rejection = error;
-    } else if (static_cast<int>(image->width) != camera_.width ||
-               static_cast<int>(image->height) != camera_.height) {
-      rejection = "image size " + std::to_string(image->width) + "x" +
-                  std::to_string(image->height) + " does not match camera_info's " +
-                  std::to_string(camera_.width) + "x" + std::to_string(camera_.height);
-    }
-    if (!rejection.empty()) {
-      ++stats_.rejected;
-      stats_.last_input_error = rejection;
-    } else if (options_.max_rate > 0 && !last_accepted_stamp_.isZero() &&
-               (stamp - last_accepted_stamp_).toSec() < 0.999 / options_.max_rate) {
-      ++stats_.throttled;
+      // Hold the newest image for the first camera_info; warn once images are being lost.
+      if (awaiting_camera_) {
+        rejection = Rejection::kNoCamera;
+        why = camera_error_.empty()
+                  ? "no camera_info received yet on " + camera_info_sub_.getTopic()
+                  : "no usable camera_info (" + camera_error_ + ")";
+        ++stats_.rejected;
+        stats_.last_input_error = why;
+      }
+      awaiting_camera_ = image;
     } else {
-      last_accepted_stamp_ = stamp;
-      if (pending_) ++stats_.dropped;
-      auto frame = std::make_unique<Frame>();
-      frame->image = image;
-      frame->camera = camera_;
-      frame->sequence = ++frame_sequence_;
-      latest_ = std::make_shared<const Frame>(*frame);
-      pending_ = std::move(frame);
+      rejection = Offer(image, &why);
     }
   }
   if (jumped) ResetForTimeJump(jumped_from, stamp);
-  if (!rejection.empty()) {
-    // One call site per cause, so that each cause is logged at once (then at most every
-    // few seconds) and one does not hide another.
-    if (!have_camera) {
-      ROS_WARN_THROTTLE(5.0, "dropping image: %s", rejection.c_str());
-    } else if (!encoding_ok) {
-      ROS_WARN_THROTTLE(5.0, "dropping image: %s", rejection.c_str());
-    } else {
-      ROS_WARN_THROTTLE(5.0, "dropping image: %s", rejection.c_str());
-    }
-    return;
-  }
-  frame_cv_.notify_all();
+  LogRejection(rejection, why);
+  if (rejection == Rejection::kNone) frame_cv_.notify_all();
 }
 
 void LocaliserNode::ResetForTimeJump(const ros::Time& from, const ros::Time& to) {

@@ -1,13 +1,14 @@
 // air_hloc_calibrate: derives AIR's gamma_low / gamma_high from the map itself (no query
 // ground truth) with held-out mapping images as pseudo-queries, and stores them in the
 // map (Map::calibrated), which air_hloc_localise --mode air then uses by default.
-#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
 #include <sstream>
+
+#include <CLI/CLI.hpp>
 
 #include "air_hloc/eval/calibration.h"
 #include "air_hloc/features/matcher.h"

@@ -8,7 +8,6 @@
 // matches gives the pose Localiser::Localise would give; the timing pass runs the real
 // Localise per setting and reports any disagreement with the emulation.
 // Outputs (OUTDIR): runs.csv, pairs.csv, timing.csv, sweep_meta.csv.
-#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -16,9 +15,11 @@
 #include <limits>
 #include <map>
 #include <memory>
-#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <unordered_set>
+
+#include <CLI/CLI.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/eval/localise_log.h"

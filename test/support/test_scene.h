@@ -2,7 +2,9 @@
 #pragma once
 
 #include <cstdlib>
+#include <filesystem>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -11,10 +13,21 @@
 namespace air_hloc {
 namespace testing {
 
+// A fresh folder under /tmp, removed when the test process exits.
 inline std::string MakeTempDir(const std::string& prefix) {
   std::string tmpl = "/tmp/" + prefix + "XXXXXX";
   char* dir = mkdtemp(&tmpl[0]);
-  return dir ? std::string(dir) : std::string();
+  if (!dir) return std::string();
+  static std::vector<std::string>* dirs = [] {
+    auto* d = new std::vector<std::string>;
+    std::atexit([] {
+      std::error_code ec;
+      for (const auto& path : *dirs) std::filesystem::remove_all(path, ec);
+    });
+    return d;
+  }();
+  dirs->push_back(dir);
+  return std::string(dir);
 }
 
 // Small scene: two mapping sequences and one query sequence, deterministic.

@@ -18,6 +18,10 @@ struct VladOptions {
   double power = 0.5;
   // Output dimension after PCA-whitening; 0 keeps the raw K*D VLAD.
   int pca_dim = 0;
+  // PCA axis p is scaled by sigma_p^-whitening: 1 is full whitening, 0 plain PCA (rotation
+  // and truncation only). Full whitening from a few hundred mapping images amplifies noise
+  // in the weak axes.
+  double whitening = 1.0;
   // Descriptors per image that VLAD aggregates: the first (strongest; SiftExtractor sorts
   // by response) this many, 0 = all. Weak SIFT features on low-texture surfaces and noise
   // blur the aggregate; measured on the gallery/street sets this beats using all 2048.

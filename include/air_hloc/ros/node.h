@@ -58,7 +58,13 @@ class LocaliserNode {
     double runtime_ms = 0;
   };
 
+  enum class Rejection { kNone, kNoCamera, kEncoding, kSize };
+
   void ImageCallback(const sensor_msgs::ImageConstPtr& image);
+  // Checks an image against the current camera and max_rate and makes it the pending frame;
+  // with mutex_ held.
+  Rejection Offer(sensor_msgs::ImageConstPtr image, std::string* why);
+  void LogRejection(Rejection rejection, const std::string& why) const;
   void CameraInfoCallback(const sensor_msgs::CameraInfoConstPtr& info);
   void WorkerLoop();
   void Process(const Frame& frame);
@@ -108,6 +114,7 @@ class LocaliserNode {
   Camera camera_;
   std::string camera_error_;  // why the last camera_info was rejected
   std::unique_ptr<Frame> pending_;
+  sensor_msgs::ImageConstPtr awaiting_camera_;  // newest image before any camera_info
   std::shared_ptr<const Frame> latest_;  // newest accepted frame, for the service
   uint64_t frame_sequence_ = 0;
   ros::Time last_stamp_;           // newest image stamp seen

@@ -37,8 +37,11 @@ struct NodeOptions {
   // AIR threshold preset applied before gamma_low/gamma_high ("", "netvlad",
   // "netvlad_aachen", "eigenplaces").
   std::string preset;
-  // The core pipeline's options (feature extraction settings come from the map).
+  // The core pipeline's options (feature extraction settings come from the map). Early
+  // exit is on, as in air_hloc_localise.
   LocaliserOptions localiser;
+
+  NodeOptions() { localiser.early_exit.enabled = true; }
 
   // Throws std::invalid_argument with a message naming the parameter.
   void Check() const;

@@ -183,6 +183,9 @@ void VladOptions::Check() const {
   if (!(power > 0 && power <= 1))
     throw std::invalid_argument("VladOptions: power must be in (0, 1]");
   if (pca_dim < 0) throw std::invalid_argument("VladOptions: pca_dim must be >= 0");
+  if (!(whitening >= 0 && whitening <= 1)) {
+    throw std::invalid_argument("VladOptions: whitening must be in [0, 1]");
+  }
   if (max_descriptors < 0) {
     throw std::invalid_argument("VladOptions: max_descriptors must be >= 0 (0: all)");
   }
@@ -282,10 +285,11 @@ bool TrainVlad(const VladOptions& options, const std::vector<const DescriptorMat
     result.pca_projection.resize(keep, x.cols());
     for (int p = 0; p < keep; ++p) {
       const double lambda = values[n - 1 - p];
-      // Axis v = X^T u / sqrt(lambda); whitening divides by the std sqrt(lambda / (n-1)),
-      // the constant sqrt(n-1) is dropped (outputs are L2-normalised).
+      // Unit axis v = X^T u / sqrt(lambda), scaled by sigma^-w with sigma^2 = lambda / (n-1);
+      // the common factor (n-1)^(w/2) is dropped (outputs are L2-normalised).
       const Eigen::VectorXf u = eig.eigenvectors().col(n - 1 - p).cast<float>();
-      result.pca_projection.row(p) = (x.transpose() * u).transpose() / float(lambda);
+      const double scale = std::pow(lambda, -0.5 * (1.0 + options.whitening));
+      result.pca_projection.row(p) = (x.transpose() * u).transpose() * float(scale);
     }
   }
   *model = std::move(result);

@@ -1,0 +1,74 @@
+#!/usr/bin/env bash
+# Replays a dataset's query sequences as a rosbag through air_hloc_node and reports how far
+# the corrected camera (map->odom->base_link->camera_optical through tf) is from the ground
+# truth, next to the uncorrected, drifting VIO.
+#
+#   scripts/replay_demo.sh DATASET MAP OUT_DIR
+#
+# Environment: AIR_HLOC_REPLAY_RATE (rosbag play -r, default 1 = real time),
+# AIR_HLOC_BAG_HZ (camera rate of the bag, default 4), AIR_HLOC_DRIFT (VIO drift per metre,
+# default 0.01), AIR_HLOC_CONFIG (node parameters, default config/air_hloc.yaml).
+# Runs its own roscore on a free port, so a running ROS system is not disturbed.
+set -euo pipefail
+if [ $# -ne 3 ]; then
+  echo "usage: $0 DATASET MAP OUT_DIR" >&2
+  exit 2
+fi
+DATASET="$(realpath "$1")"
+MAP="$(realpath "$2")"
+mkdir -p "$3"
+OUT="$(realpath "$3")"
+source "$(dirname "$0")/env.sh"
+air_hloc_source
+BIN="$AIR_HLOC_WS/devel/lib/air_hloc"
+RATE="${AIR_HLOC_REPLAY_RATE:-1}"
+HZ="${AIR_HLOC_BAG_HZ:-4}"
+CONFIG="${AIR_HLOC_CONFIG:-$AIR_HLOC_ROOT/config/air_hloc.yaml}"
+
+echo "-- writing the bag: query sequences of $DATASET at $HZ Hz, VIO drift ${AIR_HLOC_DRIFT:-0.01}/m"
+"$BIN/air_hloc_make_bag" --dataset "$DATASET" --out "$OUT/replay.bag" --rate "$HZ" \
+    --drift "${AIR_HLOC_DRIFT:-0.01}" --seed 1
+
+PORT="$(/usr/bin/python3 -c 'import socket; s=socket.socket(); s.bind(("", 0)); print(s.getsockname()[1])')"
+export ROS_MASTER_URI="http://localhost:$PORT"
+rm -f "$OUT/replay_record.bag" "$OUT/replay_record.bag.active"
+roscore -p "$PORT" > "$OUT/replay_roscore.log" 2>&1 &
+ROSCORE_PID=$!
+LAUNCH_PID=""
+cleanup() {
+  [ -n "$LAUNCH_PID" ] && kill -INT "$LAUNCH_PID" 2>/dev/null && wait "$LAUNCH_PID" 2>/dev/null
+  kill -INT "$ROSCORE_PID" 2>/dev/null && wait "$ROSCORE_PID" 2>/dev/null
+  return 0
+}
+trap cleanup EXIT
+master_up() {
+  /usr/bin/python3 -c 'import rosgraph, sys; sys.exit(0 if rosgraph.is_master_online() else 1)'
+}
+for _ in $(seq 100); do master_up && break; sleep 0.2; done
+master_up || { echo "roscore did not start (see $OUT/replay_roscore.log)" >&2; exit 1; }
+
+echo "-- replaying at ${RATE}x through air_hloc_node (log: $OUT/replay_launch.log)"
+roslaunch air_hloc replay.launch bag:="$OUT/replay.bag" map:="$MAP" config:="$CONFIG" \
+    rate:="$RATE" record:="$OUT/replay_record.bag" required:=false > "$OUT/replay_launch.log" 2>&1 &
+LAUNCH_PID=$!
+# The player exits at the end of the bag; the node and the recorder keep running.
+node_running() {
+  /usr/bin/python3 -c "
+import sys, rosgraph.masterapi as m
+try:
+    m.Master('/replay_demo').lookupNode('$1'); sys.exit(0)
+except Exception:
+    sys.exit(1)"
+}
+for _ in $(seq 300); do node_running /player && break; sleep 0.5; done
+while node_running /player; do
+  kill -0 "$LAUNCH_PID" 2>/dev/null || { echo "roslaunch died, see $OUT/replay_launch.log" >&2; exit 1; }
+  sleep 1
+done
+sleep 3  # the frame in hand and the last corrections
+kill -INT "$LAUNCH_PID"
+wait "$LAUNCH_PID" || true
+LAUNCH_PID=""
+
+/usr/bin/python3 "$AIR_HLOC_ROOT/scripts/replay_report.py" --bag "$OUT/replay_record.bag" \
+    --ground-truth "$OUT/replay.ground_truth.csv" --json "$OUT/replay_report.json"
