@@ -111,7 +111,8 @@ void BM_ParallelPairs(benchmark::State& state) {
     std::atomic<int> next(0);
     auto work = [&] {
       std::vector<FeatureMatch> matches;
-      for (int i = next++; i < kPairs; i = next++) MatchDescriptors(MatcherOptions(), q, d, &matches);
+      for (int i = next++; i < kPairs; i = next++)
+        MatchDescriptors(MatcherOptions(), q, d, &matches);
     };
     std::vector<std::thread> pool;
     for (int t = 1; t < workers; ++t) pool.emplace_back(work);

@@ -13,6 +13,8 @@
   <arg name="node_name" default="air_hloc"/>
   <arg name="output" default="screen"/>
   <arg name="ready_timeout" default="300" doc="s to wait for the node's map to load"/>
+  <arg name="play_delay" default="1.0" doc="s between advertising and playing, so that every
+                                          subscriber is connected before the first message"/>
 
   <param name="use_sim_time" value="true"/>
 
@@ -25,7 +27,7 @@
   </include>
 
   <node pkg="rosbag" type="play" name="player" required="$(arg required)" output="$(arg output)"
-        args="--clock --hz=1000 --quiet -r $(arg rate) $(arg play_args) $(arg bag)"
+        args="--clock --hz=1000 --quiet -d $(arg play_delay) -r $(arg rate) $(arg play_args) $(arg bag)"
         launch-prefix="$(find air_hloc)/scripts/wait_for_service.py /$(arg node_name)/relocalise $(arg ready_timeout) --"/>
 
   <node if="$(eval record != '')" pkg="rosbag" type="record" name="recorder"

@@ -238,6 +238,13 @@ def main():
                for c in CLASSES}
     md.append("Query classes under these thresholds (S is the same for every k): " +
               ", ".join(f"{c} {classes[c]}" for c in CLASSES) + ".\n")
+    total_q = sum(classes.values())
+    dominant = max(CLASSES, key=lambda c: classes[c])
+    if total_q and classes[dominant] >= 0.95 * total_q:
+        frac = {"easy": "ceil(alpha k)", "medium": "ceil(beta k)", "hard": "k"}[dominant]
+        md.append(f"Note: {classes[dominant]} of {total_q} queries are {dominant}, so AIR acts "
+                  f"here almost like a fixed k* = {frac}; the split by S tertiles below shows "
+                  "how accuracy depends on S regardless of the thresholds.\n")
 
     # Headline comparison at k = 10 (or the nearest k present in all methods).
     common = sorted(set(runs.ks("hloc")) & set(runs.ks("air")) & set(runs.ks("air_ee")))
@@ -532,7 +539,8 @@ def main():
             f"of {pcc:.2f} ({strength(pcc)}) and a Spearman coefficient of {scc:.2f} "
             f"({strength(scc)}); the paper reports PCC 0.51-0.72 for NetVLAD on its datasets, so "
             f"this correlation is " +
-            ("within" if 0.51 <= pcc <= 0.72 else ("above" if pcc > 0.72 else "below")) +
+            ("within" if 0.51 <= round(pcc, 2) <= 0.72
+             else ("above" if pcc > 0.72 else "below")) +
             " that range. Within a single query's ranking the mean Pearson coefficient is "
             f"{wmean:.2f} ({strength(wmean)}).\n")
         fig, ax = plt.subplots(figsize=(6.5, 5))

@@ -60,11 +60,16 @@ try:
 except Exception:
     sys.exit(1)"
 }
-for _ in $(seq 300); do node_running /player && break; sleep 0.5; done
-while node_running /player; do
-  kill -0 "$LAUNCH_PID" 2>/dev/null || { echo "roslaunch died, see $OUT/replay_launch.log" >&2; exit 1; }
-  sleep 1
-done
+launch_alive() {
+  kill -0 "$LAUNCH_PID" 2>/dev/null || {
+    echo "roslaunch ended early, see $OUT/replay_launch.log:" >&2
+    tail -5 "$OUT/replay_launch.log" >&2
+    LAUNCH_PID=""
+    exit 1
+  }
+}
+for _ in $(seq 600); do launch_alive; node_running /player && break; sleep 0.5; done
+while node_running /player; do launch_alive; sleep 1; done
 sleep 3  # the frame in hand and the last corrections
 kill -INT "$LAUNCH_PID"
 wait "$LAUNCH_PID" || true

@@ -91,25 +91,43 @@ class TfHistory:
         (q0, p0), (q1, p1) = values[i - 1], values[i]
         return parent, rigid(slerp(q0, q1, s), (1 - s) * np.array(p0) + s * np.array(p1))
 
+    def parent_of(self, child):
+        if child in self.static:
+            return self.static[child][0]
+        if child in self.dynamic:
+            return self.dynamic[child][0]
+        return None
+
     def lookup(self, target, source, stamp):
-        """target_from_source at stamp, or None."""
-        def to_root(frame):
-            chain, m = [frame], np.eye(4)
-            while True:
-                parent, pm = self.parent_from_child(chain[-1], stamp)
+        """target_from_source at stamp, or None; goes through the lowest common ancestor
+        only, as tf2 does (so odom->camera needs no map->odom)."""
+        def ancestors(frame):
+            chain = [frame]
+            while len(chain) < 64:
+                parent = self.parent_of(chain[-1])
                 if parent is None:
-                    return chain, m, True
-                if pm is None:
-                    return chain, m, False
-                m = pm @ m
+                    break
                 chain.append(parent)
-                if len(chain) > 64:
-                    return chain, m, False
-        chain_s, root_from_source, ok_s = to_root(source)
-        chain_t, root_from_target, ok_t = to_root(target)
-        if not (ok_s and ok_t) or chain_s[-1] != chain_t[-1]:
+            return chain
+        up_s, up_t = ancestors(source), ancestors(target)
+        common = next((f for f in up_s if f in up_t), None)
+        if common is None:
             return None
-        return np.linalg.inv(root_from_target) @ root_from_source
+
+        def ancestor_from(frame):
+            m = np.eye(4)
+            while frame != common:
+                parent, pm = self.parent_from_child(frame, stamp)
+                if pm is None:
+                    return None
+                m = pm @ m
+                frame = parent
+            return m
+        common_from_source = ancestor_from(source)
+        common_from_target = ancestor_from(target)
+        if common_from_source is None or common_from_target is None:
+            return None
+        return np.linalg.inv(common_from_target) @ common_from_source
 
 
 def errors(estimate, truth):

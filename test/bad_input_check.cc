@@ -1,14 +1,14 @@
 // rostest checker for test/bad_input.test: feeds air_hloc_node bad input and checks that it
 // says so on /rosout, keeps running and still answers afterwards. No tf is published in
 // this test, so a localised frame also exercises the missing-tf path.
-#include <mutex>
-#include <vector>
-
 #include <diagnostic_msgs/DiagnosticArray.h>
 #include <gtest/gtest.h>
 #include <ros/ros.h>
 #include <rosgraph_msgs/Log.h>
 #include <sensor_msgs/image_encodings.h>
+
+#include <mutex>
+#include <vector>
 
 #include "air_hloc/LocalisationResult.h"
 #include "air_hloc/Relocalise.h"

@@ -1,9 +1,9 @@
 #include "air_hloc/ros/msg_conversion.h"
 
-#include <random>
-
 #include <gtest/gtest.h>
 #include <sensor_msgs/image_encodings.h>
+
+#include <random>
 
 namespace air_hloc {
 namespace {
@@ -136,10 +136,11 @@ TEST(MsgConversion, CameraInfoPlumbBobToOpenCv) {
 TEST(MsgConversion, CameraInfoUnsupportedDistortionFailsClearly) {
   Camera camera;
   std::string error;
-  EXPECT_FALSE(
-      CameraFromCameraInfo(Info(640, 480, "plumb_bob", {-0.1, 0.02, 0, 0, 0.005}), &camera, &error));
+  EXPECT_FALSE(CameraFromCameraInfo(Info(640, 480, "plumb_bob", {-0.1, 0.02, 0, 0, 0.005}), &camera,
+                                    &error));
   EXPECT_NE(error.find("D[4]"), std::string::npos) << error;
-  EXPECT_FALSE(CameraFromCameraInfo(Info(640, 480, "equidistant", {0.1, 0, 0, 0}), &camera, &error));
+  EXPECT_FALSE(
+      CameraFromCameraInfo(Info(640, 480, "equidistant", {0.1, 0, 0, 0}), &camera, &error));
   EXPECT_NE(error.find("equidistant"), std::string::npos) << error;
   sensor_msgs::CameraInfo uncalibrated = Info(640, 480, "", {});
   uncalibrated.K.assign(0);

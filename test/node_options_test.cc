@@ -1,11 +1,11 @@
 #include "air_hloc/ros/node_options.h"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
-
-#include <gtest/gtest.h>
 
 namespace air_hloc {
 namespace {

@@ -1,18 +1,18 @@
 // rostest checker for test/replay.test: the fixture bag is replayed through air_hloc_node;
 // this node records the results and tf, then compares the corrected camera pose
 // (map->odom->base_link->camera_optical through tf) with the ground truth at every frame.
+#include <gtest/gtest.h>
+#include <ros/ros.h>
+#include <std_srvs/Empty.h>
+#include <tf2_ros/buffer.h>
+#include <tf2_ros/transform_listener.h>
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <mutex>
 #include <sstream>
 #include <vector>
-
-#include <gtest/gtest.h>
-#include <ros/ros.h>
-#include <std_srvs/Empty.h>
-#include <tf2_ros/buffer.h>
-#include <tf2_ros/transform_listener.h>
 
 #include "air_hloc/LocalisationResult.h"
 #include "air_hloc/ros/tf_bridge.h"
@@ -39,7 +39,8 @@ bool ReadGroundTruth(const std::string& path, std::vector<GroundTruth>* out) {
     if (f.size() < 10) return false;
     GroundTruth gt;
     gt.stamp = ros::Time(std::stod(f[0]));
-    gt.map_from_camera.translation = Eigen::Vector3d(std::stod(f[3]), std::stod(f[4]), std::stod(f[5]));
+    gt.map_from_camera.translation =
+        Eigen::Vector3d(std::stod(f[3]), std::stod(f[4]), std::stod(f[5]));
     gt.map_from_camera.rotation =
         Eigen::Quaterniond(std::stod(f[9]), std::stod(f[6]), std::stod(f[7]), std::stod(f[8]))
             .normalized();
@@ -117,24 +118,27 @@ TEST(Replay, CorrectedPoseBeatsDriftingVio) {
       position.push_back((map_from_camera.translation - gt.map_from_camera.translation).norm());
       rotation.push_back(RotationDeg(map_from_camera, gt.map_from_camera));
     }
-    ASSERT_TRUE(LookupRigid(buffer, "odom", camera_frame, gt.stamp, ros::Duration(0),
-                            &odom_from_camera, &error))
-        << error;
+    if (!LookupRigid(buffer, "odom", camera_frame, gt.stamp, ros::Duration(0), &odom_from_camera,
+                     &error)) {
+      printf("no VIO pose at %.3f: %s\n", gt.stamp.toSec(), error.c_str());
+      continue;
+    }
     // The simulated VIO starts at the true pose, so its odom frame is where map would be.
     vio_position.push_back((odom_from_camera.translation - gt.map_from_camera.translation).norm());
     vio_rotation.push_back(RotationDeg(odom_from_camera, gt.map_from_camera));
   }
   const double fraction = static_cast<double>(localised) / truth.size();
-  printf("replay: %zu frames, %zu results, %d localised (%.0f%%), %zu with a correction; "
-         "median error corrected %.4f m / %.3f deg, VIO %.4f m / %.3f deg; median delay %.0f ms\n",
-         truth.size(), results.size(), localised, 100 * fraction, position.size(),
-         Median(position), Median(rotation), Median(vio_position), Median(vio_rotation),
-         Median(delays));
+  printf(
+      "replay: %zu frames, %zu results, %d localised (%.0f%%), %zu with a correction; "
+      "median error corrected %.4f m / %.3f deg, VIO %.4f m / %.3f deg; median delay %.0f ms\n",
+      truth.size(), results.size(), localised, 100 * fraction, position.size(), Median(position),
+      Median(rotation), Median(vio_position), Median(vio_rotation), Median(delays));
   RecordProperty("localised_fraction", std::to_string(fraction));
   RecordProperty("corrected_median_position_m", std::to_string(Median(position)));
   RecordProperty("vio_median_position_m", std::to_string(Median(vio_position)));
 
   EXPECT_GE(fraction, min_fraction);
+  ASSERT_GE(vio_position.size(), truth.size() * 9 / 10) << "the checker missed the bag's tf";
   ASSERT_GE(position.size(), truth.size() / 2) << "too few frames with a map->odom correction";
   EXPECT_LE(Median(position), max_position);
   EXPECT_LE(Median(rotation), max_rotation);

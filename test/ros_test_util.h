@@ -1,13 +1,13 @@
 // Helpers shared by the rostest checker nodes: fixture images and waiting on conditions.
 #pragma once
 
-#include <functional>
-#include <string>
-
-#include <opencv2/imgcodecs.hpp>
 #include <ros/ros.h>
 #include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/Image.h>
+
+#include <functional>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
 
 #include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/ros/msg_conversion.h"

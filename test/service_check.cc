@@ -1,10 +1,10 @@
 // rostest checker for test/service.test: one-shot relocalisation through ~relocalise.
+#include <gtest/gtest.h>
+#include <ros/ros.h>
+
 #include <atomic>
 #include <random>
 #include <thread>
-
-#include <gtest/gtest.h>
-#include <ros/ros.h>
 
 #include "air_hloc/Relocalise.h"
 #include "ros_test_util.h"
@@ -32,6 +32,8 @@ class ServiceTest : public ::testing::Test {
     if (with_camera_info) srv.request.camera_info = frame_.camera_info;
     srv.request.k = k;
     EXPECT_TRUE(client_.call(srv)) << "service call failed";
+    printf("relocalise: success=%d message='%s'\n", srv.response.success,
+           srv.response.message.c_str());
     return srv;
   }
 
@@ -111,8 +113,7 @@ TEST_F(ServiceTest, WrongSizeImageFailsWithMessage) {
       MatToImage(cv::Mat(32, 32, CV_8UC3, cv::Scalar(9, 9, 9)), "camera_optical");
   const air_hloc::Relocalise srv = Call(small, true);
   EXPECT_FALSE(srv.response.success);
-  EXPECT_NE(srv.response.message.find("does not match"), std::string::npos)
-      << srv.response.message;
+  EXPECT_NE(srv.response.message.find("does not match"), std::string::npos) << srv.response.message;
 }
 
 }  // namespace

@@ -150,7 +150,7 @@ TEST(SiftTest, IntegerShiftMovesKeypointsExactly) {
     const int dx = upsample ? 7 : 8, dy = upsample ? -3 : -4;
     const cv::Mat b = big(cv::Rect(20 + dx, 20 + dy, 640, 480)).clone();  // content moves by -d
     SiftOptions options;
-    options.normalize_contrast = false;  // CLAHE tiles are not shift-invariant
+    options.normalize_contrast = false;  // the stretch's percentiles depend on the crop
     options.upsample_first_octave = upsample;
     const LocalFeatures fa = Extract(options, a);
     const LocalFeatures fb = Extract(options, b);
@@ -209,8 +209,13 @@ TEST(SiftTest, ContrastNormalisationHelpsDarkImages) {
   options.normalize_contrast = false;
   const int without = Extract(options, dark).size();
   options.normalize_contrast = true;
-  const int with = Extract(options, dark).size();
-  EXPECT_GT(with, without);
+  EXPECT_GT(Extract(options, dark).size(), 2 * without);
+  // The global stretch leaves a full-range image (nearly) alone.
+  const cv::Mat full = TexturedImage(320, 240, 8);
+  const LocalFeatures a = Extract(options, full);
+  options.normalize_contrast = false;
+  const LocalFeatures b = Extract(options, full);
+  EXPECT_NEAR(a.size(), b.size(), 0.1 * b.size());
 }
 
 TEST(SiftTest, RejectsBadImages) {

@@ -1,10 +1,10 @@
 #include "air_hloc/ros/tf_bridge.h"
 
-#include <cmath>
-#include <random>
-
 #include <gtest/gtest.h>
 #include <tf2_ros/buffer.h>
+
+#include <cmath>
+#include <random>
 
 #include "air_hloc/ros/msg_conversion.h"
 
@@ -12,8 +12,8 @@ namespace air_hloc {
 namespace {
 
 Rigid3d Yaw(double degrees, const Eigen::Vector3d& t) {
-  return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(degrees * M_PI / 180, Eigen::Vector3d::UnitZ())),
-                 t);
+  return Rigid3d(
+      Eigen::Quaterniond(Eigen::AngleAxisd(degrees * M_PI / 180, Eigen::Vector3d::UnitZ())), t);
 }
 
 void ExpectNear(const Rigid3d& a, const Rigid3d& b, double tol = 1e-9) {
@@ -39,14 +39,11 @@ TEST(TfBridge, CorrectedChainReproducesTheLocalisedPose) {
   std::mt19937 rng(11);
   std::normal_distribution<double> n(0, 1);
   for (int i = 0; i < 10; ++i) {
-    const Rigid3d map_from_camera(
-        Eigen::Quaterniond(n(rng), n(rng), n(rng), n(rng)).normalized(),
-        Eigen::Vector3d(n(rng), n(rng), n(rng)));
-    const Rigid3d odom_from_camera(
-        Eigen::Quaterniond(n(rng), n(rng), n(rng), n(rng)).normalized(),
-        Eigen::Vector3d(n(rng), n(rng), n(rng)));
-    ExpectNear(MapFromOdom(map_from_camera, odom_from_camera) * odom_from_camera,
-               map_from_camera);
+    const Rigid3d map_from_camera(Eigen::Quaterniond(n(rng), n(rng), n(rng), n(rng)).normalized(),
+                                  Eigen::Vector3d(n(rng), n(rng), n(rng)));
+    const Rigid3d odom_from_camera(Eigen::Quaterniond(n(rng), n(rng), n(rng), n(rng)).normalized(),
+                                   Eigen::Vector3d(n(rng), n(rng), n(rng)));
+    ExpectNear(MapFromOdom(map_from_camera, odom_from_camera) * odom_from_camera, map_from_camera);
   }
 }
 

@@ -78,6 +78,7 @@ VladOptions Small() {
   VladOptions o;
   o.num_clusters = 8;
   o.kmeans_iterations = 20;
+  o.pca_dim = 0;  // raw VLAD unless a test asks for PCA
   return o;
 }
 
@@ -148,7 +149,8 @@ TEST_F(VladTest, PcaWhitening) {
   Eigen::VectorXd variance = Eigen::VectorXd::Zero(12);
   for (size_t i = 0; i < images_.size(); ++i) {
     const Eigen::VectorXf v = EncodeVlad(raw, images_[i]);
-    variance += (plain.pca_projection * (v - plain.pca_mean)).cast<double>().array().square().matrix();
+    variance +=
+        (plain.pca_projection * (v - plain.pca_mean)).cast<double>().array().square().matrix();
   }
   for (int p = 1; p < 12; ++p) EXPECT_GE(variance[p - 1], variance[p] * 0.999);
 
@@ -237,9 +239,11 @@ TEST_F(VladTest, TrainingErrors) {
   EXPECT_NE(error.find("dimension"), std::string::npos) << error;
   options.num_clusters = 0;
   EXPECT_FALSE(TrainVlad(options, Training(), &model, &error));
+  // One image: nothing for PCA to learn, the model stays raw.
   options = Small();
   options.pca_dim = 4;
-  EXPECT_FALSE(TrainVlad(options, {&images_[0]}, &model, &error));  // PCA needs 2 images
+  ASSERT_TRUE(TrainVlad(options, {&images_[0]}, &model, &error)) << error;
+  EXPECT_EQ(model.OutputDim(), 8 * kDim);
 }
 
 TEST(VladOptionsTest, Check) {

@@ -2,22 +2,22 @@
 // like a robot with a camera and a VIO: /camera/image_raw, /camera/camera_info, /tf with
 // odom->base_link from a simulated drifting VIO, /tf_static with base_link->camera_optical,
 // and the ground truth on /ground_truth/camera_pose and in a side CSV file.
+#include <geometry_msgs/PoseStamped.h>
+#include <ros/message_traits.h>
+#include <rosbag/bag.h>
+#include <tf2_msgs/TFMessage.h>
+
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <map>
+#include <opencv2/imgcodecs.hpp>
 #include <random>
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <CLI/CLI.hpp>
-#include <geometry_msgs/PoseStamped.h>
-#include <opencv2/imgcodecs.hpp>
-#include <ros/message_traits.h>
-#include <rosbag/bag.h>
-#include <tf2_msgs/TFMessage.h>
 
 #include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/ros/msg_conversion.h"
@@ -34,7 +34,7 @@ struct Options {
   double rate = 10.0;   // Hz
   double drift = 0.01;  // position drift per metre travelled (see VioDrift)
   uint64_t seed = 1;
-  double gap = 2.0;      // s between sequences
+  double gap = 2.0;       // s between sequences
   double start = 1000.0;  // s, stamp of the first frame
   int max_frames = 0;     // per sequence; 0: all
   std::string compression = "lz4";
@@ -274,9 +274,10 @@ int Run(const Options& o) {
     std::cerr << "air_hloc_make_bag: cannot rename " << tmp << " to " << o.out << "\n";
     return 1;
   }
-  printf("wrote %s: %d frames in %zu sequence(s), %.1f m travelled, VIO drift up to %.3f m; "
-         "ground truth in %s\n",
-         o.out.c_str(), frames, sequences.size(), distance, max_vio_error, csv_path.c_str());
+  printf(
+      "wrote %s: %d frames in %zu sequence(s), %.1f m travelled, VIO drift up to %.3f m; "
+      "ground truth in %s\n",
+      o.out.c_str(), frames, sequences.size(), distance, max_vio_error, csv_path.c_str());
   return 0;
 }
 

@@ -1,11 +1,11 @@
 #include "air_hloc/ros/msg_conversion.h"
 
+#include <cv_bridge/cv_bridge.h>
+#include <sensor_msgs/image_encodings.h>
+
 #include <algorithm>
 #include <cmath>
 #include <exception>
-
-#include <cv_bridge/cv_bridge.h>
-#include <sensor_msgs/image_encodings.h>
 
 namespace air_hloc {
 namespace {
@@ -57,10 +57,10 @@ geometry_msgs::Transform ToTransformMsg(const Rigid3d& a_from_b) {
 }
 
 Rigid3d FromTransformMsg(const geometry_msgs::Transform& transform) {
-  return Rigid3d(NormalizedOrIdentity(transform.rotation.w, transform.rotation.x,
-                                      transform.rotation.y, transform.rotation.z),
-                 Eigen::Vector3d(transform.translation.x, transform.translation.y,
-                                 transform.translation.z));
+  return Rigid3d(
+      NormalizedOrIdentity(transform.rotation.w, transform.rotation.x, transform.rotation.y,
+                           transform.rotation.z),
+      Eigen::Vector3d(transform.translation.x, transform.translation.y, transform.translation.z));
 }
 
 RosCovariance CovarianceToRos(const Matrix6d& core_covariance) {
@@ -86,8 +86,7 @@ geometry_msgs::PoseWithCovariance ToPoseWithCovariance(const LocaliseResult& res
   return out;
 }
 
-bool CameraFromCameraInfo(const sensor_msgs::CameraInfo& info, Camera* camera,
-                          std::string* error) {
+bool CameraFromCameraInfo(const sensor_msgs::CameraInfo& info, Camera* camera, std::string* error) {
   auto fail = [&](const std::string& message) {
     if (error) *error = "camera_info (frame '" + info.header.frame_id + "'): " + message;
     return false;
@@ -123,8 +122,8 @@ bool CameraFromCameraInfo(const sensor_msgs::CameraInfo& info, Camera* camera,
     if (d.size() < 4) return fail("D has " + std::to_string(d.size()) + " coefficients, need 4+");
     for (size_t i = 4; i < d.size(); ++i) {
       if (d[i] != 0) {
-        return fail("distortion coefficient D[" + std::to_string(i) + "] = " +
-                    std::to_string(d[i]) +
+        return fail("distortion coefficient D[" + std::to_string(i) +
+                    "] = " + std::to_string(d[i]) +
                     " is not supported (only k1, k2, p1, p2); feed the rectified image");
       }
     }
@@ -199,8 +198,8 @@ bool ImageToMat(const sensor_msgs::Image& image, const Camera& camera, cv::Mat* 
   if (image.width == 0 || image.height == 0) return fail("empty image (0 pixels)");
   if (static_cast<int>(image.width) != camera.width ||
       static_cast<int>(image.height) != camera.height) {
-    return fail("image size " + Size(image.width, image.height) +
-                " does not match camera_info's " + Size(camera.width, camera.height));
+    return fail("image size " + Size(image.width, image.height) + " does not match camera_info's " +
+                Size(camera.width, camera.height));
   }
   int channels = 1;
   if (image.encoding == enc::TYPE_8UC3) {
@@ -230,8 +229,8 @@ bool ImageToMat(const sensor_msgs::Image& image, const Camera& camera, cv::Mat* 
 sensor_msgs::Image MatToImage(const cv::Mat& mat, const std::string& frame_id) {
   std_msgs::Header header;
   header.frame_id = frame_id;
-  const std::string encoding =
-      mat.channels() == 1 ? sensor_msgs::image_encodings::MONO8 : sensor_msgs::image_encodings::BGR8;
+  const std::string encoding = mat.channels() == 1 ? sensor_msgs::image_encodings::MONO8
+                                                   : sensor_msgs::image_encodings::BGR8;
   sensor_msgs::Image out;
   cv_bridge::CvImage(header, encoding, mat).toImageMsg(out);
   return out;

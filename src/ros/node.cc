@@ -1,12 +1,12 @@
 #include "air_hloc/ros/node.h"
 
+#include <geometry_msgs/PoseWithCovarianceStamped.h>
+#include <image_transport/transport_hints.h>
+
 #include <algorithm>
 #include <exception>
 #include <numeric>
 #include <utility>
-
-#include <geometry_msgs/PoseWithCovarianceStamped.h>
-#include <image_transport/transport_hints.h>
 
 #include "air_hloc/LocalisationResult.h"
 #include "air_hloc/ros/msg_conversion.h"
@@ -110,8 +110,7 @@ void LocaliserNode::CameraInfoCallback(const sensor_msgs::CameraInfoConstPtr& in
   if (offered && rejection == Rejection::kNone) frame_cv_.notify_all();
 }
 
-LocaliserNode::Rejection LocaliserNode::Offer(sensor_msgs::ImageConstPtr image,
-                                              std::string* why) {
+LocaliserNode::Rejection LocaliserNode::Offer(sensor_msgs::ImageConstPtr image, std::string* why) {
   std::string error;
   if (!CheckImageEncoding(image->encoding, &error)) {
     *why = error;
@@ -181,8 +180,7 @@ void LocaliserNode::ImageCallback(const sensor_msgs::ImageConstPtr& image) {
     last_stamp_ = stamp;
     if (!stats_.arrivals.empty() && now < stats_.arrivals.back()) stats_.arrivals.clear();
     stats_.arrivals.push_back(now);
-    while (!stats_.arrivals.empty() &&
-           (now - stats_.arrivals.front()).toSec() > kRateWindowSec) {
+    while (!stats_.arrivals.empty() && (now - stats_.arrivals.front()).toSec() > kRateWindowSec) {
       stats_.arrivals.pop_front();
     }
     if (jumped) {
@@ -215,9 +213,10 @@ void LocaliserNode::ResetForTimeJump(const ros::Time& from, const ros::Time& to)
   // old timeline.
   tf_buffer_.clear();
   tf_bridge_->Reset();
-  ROS_WARN("image stamps went backwards from %.3f to %.3f (looping bag?): cleared the tf "
-           "buffer and the map->odom correction",
-           from.toSec(), to.toSec());
+  ROS_WARN(
+      "image stamps went backwards from %.3f to %.3f (looping bag?): cleared the tf "
+      "buffer and the map->odom correction",
+      from.toSec(), to.toSec());
 }
 
 void LocaliserNode::WorkerLoop() {
@@ -253,8 +252,8 @@ bool LocaliserNode::VioHealthy(const std::string& camera_frame, const ros::Time&
 }
 
 LocaliserNode::Attempt LocaliserNode::Run(const cv::Mat& image, const Camera& camera,
-                                          const std::string& camera_frame,
-                                          const ros::Time& stamp, int k, bool allow_skip) const {
+                                          const std::string& camera_frame, const ros::Time& stamp,
+                                          int k, bool allow_skip) const {
   Attempt attempt;
   Timer total;
   const Localiser* localiser = localiser_.get();
@@ -306,8 +305,8 @@ LocaliserNode::Attempt LocaliserNode::Run(const cv::Mat& image, const Camera& ca
     return attempt;
   }
   stage.Restart();
-  const std::vector<int> to_match(r.retrieved.begin(),
-                                  r.retrieved.begin() + std::min<int>(r.k_star, r.retrieved.size()));
+  const std::vector<int> to_match(
+      r.retrieved.begin(), r.retrieved.begin() + std::min<int>(r.k_star, r.retrieved.size()));
   std::vector<PairMatches> pairs;
   localiser->MatchPairs(query, to_match, &pairs);
   r.pairs_matched = static_cast<int>(pairs.size());
@@ -416,9 +415,9 @@ bool LocaliserNode::RelocaliseService(air_hloc::Relocalise::Request& request,
     {
       std::unique_lock<std::mutex> lock(mutex_);
       const uint64_t after = frame_sequence_;
-      const bool got = frame_cv_.wait_for(
-          lock, std::chrono::duration<double>(options_.relocalise_timeout),
-          [&] { return stop_ || frame_sequence_ > after; });
+      const bool got =
+          frame_cv_.wait_for(lock, std::chrono::duration<double>(options_.relocalise_timeout),
+                             [&] { return stop_ || frame_sequence_ > after; });
       if (!got || stop_) {
         return finish("no usable image on " + image_sub_.getTopic() + " within " +
                       Seconds(options_.relocalise_timeout) +
@@ -484,8 +483,8 @@ void LocaliserNode::OnDiagnosticsTimer(const ros::TimerEvent&) { diagnostics_.up
 void LocaliserNode::Diagnose(diagnostic_updater::DiagnosticStatusWrapper& status) {
   std::lock_guard<std::mutex> lock(mutex_);
   const ros::Time now = ros::Time::now();
-  const bool receiving = !stats_.arrivals.empty() &&
-                         (now - stats_.arrivals.back()).toSec() <= kRateWindowSec;
+  const bool receiving =
+      !stats_.arrivals.empty() && (now - stats_.arrivals.back()).toSec() <= kRateWindowSec;
   double rate = 0;
   if (receiving && stats_.arrivals.size() >= 2) {
     const double span = (stats_.arrivals.back() - stats_.arrivals.front()).toSec();
@@ -517,8 +516,9 @@ void LocaliserNode::Diagnose(diagnostic_updater::DiagnosticStatusWrapper& status
   status.add("last input error", stats_.last_input_error);
 
   if (!have_camera_) {
-    status.summary(diagnostic_msgs::DiagnosticStatus::WARN,
-                   camera_error_.empty() ? "no camera_info yet" : "bad camera_info: " + camera_error_);
+    status.summary(
+        diagnostic_msgs::DiagnosticStatus::WARN,
+        camera_error_.empty() ? "no camera_info yet" : "bad camera_info: " + camera_error_);
   } else if (!receiving) {
     status.summary(diagnostic_msgs::DiagnosticStatus::WARN,
                    stats_.received == 0 ? "no images yet" : "no images lately");

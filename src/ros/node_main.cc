@@ -1,10 +1,10 @@
 // air_hloc_node: loads the options and the map, then hands over to LocaliserNode. Any
 // start-up problem ends the node with one ROS_FATAL line and exit code 1.
+#include <ros/ros.h>
+
 #include <exception>
 #include <memory>
 #include <string>
-
-#include <ros/ros.h>
 
 #include "air_hloc/map/map_file.h"
 #include "air_hloc/ros/node.h"
@@ -43,10 +43,11 @@ int main(int argc, char** argv) {
     ROS_FATAL("air_hloc: cannot start: %s", e.what());
     return 1;
   }
-  ROS_INFO("air_hloc: map %s (%d images, %zu points) loaded in %.1f s; localising images "
-           "from %s",
-           options.map_path.c_str(), map->NumImages(), map->points3d.size(), load_s,
-           nh.resolveName("image").c_str());
+  ROS_INFO(
+      "air_hloc: map %s (%d images, %zu points) loaded in %.1f s; localising images "
+      "from %s",
+      options.map_path.c_str(), map->NumImages(), map->points3d.size(), load_s,
+      nh.resolveName("image").c_str());
 
   // Several threads: image callbacks must keep flowing while timers run.
   ros::AsyncSpinner spinner(2);

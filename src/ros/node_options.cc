@@ -1,11 +1,11 @@
 #include "air_hloc/ros/node_options.h"
 
+#include <ros/console.h>
+
 #include <cmath>
 #include <functional>
 #include <map>
 #include <stdexcept>
-
-#include <ros/console.h>
 
 namespace air_hloc {
 namespace {
@@ -115,7 +115,8 @@ Reader String(std::string NodeOptions::*field) {
   };
 }
 
-#define AIR_HLOC_FIELD(expr) [](NodeOptions* o) -> auto& { return o->expr; }
+#define AIR_HLOC_FIELD(expr) \
+  [](NodeOptions * o) -> auto& { return o->expr; }
 
 // In reading order: preset before the thresholds it sets, so explicit values win.
 const std::vector<std::pair<std::string, Reader>>& Readers() {
@@ -201,8 +202,8 @@ void NodeOptions::Check() const {
   Require(!map_path.empty(), "parameter ~map_path is required (a map from air_hloc_build_map)");
   Require(!map_frame.empty(), "parameter ~map_frame must not be empty");
   Require(!odom_frame.empty(), "parameter ~odom_frame must not be empty");
-  Require(map_frame != odom_frame, "parameters ~map_frame and ~odom_frame must differ (both '" +
-                                       map_frame + "')");
+  Require(map_frame != odom_frame,
+          "parameters ~map_frame and ~odom_frame must differ (both '" + map_frame + "')");
   Require(transform_tolerance >= 0, "parameter ~transform_tolerance must be >= 0 s");
   Require(tf_timeout >= 0 && tf_timeout <= 10, "parameter ~tf_timeout must be in [0, 10] s");
   Require(tf_republish_rate >= 0 && tf_republish_rate <= 1000,
@@ -253,8 +254,7 @@ bool NodeOptionsFromXmlRpc(const XmlRpc::XmlRpcValue& params, NodeOptions* optio
   return true;
 }
 
-bool LoadNodeOptions(const ros::NodeHandle& private_nh, NodeOptions* options,
-                     std::string* error) {
+bool LoadNodeOptions(const ros::NodeHandle& private_nh, NodeOptions* options, std::string* error) {
   XmlRpc::XmlRpcValue params;
   // The whole private namespace in one call; absent when no parameter is set.
   private_nh.getParam(private_nh.getNamespace(), params);

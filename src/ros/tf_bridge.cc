@@ -1,9 +1,9 @@
 #include "air_hloc/ros/tf_bridge.h"
 
-#include <cstdio>
-
 #include <geometry_msgs/TransformStamped.h>
 #include <tf2/exceptions.h>
+
+#include <cstdio>
 
 #include "air_hloc/ros/msg_conversion.h"
 
@@ -26,8 +26,7 @@ ros::Time NextCorrectionStamp(const ros::Time& now, const ros::Duration& toleran
 TfBridge::TfBridge(ros::NodeHandle nh, const TfBridgeOptions& options, tf2_ros::Buffer* buffer)
     : options_(options), buffer_(buffer) {
   if (options_.publish_tf && options_.republish_rate > 0) {
-    timer_ = nh.createTimer(ros::Duration(1.0 / options_.republish_rate), &TfBridge::OnTimer,
-                            this);
+    timer_ = nh.createTimer(ros::Duration(1.0 / options_.republish_rate), &TfBridge::OnTimer, this);
   }
 }
 
@@ -35,7 +34,8 @@ bool LookupRigid(const tf2_ros::Buffer& buffer, const std::string& target,
                  const std::string& source, const ros::Time& stamp, const ros::Duration& timeout,
                  Rigid3d* target_from_source, std::string* error) {
   if (source.empty()) {
-    if (error) *error = "no source frame (empty frame_id), so " + target + "->? cannot be looked up";
+    if (error)
+      *error = "no source frame (empty frame_id), so " + target + "->? cannot be looked up";
     return false;
   }
   // Polls against the wall clock instead of passing the timeout to tf2: tf2 measures it in

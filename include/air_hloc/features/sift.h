@@ -19,15 +19,21 @@ struct SiftOptions {
   int max_keypoints = 2048;
   // Longer image side is downscaled to at most this (pixels); keypoints are mapped back.
   int max_image_size = 1024;
-  // OpenCV's contrastThreshold. Lower than OpenCV's 0.04 because dark (night) frames
-  // otherwise give almost no keypoints; COLMAP's equivalent peak threshold is lower still.
+  // OpenCV's contrastThreshold (on the contrast-normalised image). Lower than OpenCV's 0.04,
+  // which leaves few features on the rendered walls; 0.01 with the stretch below gave the
+  // most correct matches on the gallery and street sets (0.02: ~20% fewer).
   double contrast_threshold = 0.01;
   double edge_threshold = 10.0;
   // Number of octave layers (OpenCV default 3).
   int octave_layers = 3;
-  // Upsample the first octave as COLMAP does: finds more small-scale features.
+  // Upsample the first octave as COLMAP does: finds more small-scale features, at 4x the
+  // cost (OpenCV always upsamples; without this option SIFT runs on a half-size image).
   bool upsample_first_octave = false;
-  // Equalise contrast (CLAHE) before detection: helps dark and low-contrast images.
+  // Normalise contrast before detection so that dark (night) frames keep their features:
+  // a global linear stretch of the 1st..99.5th percentile grey levels to the full range.
+  // Measured against CLAHE (clip 2, 8x8 tiles) on the gallery/street sets: equal retrieval,
+  // 5-10% more correct matches on night frames; without either, night street frames had a
+  // median of 157 keypoints (stretch: 775).
   bool normalize_contrast = true;
   // RootSIFT (Arandjelovic & Zisserman): L1-normalise, square-root; result is unit L2.
   bool root_sift = true;
@@ -37,6 +43,8 @@ struct SiftOptions {
   void Check() const;  // Throws std::invalid_argument.
 };
 
+// Keypoints come out strongest first (by detector response); VLAD relies on this order
+// (VladOptions::max_descriptors).
 class SiftExtractor : public LocalFeatureExtractor {
  public:
   explicit SiftExtractor(const SiftOptions& options);

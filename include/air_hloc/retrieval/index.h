@@ -14,6 +14,7 @@ struct RetrievalHit {
 
 // database: N x D unit rows; query: D unit. Returns all N hits sorted by similarity
 // (descending, ties broken by index) -- AIR needs the full ranking for S and k*.
+// Throws std::invalid_argument if the dimensions differ (a map/model mismatch).
 std::vector<RetrievalHit> RetrieveAll(const DescriptorMatrix& database,
                                       const Eigen::VectorXf& query);
 

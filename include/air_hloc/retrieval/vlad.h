@@ -9,22 +9,26 @@
 namespace air_hloc {
 
 struct VladOptions {
-  // Visual words in the codebook.
-  int num_clusters = 64;
+  // Visual words in the codebook. 128 beat 64 on the street set (top-1 retrieval 0.93 vs
+  // 0.88-0.92); 256 was no better at twice the cost.
+  int num_clusters = 128;
   // k-means iterations and sample cap (descriptors drawn from the mapping images).
   int kmeans_iterations = 25;
   int max_training_descriptors = 200000;
   // Power-law (signed square root) exponent; 1 disables it.
   double power = 0.5;
-  // Output dimension after PCA-whitening; 0 keeps the raw K*D VLAD.
-  int pca_dim = 0;
+  // Output dimension after PCA (learned from the mapping images' VLADs, clamped to their
+  // number - 1; skipped with fewer than 2 images); 0 keeps the raw K*D VLAD. 128 matched or
+  // beat the raw 16384-d VLAD and spreads the similarities (top-1 ~0.6 instead of ~0.2),
+  // which gives AIR's score S a usable range.
+  int pca_dim = 128;
   // PCA axis p is scaled by sigma_p^-whitening: 1 is full whitening, 0 plain PCA (rotation
   // and truncation only). Full whitening from a few hundred mapping images amplifies noise
-  // in the weak axes.
-  double whitening = 1.0;
+  // in the weak axes: top-10 precision fell from 0.89 to 0.56-0.79 (gallery).
+  double whitening = 0.0;
   // Descriptors per image that VLAD aggregates: the first (strongest; SiftExtractor sorts
   // by response) this many, 0 = all. Weak SIFT features on low-texture surfaces and noise
-  // blur the aggregate; measured on the gallery/street sets this beats using all 2048.
+  // blur the aggregate: top-10 precision 0.70 -> 0.86 (gallery), 0.71 -> 0.74 (street).
   int max_descriptors = 500;
   uint64_t seed = 0;
 

@@ -2,15 +2,15 @@
 // conventions (REP-103 covariance order, a_from_b poses) are unit-tested in one place.
 #pragma once
 
-#include <string>
-
-#include <boost/array.hpp>
 #include <geometry_msgs/Pose.h>
 #include <geometry_msgs/PoseWithCovariance.h>
 #include <geometry_msgs/Transform.h>
-#include <opencv2/core.hpp>
 #include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/Image.h>
+
+#include <boost/array.hpp>
+#include <opencv2/core.hpp>
+#include <string>
 
 #include "air_hloc/LocalisationResult.h"
 #include "air_hloc/geometry/camera.h"
@@ -40,8 +40,7 @@ geometry_msgs::PoseWithCovariance ToPoseWithCovariance(const LocaliseResult& res
 // the unrectified image; binning and ROI are applied. Distortion: none or all-zero ->
 // PINHOLE; plumb_bob (or rational_polynomial) whose only non-zero terms are k1, k2, p1, p2
 // -> OPENCV. Anything else (k3 != 0, fisheye) fails with a message: feed image_rect then.
-bool CameraFromCameraInfo(const sensor_msgs::CameraInfo& info, Camera* camera,
-                          std::string* error);
+bool CameraFromCameraInfo(const sensor_msgs::CameraInfo& info, Camera* camera, std::string* error);
 // The inverse, for the bag tool and tests (plumb_bob, k3 = 0; P = [K | 0]).
 sensor_msgs::CameraInfo CameraInfoFromCamera(const Camera& camera);
 

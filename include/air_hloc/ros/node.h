@@ -4,15 +4,6 @@
 // frames that arrive faster than they are processed are dropped, never queued.
 #pragma once
 
-#include <atomic>
-#include <condition_variable>
-#include <cstdint>
-#include <deque>
-#include <memory>
-#include <mutex>
-#include <string>
-#include <thread>
-
 #include <diagnostic_updater/diagnostic_updater.h>
 #include <image_transport/image_transport.h>
 #include <ros/callback_queue.h>
@@ -21,6 +12,15 @@
 #include <sensor_msgs/Image.h>
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_listener.h>
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
 
 #include "air_hloc/Relocalise.h"
 #include "air_hloc/localiser.h"
@@ -74,8 +74,8 @@ class LocaliserNode {
   bool VioHealthy(const std::string& camera_frame, const ros::Time& stamp) const;
   // Publishes ~pose (on success) and ~result; computes and broadcasts the correction when
   // asked. Returns whether a correction was applied; *tf_error says why not.
-  bool Publish(const Attempt& attempt, const std_msgs::Header& image_header,
-               bool apply_correction, std::string* tf_error);
+  bool Publish(const Attempt& attempt, const std_msgs::Header& image_header, bool apply_correction,
+               std::string* tf_error);
   bool RelocaliseService(air_hloc::Relocalise::Request& request,
                          air_hloc::Relocalise::Response& response);
   void ResetForTimeJump(const ros::Time& from, const ros::Time& to);
@@ -115,7 +115,7 @@ class LocaliserNode {
   std::string camera_error_;  // why the last camera_info was rejected
   std::unique_ptr<Frame> pending_;
   sensor_msgs::ImageConstPtr awaiting_camera_;  // newest image before any camera_info
-  std::shared_ptr<const Frame> latest_;  // newest accepted frame, for the service
+  std::shared_ptr<const Frame> latest_;         // newest accepted frame, for the service
   uint64_t frame_sequence_ = 0;
   ros::Time last_stamp_;           // newest image stamp seen
   ros::Time last_accepted_stamp_;  // for max_rate

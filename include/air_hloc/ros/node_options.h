@@ -3,11 +3,11 @@
 // once at start-up, so that a bad value stops the node with one clear line.
 #pragma once
 
-#include <string>
-#include <vector>
-
 #include <ros/node_handle.h>
 #include <xmlrpcpp/XmlRpcValue.h>
+
+#include <string>
+#include <vector>
 
 #include "air_hloc/localiser.h"
 #include "air_hloc/ros/tf_bridge.h"

@@ -2,12 +2,12 @@
 // stack expects (REP-105), broadcasts it future-dated, and keeps republishing it.
 #pragma once
 
-#include <mutex>
-#include <string>
-
 #include <ros/ros.h>
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_broadcaster.h>
+
+#include <mutex>
+#include <string>
 
 #include "air_hloc/geometry/rigid3.h"
 

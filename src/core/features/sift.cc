@@ -37,6 +37,36 @@ void NormalizeDescriptors(bool root_sift, DescriptorMatrix* descriptors) {
   }
 }
 
+// Global linear stretch of the 1st..99.5th percentile grey levels to 0..255. SIFT's
+// contrast threshold is absolute, so this makes it relative to the image's own range:
+// dark (night) frames keep their features, without the local texture and noise that
+// CLAHE amplifies. The gain is capped so that a black frame stays flat.
+void StretchContrast(const cv::Mat& gray, cv::Mat* out) {
+  constexpr double kMaxGain = 10.0;
+  int histogram[256] = {0};
+  for (int y = 0; y < gray.rows; ++y) {
+    const uint8_t* row = gray.ptr<uint8_t>(y);
+    for (int x = 0; x < gray.cols; ++x) ++histogram[row[x]];
+  }
+  const int64_t n = int64_t(gray.rows) * gray.cols;
+  int64_t below = 0;
+  int lo = 0, hi = 255;
+  for (int v = 0; v < 256; ++v) {
+    below += histogram[v];
+    if (below <= n / 100) lo = v + 1;
+    if (below < n - n / 200) hi = v + 1;
+  }
+  hi = std::min(hi, 255);
+  if (hi <= lo) {
+    *out = gray.clone();
+    return;
+  }
+  const double gain = std::min(255.0 / (hi - lo), kMaxGain);
+  cv::Mat lut(1, 256, CV_8U);
+  for (int v = 0; v < 256; ++v) lut.at<uint8_t>(v) = cv::saturate_cast<uint8_t>((v - lo) * gain);
+  cv::LUT(gray, lut, *out);
+}
+
 }  // namespace
 
 void SiftOptions::Check() const {
@@ -96,10 +126,8 @@ bool SiftExtractor::Extract(const cv::Mat& image, LocalFeatures* features,
     cv::resize(gray, work, cv::Size(w, h), 0, 0, target < 1 ? cv::INTER_AREA : cv::INTER_LINEAR);
   }
   if (options_.normalize_contrast) {
-    // Tiles of about 80 px at 640x480; clip 2 keeps noise (night frames) from exploding.
-    cv::Ptr<cv::CLAHE> clahe = cv::createCLAHE(2.0, cv::Size(8, 8));
     cv::Mat equalised;
-    clahe->apply(work, equalised);
+    StretchContrast(work, &equalised);
     work = equalised;
   }
   // Exact per-axis factors from the rounded size; pixel centres at integers in both images.

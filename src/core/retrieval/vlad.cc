@@ -170,6 +170,50 @@ Eigen::VectorXf EncodeRaw(const VladModel& model, const DescriptorMatrix& all_de
   return vlad;
 }
 
+// PCA over the training images' VLADs. Images << K*D, so it uses the Gram matrix:
+// X = U S V^T, principal axes V = X^T U S^-1, variances S^2 / (n - 1). With fewer than two
+// images or no variance there is nothing to learn and the model stays raw (no projection).
+bool LearnPca(const VladOptions& options, const std::vector<const DescriptorMatrix*>& descriptors,
+              VladModel* model, std::string* error) {
+  RowMatrixXf x(descriptors.size(), model->centers.size());
+  Eigen::Index n = 0;
+  for (const DescriptorMatrix* m : descriptors) {
+    if (m->rows() == 0) continue;
+    x.row(n++) = EncodeRaw(*model, *m).transpose();
+  }
+  if (n < 2) return true;
+  x.conservativeResize(n, Eigen::NoChange);
+  const Eigen::VectorXf mean = x.colwise().mean().transpose();
+  x.rowwise() -= mean.transpose();
+  RowMatrixXf gram;
+  MultiplyTransposed(TopRows(x, x.rows()), x, &gram);
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram.cast<double>());
+  if (eig.info() != Eigen::Success) {
+    if (error) *error = "TrainVlad: PCA eigen-decomposition failed";
+    return false;
+  }
+  // Ascending eigenvalues; keep the largest, skipping numerically null ones.
+  const Eigen::VectorXd& values = eig.eigenvalues();
+  const double largest = values[n - 1];
+  int keep = 0;
+  while (keep < std::min<Eigen::Index>(options.pca_dim, n - 1) &&
+         values[n - 1 - keep] > 1e-9 * largest) {
+    ++keep;
+  }
+  if (keep == 0) return true;
+  model->pca_mean = mean;
+  model->pca_projection.resize(keep, x.cols());
+  for (int p = 0; p < keep; ++p) {
+    const double lambda = values[n - 1 - p];
+    // Unit axis v = X^T u / sqrt(lambda), scaled by sigma^-w with sigma^2 = lambda / (n-1);
+    // the common factor (n-1)^(w/2) is dropped (outputs are L2-normalised).
+    const Eigen::VectorXf u = eig.eigenvectors().col(n - 1 - p).cast<float>();
+    const double scale = std::pow(lambda, -0.5 * (1.0 + options.whitening));
+    model->pca_projection.row(p) = (x.transpose() * u).transpose() * float(scale);
+  }
+  return true;
+}
+
 }  // namespace
 
 void VladOptions::Check() const {
@@ -256,42 +300,7 @@ bool TrainVlad(const VladOptions& options, const std::vector<const DescriptorMat
   result.max_descriptors = options.max_descriptors;
   KMeans(sample, options.num_clusters, options.kmeans_iterations, &rng, &result.centers);
 
-  if (options.pca_dim > 0) {
-    // PCA over the training images' VLADs. Images << K*D, so use the Gram matrix:
-    // X = U S V^T, principal axes V = X^T U S^-1, variances S^2 / (n - 1).
-    RowMatrixXf x(descriptors.size(), result.centers.size());
-    Eigen::Index n = 0;
-    for (const DescriptorMatrix* m : descriptors) {
-      if (m->rows() == 0) continue;
-      x.row(n++) = EncodeRaw(result, *m).transpose();
-    }
-    x.conservativeResize(n, Eigen::NoChange);
-    if (n < 2) return fail("PCA needs at least 2 images with descriptors");
-    result.pca_mean = x.colwise().mean().transpose();
-    x.rowwise() -= result.pca_mean.transpose();
-    RowMatrixXf gram;
-    MultiplyTransposed(TopRows(x, x.rows()), x, &gram);
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram.cast<double>());
-    if (eig.info() != Eigen::Success) return fail("eigen-decomposition failed");
-    // Ascending eigenvalues; keep the largest, skipping numerically null ones.
-    const Eigen::VectorXd& values = eig.eigenvalues();
-    const double largest = values[n - 1];
-    int keep = 0;
-    while (keep < std::min<Eigen::Index>(options.pca_dim, n - 1) &&
-           values[n - 1 - keep] > 1e-9 * largest) {
-      ++keep;
-    }
-    if (keep == 0) return fail("training VLADs have no variance");
-    result.pca_projection.resize(keep, x.cols());
-    for (int p = 0; p < keep; ++p) {
-      const double lambda = values[n - 1 - p];
-      // Unit axis v = X^T u / sqrt(lambda), scaled by sigma^-w with sigma^2 = lambda / (n-1);
-      // the common factor (n-1)^(w/2) is dropped (outputs are L2-normalised).
-      const Eigen::VectorXf u = eig.eigenvectors().col(n - 1 - p).cast<float>();
-      const double scale = std::pow(lambda, -0.5 * (1.0 + options.whitening));
-      result.pca_projection.row(p) = (x.transpose() * u).transpose() * float(scale);
-    }
-  }
+  if (options.pca_dim > 0 && !LearnPca(options, descriptors, &result, error)) return false;
   *model = std::move(result);
   return true;
 }
