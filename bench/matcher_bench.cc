@@ -14,6 +14,7 @@
 #include <random>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "air_hloc/features/matcher.h"
@@ -42,19 +43,24 @@ void MakeDescriptors(int n, uint32_t seed, DescriptorMatrix* query, DescriptorMa
   db->rowwise().normalize();
 }
 
-// Fastest of reps calls (ms): robust to other processes on a shared machine, which the
-// mean that Google Benchmark reports is not.
-double MinTimeMs(int reps, const std::function<void()>& f) {
-  f();  // warm-up (scratch allocation, BLAS thread start)
-  double best = 1e30;
+double ElapsedMs(const std::function<void()>& f) {
+  const auto t0 = std::chrono::steady_clock::now();
+  f();
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Fastest of reps calls of each (ms), the two interleaved so that both see the same load:
+// robust to other processes on a shared machine, which Google Benchmark's mean is not.
+std::pair<double, double> InterleavedMinMs(int reps, const std::function<void()>& a,
+                                           const std::function<void()>& b) {
+  a();  // warm-up (scratch allocation, BLAS thread start)
+  b();
+  double best_a = 1e30, best_b = 1e30;
   for (int r = 0; r < reps; ++r) {
-    const auto t0 = std::chrono::steady_clock::now();
-    f();
-    best = std::min(
-        best,
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    best_a = std::min(best_a, ElapsedMs(a));
+    best_b = std::min(best_b, ElapsedMs(b));
   }
-  return best;
+  return {best_a, best_b};
 }
 
 void BM_Sgemm(benchmark::State& state) {
@@ -79,16 +85,18 @@ void BM_MatchDescriptors(benchmark::State& state) {
   std::vector<float> sim(size_t(n) * n);
   MatcherOptions options;
   std::vector<FeatureMatch> matches;
-  // Same-process sgemm reference for the ratio counter.
-  const double sgemm_ms = MinTimeMs(30, [&] {
-    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, n, n, kDim, 1.f, q.data(), kDim, d.data(),
-                kDim, 0.f, sim.data(), n);
-  });
   for (auto _ : state) {
     MatchDescriptors(options, q, d, &matches);
     benchmark::DoNotOptimize(matches.data());
   }
-  const double match_ms = MinTimeMs(30, [&] { MatchDescriptors(options, q, d, &matches); });
+  // Same-process sgemm reference for the ratio counter.
+  const auto [sgemm_ms, match_ms] = InterleavedMinMs(
+      40,
+      [&] {
+        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, n, n, kDim, 1.f, q.data(), kDim,
+                    d.data(), kDim, 0.f, sim.data(), n);
+      },
+      [&] { MatchDescriptors(options, q, d, &matches); });
   state.counters["matches"] = double(matches.size());
   state.counters["sgemm_ms"] = sgemm_ms;
   state.counters["match_ms"] = match_ms;

@@ -47,6 +47,14 @@ refine_loss_scale: 1.0      # px, Cauchy loss of the refinement
 refine_max_iterations: 50
 compute_covariance: true    # pose covariance on ~pose (zeros when off)
 early_exit: true            # match in rank order, stop at the first verified pose (AIR mode)
-early_exit_min_inliers: 60
-early_exit_min_next_inlier_ratio: 0.3
+early_exit_min_inliers: 60  # a pose counts as verified with this many inliers...
+early_exit_min_next_inlier_ratio: 0.3  # ...this fraction of the next image's matches agreeing
+early_exit_min_next_agreeing: 12       # ...at least this many of them
+early_exit_min_confidence: 0.75        # ...and this confidence (see below)
+# --- confidence against repeated structure (pose/pose_confidence.h) -----------------------
+distinct_similarity: 0.85   # query keypoints this similar are repeats of one pattern
+min_distinct_support: 4.0   # less distinctive support: not confident, not localised (0: off)
+ambiguity_ratio: 0.7        # a second pose with this share of the support: not localised (0: off)
+ambiguity_min_distance: 0.5 # m, how far apart two poses must be to compete
+ambiguity_min_angle: 10.0   # deg, or this far turned
 num_threads: 0              # matching threads (0: all cores)

@@ -18,6 +18,9 @@ float32[] retrieved_similarities    # their cosine similarities to the query
 uint32 matches                      # 2D-2D matches over the matched pairs
 uint32 correspondences              # 2D-3D correspondences given to PnP
 uint32 inliers                      # PnP RANSAC inliers
+uint32 runner_up_inliers            # inliers of the best competing pose (0: none)
+float64 distinct_support            # distinctive support of the pose (repeated structure)
+float64 confidence                  # support / (support + runner-up's + minimum), in [0, 1)
 float64 t_features_ms
 float64 t_retrieval_ms
 float64 t_matching_ms

@@ -6,7 +6,9 @@ source "$(dirname "$0")/env.sh"
 air_hloc_build
 results="$AIR_HLOC_WS/build/test_results/air_hloc"
 rm -rf "$results"
-# run_tests builds the tests and writes one JUnit XML per test binary / rostest;
-# it does not fail on test failures, the summary does.
+# Build the test binaries in parallel, then run them one at a time (rostests start their
+# own masters, and timings inside tests stay sane). run_tests writes one JUnit XML per test
+# binary / rostest and does not fail on test failures: the summary does.
+air_hloc_build tests
 air_hloc_build run_tests -j1 || true
 /usr/bin/python3 "$AIR_HLOC_ROOT/scripts/test_summary.py" "$results"

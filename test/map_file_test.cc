@@ -123,6 +123,7 @@ Map MakeMap(DescriptorPrecision precision) {
   map.vlad.pca_projection = RandomUnitRows(6, 4 * kDim, &rng);
   map.vlad.pca_mean = Eigen::VectorXf::LinSpaced(4 * kDim, -1, 1);
   map.vlad.power = 0.3;
+  map.vlad.max_descriptors = 321;
   map.global_descriptors = RandomUnitRows(3, 6, &rng);
   map.global_model = "vlad";
 
@@ -181,6 +182,7 @@ void ExpectMapsEqual(const Map& a, const Map& b, float descriptor_tolerance) {
   EXPECT_EQ(a.vlad.pca_mean, b.vlad.pca_mean);
   EXPECT_EQ(a.vlad.pca_projection, b.vlad.pca_projection);
   EXPECT_EQ(a.vlad.power, b.vlad.power);
+  EXPECT_EQ(a.vlad.max_descriptors, b.vlad.max_descriptors);
   EXPECT_EQ(a.sift.max_keypoints, b.sift.max_keypoints);
   EXPECT_EQ(a.sift.max_image_size, b.sift.max_image_size);
   EXPECT_EQ(a.sift.contrast_threshold, b.sift.contrast_threshold);

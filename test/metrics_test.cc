@@ -219,7 +219,7 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   ASSERT_TRUE(ReadFileToString(path, &text, &error)) << error;
   const std::vector<std::string> lines = SplitLines(text);
   ASSERT_EQ(lines.size(), 4u);
-  EXPECT_EQ(lines[0], std::string(kLocaliseLogHeader) + ",pairs_matched,correspondences,message");
+  EXPECT_EQ(lines[0], std::string(kLocaliseLogHeader) + ",pairs_matched,correspondences,distinct_support,confidence,message");
 
   const std::vector<std::string> header = SplitCsv(lines[0]);
   const std::vector<std::string> r0 = SplitCsv(lines[1]);

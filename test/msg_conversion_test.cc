@@ -232,6 +232,8 @@ TEST(MsgConversion, ResultMessage) {
   r.num_matches = 900;
   r.num_correspondences = 600;
   r.num_inliers = 321;
+  r.runner_up_inliers = 12;
+  r.confidence = 0.9;
   r.times.features_ms = 11;
   r.times.retrieval_ms = 1;
   r.times.matching_ms = 22;
@@ -252,6 +254,8 @@ TEST(MsgConversion, ResultMessage) {
   EXPECT_EQ(msg.matches, 900u);
   EXPECT_EQ(msg.correspondences, 600u);
   EXPECT_EQ(msg.inliers, 321u);
+  EXPECT_EQ(msg.runner_up_inliers, 12u);
+  EXPECT_DOUBLE_EQ(msg.confidence, 0.9);
   EXPECT_DOUBLE_EQ(msg.t_matching_ms, 22);
   EXPECT_DOUBLE_EQ(msg.delay_ms, 45.5);
 

@@ -29,6 +29,9 @@ struct EarlyExitOptions {
   double min_next_inlier_ratio = 0.3;
   // ...and at least this many of them agree.
   int min_next_agreeing = 12;
+  // ...and the candidate is confident (LocaliseResult::confidence): stopping on a pose
+  // whose runner-up is close would lock in a repeated-structure mistake.
+  double min_confidence = 0.75;
 
   void Check() const;
 };

@@ -20,6 +20,8 @@ void EarlyExitOptions::Check() const {
     throw std::invalid_argument("EarlyExitOptions: min_next_inlier_ratio must be in [0, 1]");
   if (min_next_agreeing < 0)
     throw std::invalid_argument("EarlyExitOptions: min_next_agreeing must be >= 0");
+  if (!(min_confidence >= 0 && min_confidence <= 1))
+    throw std::invalid_argument("EarlyExitOptions: min_confidence must be in [0, 1]");
 }
 
 void LocaliserOptions::Check() const {
@@ -56,6 +58,9 @@ Localiser::Localiser(const Map& map, const LocaliserOptions& options)
     air_.gamma_high = map_.calibrated.gamma_high;
   }
   air_.Check();
+  // Pairs are matched in parallel on our own threads; a multi-threaded BLAS under each
+  // would oversubscribe the cores (the setting is process-wide).
+  SetMatcherBlasThreads(1);
   extractor_ = std::make_unique<SiftExtractor>(map_.sift);
   global_ = std::make_unique<VladDescriptor>(map_.vlad);
 }
@@ -289,7 +294,8 @@ bool Localiser::Localise(const cv::Mat& image, const Camera& camera,
     LocaliseResult candidate;
     EstimatePose(query, camera, earlier, &candidate);
     bool verified = false;
-    if (candidate.success && candidate.num_inliers >= options_.early_exit.min_inliers) {
+    if (candidate.success && candidate.num_inliers >= options_.early_exit.min_inliers &&
+        candidate.confidence >= options_.early_exit.min_confidence) {
       Correspondences newest;
       AddCorrespondences(map_, query, pairs.back(), &newest);
       int agree = 0;

@@ -268,6 +268,9 @@ air_hloc::LocalisationResult ToResultMsg(const LocaliseResult& result,
   msg.matches = std::max(result.num_matches, 0);
   msg.correspondences = std::max(result.num_correspondences, 0);
   msg.inliers = std::max(result.num_inliers, 0);
+  msg.runner_up_inliers = std::max(result.runner_up_inliers, 0);
+  msg.distinct_support = result.distinct_support;
+  msg.confidence = result.confidence;
   msg.t_features_ms = result.times.features_ms;
   msg.t_retrieval_ms = result.times.retrieval_ms;
   msg.t_matching_ms = result.times.matching_ms;

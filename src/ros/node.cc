@@ -456,6 +456,7 @@ bool LocaliserNode::RelocaliseService(air_hloc::Relocalise::Request& request,
   response.score = r.score;
   response.k_star = std::max(r.k_star, 0);
   response.inliers = std::max(r.num_inliers, 0);
+  response.confidence = r.confidence;
   response.difficulty = static_cast<uint8_t>(
       r.difficulty == Difficulty::kEasy     ? air_hloc::LocalisationResult::DIFFICULTY_EASY
       : r.difficulty == Difficulty::kMedium ? air_hloc::LocalisationResult::DIFFICULTY_MEDIUM

@@ -172,6 +172,13 @@ const std::vector<std::pair<std::string, Reader>>& Readers() {
       {"early_exit_min_inliers", Int(AIR_HLOC_FIELD(localiser.early_exit.min_inliers))},
       {"early_exit_min_next_inlier_ratio",
        Double(AIR_HLOC_FIELD(localiser.early_exit.min_next_inlier_ratio))},
+      {"early_exit_min_next_agreeing", Int(AIR_HLOC_FIELD(localiser.early_exit.min_next_agreeing))},
+      {"early_exit_min_confidence", Double(AIR_HLOC_FIELD(localiser.early_exit.min_confidence))},
+      {"distinct_similarity", Double(AIR_HLOC_FIELD(localiser.distinct_similarity))},
+      {"min_distinct_support", Double(AIR_HLOC_FIELD(localiser.min_distinct_support))},
+      {"ambiguity_ratio", Double(AIR_HLOC_FIELD(localiser.ambiguity_ratio))},
+      {"ambiguity_min_distance", Double(AIR_HLOC_FIELD(localiser.ambiguity_min_distance))},
+      {"ambiguity_min_angle", Double(AIR_HLOC_FIELD(localiser.ambiguity_min_angle))},
       {"min_inliers", Int(AIR_HLOC_FIELD(localiser.min_inliers))},
       {"num_threads", Int(AIR_HLOC_FIELD(localiser.num_threads))},
   };

@@ -59,6 +59,12 @@ int main(int argc, char** argv) {
                  "reject a pose when a distinct second pose has this fraction of its inliers "
                  "(0: off)")
       ->capture_default_str();
+  app.add_option("--min-distinct-support", options.min_distinct_support,
+                 "distinctive inlier support needed to count as localised")
+      ->capture_default_str();
+  app.add_option("--distinct-similarity", options.distinct_similarity,
+                 "descriptor similarity above which query keypoints count as repeats")
+      ->capture_default_str();
   app.add_flag("--no-calibrated", no_calibrated, "ignore the map's calibrated thresholds");
   app.add_flag("--no-early-exit", no_early_exit, "match all k* images");
   app.add_option("--threads", options.num_threads, "matching threads (0: all cores)")

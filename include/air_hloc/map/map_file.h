@@ -26,7 +26,8 @@
 
 namespace air_hloc {
 
-constexpr uint32_t kMapFileVersion = 1;
+// 2: the VLAD section stores the per-image descriptor cap.
+constexpr uint32_t kMapFileVersion = 2;
 
 // Validates the map first; fails without touching path if it is inconsistent.
 bool WriteMap(const std::string& path, const Map& map, std::string* error);

@@ -5,8 +5,11 @@
 // A pose's support is counted in distinct appearances, not in inliers: a query keypoint
 // whose descriptor recurs n more times in the query image counts 1 / (1 + n), so that a
 // repeated pattern counts about once however many keypoints it has (burstiness:
-// Jegou et al., CVPR 2009; Sattler et al., CVPR 2016). On the gallery benchmark the wrong
-// poses all rested on tiled walls (distinctive support 2-5) while correct poses had 9+.
+// Jegou et al., CVPR 2009; Sattler et al., CVPR 2016). On the gallery and street
+// benchmarks the wrong poses that rested on tiled walls had distinctive support 1-6,
+// correct poses 9 or more. Limitation: a distinctive picture that hangs twice is only
+// caught when the correspondences hold both copies (the second pose); when the retrieved
+// images all show the other copy, nothing here can tell.
 #pragma once
 
 #include <Eigen/Core>

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -13,49 +15,77 @@
 namespace air_hloc {
 namespace {
 
-constexpr int kLanes = 16;  // one AVX-512 register of floats; the compiler maps it.
-
 struct RowBest {
   float best;
   float second;
   int best_idx;
 };
 
-// One pass over a similarity row: per-lane top-2 and arg-max of the row, and the running
-// column arg-max, written as independent lanes so that the compiler vectorises it. Strict
-// '>' keeps the lowest index on ties (row and column).
-inline RowBest ScanRow(const float* __restrict row, int row_idx, int n, bool columns,
-                       float* __restrict col_best, int* __restrict col_idx) {
-  constexpr float kLow = -std::numeric_limits<float>::infinity();
-  alignas(64) float m1[kLanes], m2[kLanes];
-  alignas(64) int i1[kLanes];
-  for (int l = 0; l < kLanes; ++l) {
-    m1[l] = m2[l] = kLow;
-    i1[l] = 0;
+// GCC/Clang vector extensions: portable SIMD that stays in registers (the plain-loop
+// version spilled its per-lane state to the stack and ran 3x slower).
+using F8 = float __attribute__((vector_size(32)));
+using I8 = int32_t __attribute__((vector_size(32)));
+constexpr int kWidth = 8;
+
+inline F8 LoadF(const float* p) {
+  F8 v;
+  std::memcpy(&v, p, sizeof(v));
+  return v;
+}
+inline I8 LoadI(const int* p) {
+  I8 v;
+  std::memcpy(&v, p, sizeof(v));
+  return v;
+}
+inline void Store(float* p, F8 v) { std::memcpy(p, &v, sizeof(v)); }
+inline void Store(int* p, I8 v) { std::memcpy(p, &v, sizeof(v)); }
+inline F8 Max(F8 a, F8 b) { return a > b ? a : b; }
+inline F8 Min(F8 a, F8 b) { return a < b ? a : b; }
+
+// Running top-2 and arg-max over lanes; merged at the end of a row.
+struct Lanes {
+  F8 m1, m2;
+  I8 i1, idx;
+  void Init(float low, int first) {
+    m1 = m2 = F8{} + low;
+    i1 = I8{};
+    for (int l = 0; l < kWidth; ++l) idx[l] = first + l;
   }
+  void Push(F8 s) {
+    const I8 gt = s > m1;
+    m2 = Max(m2, Min(m1, s));
+    i1 = gt ? idx : i1;
+    m1 = gt ? s : m1;
+    idx += 2 * kWidth;
+  }
+};
+
+// Column arg-max update for 8 columns; strict '>' keeps the lowest row index on ties.
+inline void UpdateColumns(F8 s, I8 row, float* col_best, int* col_idx) {
+  const F8 best = LoadF(col_best);
+  const I8 gt = s > best;
+  Store(col_best, gt ? s : best);
+  Store(col_idx, gt ? row : LoadI(col_idx));
+}
+
+// One pass over a similarity row: its top-2 and arg-max (lowest index on ties) and, if
+// kColumns, the running column arg-max.
+template <bool kColumns>
+RowBest ScanRow(const float* __restrict row, int row_idx, int n, float* __restrict col_best,
+                int* __restrict col_idx) {
+  constexpr float kLow = -std::numeric_limits<float>::infinity();
+  Lanes a, b;  // two independent chains hide the blend latency
+  a.Init(kLow, 0);
+  b.Init(kLow, kWidth);
+  const I8 row_vec = I8{} + row_idx;
   int j = 0;
-  if (columns) {
-    for (; j + kLanes <= n; j += kLanes) {
-      for (int l = 0; l < kLanes; ++l) {
-        const float s = row[j + l];
-        const bool gt = s > m1[l];
-        m2[l] = std::max(m2[l], std::min(m1[l], s));
-        i1[l] = gt ? j + l : i1[l];
-        m1[l] = gt ? s : m1[l];
-        const bool col_gt = s > col_best[j + l];
-        col_best[j + l] = col_gt ? s : col_best[j + l];
-        col_idx[j + l] = col_gt ? row_idx : col_idx[j + l];
-      }
-    }
-  } else {
-    for (; j + kLanes <= n; j += kLanes) {
-      for (int l = 0; l < kLanes; ++l) {
-        const float s = row[j + l];
-        const bool gt = s > m1[l];
-        m2[l] = std::max(m2[l], std::min(m1[l], s));
-        i1[l] = gt ? j + l : i1[l];
-        m1[l] = gt ? s : m1[l];
-      }
+  for (; j + 2 * kWidth <= n; j += 2 * kWidth) {
+    const F8 sa = LoadF(row + j), sb = LoadF(row + j + kWidth);
+    a.Push(sa);
+    b.Push(sb);
+    if (kColumns) {
+      UpdateColumns(sa, row_vec, col_best + j, col_idx + j);
+      UpdateColumns(sb, row_vec, col_best + j + kWidth, col_idx + j + kWidth);
     }
   }
   RowBest rb{kLow, kLow, 0};
@@ -68,14 +98,17 @@ inline RowBest ScanRow(const float* __restrict row, int row_idx, int n, bool col
       rb.second = s;
     }
   };
-  for (int l = 0; l < kLanes; ++l) {
-    if (m1[l] == kLow) continue;  // lane never filled (n < kLanes)
-    push(m1[l], i1[l]);
-    if (m2[l] > kLow) push(m2[l], n);  // index unused for second values
+  if (j > 0) {
+    for (const Lanes* lanes : {&a, &b}) {
+      for (int l = 0; l < kWidth; ++l) {
+        push(lanes->m1[l], lanes->i1[l]);
+        push(lanes->m2[l], n);  // second values: index unused
+      }
+    }
   }
   for (; j < n; ++j) {
     push(row[j], j);
-    if (columns && row[j] > col_best[j]) {
+    if (kColumns && row[j] > col_best[j]) {
       col_best[j] = row[j];
       col_idx[j] = row_idx;
     }
@@ -127,8 +160,9 @@ class ScratchLease {
 }  // namespace
 
 void MatcherOptions::Check() const {
-  if (!(ratio > 0 && ratio <= 1))
+  if (!(ratio > 0 && ratio <= 1)) {
     throw std::invalid_argument("MatcherOptions: ratio must be in (0, 1]");
+  }
   if (!(max_distance > 0 && max_distance <= 2)) {
     throw std::invalid_argument("MatcherOptions: max_distance must be in (0, 2]");
   }
@@ -164,7 +198,8 @@ void MatchDescriptors(const MatcherOptions& options, const DescriptorMatrix& que
 
   for (int i = 0; i < nq; ++i) {
     const float* row = sim.data() + size_t(i) * nd;
-    rows[i] = ScanRow(row, i, nd, options.mutual, col_best.data(), col_idx.data());
+    rows[i] = options.mutual ? ScanRow<true>(row, i, nd, col_best.data(), col_idx.data())
+                             : ScanRow<false>(row, i, nd, nullptr, nullptr);
   }
 
   // Squared distances d^2 = 2 - 2 s; the ratio test d1 <= r d2 is d1^2 <= r^2 d2^2.
@@ -175,11 +210,11 @@ void MatchDescriptors(const MatcherOptions& options, const DescriptorMatrix& que
   for (int i = 0; i < nq; ++i) {
     const RowBest& rb = rows[i];
     if (options.mutual && col_idx[rb.best_idx] != i) continue;
-    const float d1 = std::max(0.f, 2.f - 2.f * rb.best);
-    if (d1 > max_d2) continue;
+    const float d1_sq = std::max(0.f, 2.f - 2.f * rb.best);
+    if (d1_sq > max_d2) continue;
     if (use_ratio) {
-      const float d2 = std::max(0.f, 2.f - 2.f * rb.second);
-      if (d1 > r2 * d2) continue;
+      const float d2_sq = std::max(0.f, 2.f - 2.f * rb.second);
+      if (d1_sq > r2 * d2_sq) continue;
     }
     matches->push_back({i, rb.best_idx, rb.best});
   }

@@ -114,7 +114,7 @@ bool SiftExtractor::Extract(const cv::Mat& image, LocalFeatures* features,
 
   // Detection image. Without first-octave upsampling we hand OpenCV (which always doubles
   // its input) a half-size image, so that its doubled first octave lies on the target
-  // grid: same features as an un-upsampled pyramid at a quarter of the cost.
+  // grid: about the features of an un-upsampled pyramid, at a quarter of the cost.
   const int longer = std::max(gray.cols, gray.rows);
   double target = 1.0;
   if (longer > options_.max_image_size) target = double(options_.max_image_size) / longer;
@@ -156,14 +156,14 @@ bool SiftExtractor::Extract(const cv::Mat& image, LocalFeatures* features,
   features->keypoints.resize(n, 2);
   features->scales.resize(n);
   features->descriptors.resize(n, descriptors.empty() ? 128 : descriptors.cols);
-  const double scale_back = 2.0 / (1.0 / sx + 1.0 / sy);
+  const double size_to_original = 0.5 * (1.0 / sx + 1.0 / sy);
   for (int i = 0; i < n; ++i) {
     const cv::KeyPoint& kp = keypoints[order[i]];
     const double x = kp.pt.x - kOpenCvUpsampleBias;
     const double y = kp.pt.y - kOpenCvUpsampleBias;
     features->keypoints(i, 0) = float((x + 0.5) / sx - 0.5);
     features->keypoints(i, 1) = float((y + 0.5) / sy - 0.5);
-    features->scales(i) = float(kp.size / scale_back);
+    features->scales(i) = float(kp.size * size_to_original);
     const float* src = descriptors.ptr<float>(order[i]);
     std::copy(src, src + descriptors.cols, features->descriptors.row(i).data());
   }

@@ -146,6 +146,8 @@ bool BuildMap(const MapBuilderOptions& options, const PosedImageSet& images, Map
       return false;
     }
   }
+  // Images and pairs are processed in parallel on our own threads (see Localiser).
+  SetMatcherBlasThreads(1);
   *map = Map();
   map->cameras = images.cameras;
   map->sift = options.sift;

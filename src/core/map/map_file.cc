@@ -614,6 +614,7 @@ bool WriteMap(const std::string& path, const Map& map, std::string* error) {
   {
     ByteWriter w;
     w.Put<double>(map.vlad.power);
+    w.Put<int32_t>(map.vlad.max_descriptors);
     sections.push_back(SmallSection(kTagVlad, std::move(w.bytes())));
   }
   sections.push_back(MatrixSection(kTagVladCenters, map.vlad.centers));
@@ -835,7 +836,11 @@ bool ReadMap(const std::string& path, Map* map, std::string* error) {
   if (!find(kTagVlad, &span)) return corrupt("missing section VLAD");
   {
     ByteReader r(span.data, span.size);
-    if (!r.Get(&result.vlad.power)) return corrupt("truncated VLAD section");
+    int32_t max_descriptors = 0;
+    if (!r.Get(&result.vlad.power) || !r.Get(&max_descriptors))
+      return corrupt("truncated VLAD section");
+    if (max_descriptors < 0) return corrupt("negative VLAD descriptor cap");
+    result.vlad.max_descriptors = max_descriptors;
   }
   DescriptorMatrix pca_mean;
   if (!find(kTagVladCenters, &span) || !ReadFloatMatrix(span, &result.vlad.centers, &what) ||
