@@ -12,27 +12,14 @@
 
 #include "air_hloc/util/file_util.h"
 
+#include "support/temp_dir.h"
+
 namespace air_hloc {
 namespace {
 
 namespace fs = std::filesystem;
 
-class TempDir {
- public:
-  TempDir() {
-    char pattern[] = "/tmp/air_hloc_map_file_XXXXXX";
-    const char* dir = mkdtemp(pattern);
-    if (dir != nullptr) path_ = dir;
-  }
-  ~TempDir() {
-    std::error_code ec;
-    if (!path_.empty()) fs::remove_all(path_, ec);
-  }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
+using testing::TempDir;
 
 std::string ReadBytes(const std::string& path) {
   std::string bytes;
@@ -320,7 +307,8 @@ TEST_F(MapFileTest, WrongVersionAndMagicFail) {
   const uint32_t version = 7;
   std::memcpy(&bytes[8], &version, 4);
   std::string error = ReadCorrupted(bytes);
-  EXPECT_NE(error.find("map version 7 is not supported, expected 1: rebuild the map"),
+  EXPECT_NE(error.find("map version 7 is not supported, expected " +
+                       std::to_string(kMapFileVersion) + ": rebuild the map"),
             std::string::npos)
       << error;
   uint32_t header_version = 0;

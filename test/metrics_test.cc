@@ -11,6 +11,8 @@
 #include "air_hloc/util/file_util.h"
 #include "air_hloc/util/text_parse.h"
 
+#include "support/temp_dir.h"
+
 namespace air_hloc {
 namespace {
 
@@ -18,22 +20,7 @@ namespace fs = std::filesystem;
 
 constexpr double kPi = 3.14159265358979323846;
 
-class TempDir {
- public:
-  TempDir() {
-    char pattern[] = "/tmp/air_hloc_metrics_XXXXXX";
-    const char* dir = mkdtemp(pattern);
-    if (dir != nullptr) path_ = dir;
-  }
-  ~TempDir() {
-    std::error_code ec;
-    if (!path_.empty()) fs::remove_all(path_, ec);
-  }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
+using testing::TempDir;
 
 // A camera at centre c with world_from_cam rotation r, as cam_from_world.
 Rigid3d CamFromWorld(const Eigen::Quaterniond& world_from_cam_rotation, const Eigen::Vector3d& c) {
@@ -205,6 +192,8 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   rows[0].result.num_correspondences = 640;
   rows[0].result.times.features_ms = 12.5;
   rows[0].result.times.pose_ms = 3.25;
+  rows[0].result.distinct_support = 37.5;
+  rows[0].result.confidence = 0.875;
   rows[1].name = "b";
   rows[1].result.difficulty = Difficulty::kMedium;
   rows[1].result.message = "too few inliers, 12 < 20 (\"weak\")";
@@ -219,7 +208,8 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   ASSERT_TRUE(ReadFileToString(path, &text, &error)) << error;
   const std::vector<std::string> lines = SplitLines(text);
   ASSERT_EQ(lines.size(), 4u);
-  EXPECT_EQ(lines[0], std::string(kLocaliseLogHeader) + ",pairs_matched,correspondences,distinct_support,confidence,message");
+  EXPECT_EQ(lines[0], std::string(kLocaliseLogHeader) +
+                          ",pairs_matched,correspondences,distinct_support,confidence,message");
 
   const std::vector<std::string> header = SplitCsv(lines[0]);
   const std::vector<std::string> r0 = SplitCsv(lines[1]);
@@ -236,19 +226,21 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   EXPECT_NEAR(std::stod(r0[11]), 3.25, 1e-9);
   EXPECT_EQ(r0[12], "5");
   EXPECT_EQ(r0[13], "640");
-  EXPECT_EQ(r0[14], "");
+  EXPECT_NEAR(std::stod(r0[14]), 37.5, 1e-9);
+  EXPECT_NEAR(std::stod(r0[15]), 0.875, 1e-9);
+  EXPECT_EQ(r0[16], "");
 
   const std::vector<std::string> r1 = SplitCsv(lines[2]);
   ASSERT_EQ(r1.size(), header.size());
   EXPECT_EQ(r1[2], "medium");
   EXPECT_EQ(r1[7], "0");
-  EXPECT_EQ(r1[14], rows[1].result.message);
+  EXPECT_EQ(r1[16], rows[1].result.message);
 
   const std::vector<std::string> r2 = SplitCsv(lines[3]);
   ASSERT_EQ(r2.size(), header.size());
   EXPECT_EQ(r2[0], "c,d");
   EXPECT_EQ(r2[2], "hard");
-  EXPECT_EQ(r2[14], "line break");
+  EXPECT_EQ(r2[16], "line break");
 }
 
 }  // namespace

@@ -15,27 +15,14 @@
 #include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/util/file_util.h"
 
+#include "support/temp_dir.h"
+
 namespace air_hloc {
 namespace {
 
 namespace fs = std::filesystem;
 
-class TempDir {
- public:
-  TempDir() {
-    char pattern[] = "/tmp/air_hloc_scene_XXXXXX";
-    const char* dir = mkdtemp(pattern);
-    if (dir != nullptr) path_ = dir;
-  }
-  ~TempDir() {
-    std::error_code ec;
-    if (!path_.empty()) fs::remove_all(path_, ec);
-  }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
+using testing::TempDir;
 
 // FNV-1a of every file, keyed by path relative to root.
 std::map<std::string, uint64_t> HashTree(const std::string& root) {
