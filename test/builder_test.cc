@@ -60,7 +60,8 @@ TEST_F(BuilderTest, DepthMapIsConsistent) {
       const Eigen::Vector3d pc = im.cam_from_world * map.points3d[id].xyz;
       ASSERT_GT(pc.z(), 0);
       const Eigen::Vector2d px = map.cameras[im.camera_id].NormalizedToImage(pc.hnormalized());
-      worst = std::max(worst, (px - im.features.keypoints.row(k).transpose().cast<double>()).norm());
+      worst =
+          std::max(worst, (px - im.features.keypoints.row(k).transpose().cast<double>()).norm());
     }
   }
   EXPECT_LE(worst, FastOptions().triangulation.max_reprojection_error + 1e-6);

@@ -32,9 +32,7 @@ RunResult RunTool(const std::string& tool, const std::string& args) {
   return r;
 }
 
-void WriteText(const std::string& path, const std::string& text) {
-  std::ofstream(path) << text;
-}
+void WriteText(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
 
 class CliTest : public ::testing::Test {
  protected:
@@ -43,7 +41,8 @@ class CliTest : public ::testing::Test {
 };
 
 TEST_F(CliTest, BuildMapReportsMissingDataset) {
-  const RunResult r = RunTool("air_hloc_build_map", "--dataset /nonexistent/ds --out " + dir_ + "/m");
+  const RunResult r =
+      RunTool("air_hloc_build_map", "--dataset /nonexistent/ds --out " + dir_ + "/m");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("/nonexistent/ds"), std::string::npos) << r.output;
   EXPECT_FALSE(FileExists(dir_ + "/m"));
@@ -67,8 +66,8 @@ TEST_F(CliTest, LocaliseReportsMissingAndCorruptMaps) {
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("garbage.map"), std::string::npos) << r.output;
   EXPECT_FALSE(FileExists(dir_ + "/r.txt"));
-  r = RunTool("air_hloc_localise", "--map " + dir_ + "/garbage.map --dataset " + scene +
-                                       " --out " + dir_ + "/r.txt --mode sometimes");
+  r = RunTool("air_hloc_localise", "--map " + dir_ + "/garbage.map --dataset " + scene + " --out " +
+                                       dir_ + "/r.txt --mode sometimes");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("--mode"), std::string::npos) << r.output;
 }
@@ -84,16 +83,17 @@ TEST_F(CliTest, LocaliseReportsMalformedQueryList) {
 
 TEST_F(CliTest, EvaluateReportsMalformedResults) {
   WriteText(dir_ + "/results.txt", "seq-03/frame-000000.color.jpg 1 0 0\n");
-  const RunResult r = RunTool("air_hloc_evaluate", "--results " + dir_ + "/results.txt --dataset " +
-                                                       testing::SmallScene());
+  const RunResult r = RunTool(
+      "air_hloc_evaluate", "--results " + dir_ + "/results.txt --dataset " + testing::SmallScene());
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("results.txt"), std::string::npos) << r.output;
 }
 
 TEST_F(CliTest, WholeChainRuns) {
   const std::string scene = dir_ + "/scene";
-  RunResult r = RunTool("air_hloc_generate_scene",
-                        "--out " + scene + " --seed 3 --db-frames-per-seq 15 --query-frames-per-seq 6");
+  RunResult r =
+      RunTool("air_hloc_generate_scene",
+              "--out " + scene + " --seed 3 --db-frames-per-seq 15 --query-frames-per-seq 6");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   r = RunTool("air_hloc_build_map",
               "--dataset " + scene + " --out " + dir_ + "/m.map --vlad-clusters 16 --quiet");

@@ -83,7 +83,7 @@ struct LocaliseResult {
   int k = 0;
   int k_star = 0;
   int pairs_matched = 0;
-  std::vector<int> retrieved;   // top-k image indices, best first
+  std::vector<int> retrieved;  // top-k image indices, best first
   std::vector<float> retrieved_similarities;
   int num_matches = 0;          // 2D-2D matches over the matched pairs
   int num_correspondences = 0;  // 2D-3D

@@ -65,8 +65,8 @@ Localiser::Localiser(const Map& map, const LocaliserOptions& options)
   global_ = std::make_unique<VladDescriptor>(map_.vlad);
 }
 
-bool Localiser::ExtractQuery(const cv::Mat& image, LocalFeatures* features,
-                             Eigen::VectorXf* global, std::string* error) const {
+bool Localiser::ExtractQuery(const cv::Mat& image, LocalFeatures* features, Eigen::VectorXf* global,
+                             std::string* error) const {
   if (!extractor_->Extract(image, features, error)) return false;
   // Same rounding as the map's descriptors, so both sides of a match agree.
   QuantizeDescriptors(map_.sift.descriptor_precision, &features->descriptors);
@@ -140,8 +140,8 @@ void Localiser::EstimatePose(const LocalFeatures& query, const Camera& camera,
   result->runner_up_support = 0;
   result->confidence = 0;
   if (result->num_correspondences < options_.min_inliers) {
-    result->message = "too few 2D-3D correspondences (" +
-                      std::to_string(result->num_correspondences) + ")";
+    result->message =
+        "too few 2D-3D correspondences (" + std::to_string(result->num_correspondences) + ")";
     return;
   }
   Rigid3d cam_from_world;
@@ -210,8 +210,7 @@ void Localiser::EstimatePose(const LocalFeatures& query, const Camera& camera,
   result->message.clear();
 }
 
-bool Localiser::Localise(const cv::Mat& image, const Camera& camera,
-                         LocaliseResult* result) const {
+bool Localiser::Localise(const cv::Mat& image, const Camera& camera, LocaliseResult* result) const {
   *result = LocaliseResult();
   try {
     camera.Check();

@@ -59,8 +59,8 @@ int main(int argc, char** argv) {
     if (quiet) return;
     if (stage != last_stage && !last_stage.empty()) std::fprintf(stderr, "\n");
     last_stage = stage;
-    std::fprintf(stderr, "\r[%7.1f s] %-9s %d/%d", timer.ElapsedMs() / 1000.0, stage.c_str(),
-                 done, total);
+    std::fprintf(stderr, "\r[%7.1f s] %-9s %d/%d", timer.ElapsedMs() / 1000.0, stage.c_str(), done,
+                 total);
     std::fflush(stderr);
   };
   Map map;
@@ -79,9 +79,10 @@ int main(int argc, char** argv) {
     keypoints += im.features.size();
     for (int64_t id : im.point3d_ids) observations += id != kNoPoint3D;
   }
-  std::printf("map %s: %d images, %zu keypoints, %zu 3D points, %zu observations, "
-              "%s depth, built in %.1f s\n",
-              out.c_str(), map.NumImages(), keypoints, map.points3d.size(), observations,
-              options.use_depth ? "with" : "without", build_s);
+  std::printf(
+      "map %s: %d images, %zu keypoints, %zu 3D points, %zu observations, "
+      "%s depth, built in %.1f s\n",
+      out.c_str(), map.NumImages(), keypoints, map.points3d.size(), observations,
+      options.use_depth ? "with" : "without", build_s);
   return 0;
 }

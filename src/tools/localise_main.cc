@@ -45,8 +45,10 @@ int main(int argc, char** argv) {
   app.add_option("--preset", preset, "AIR thresholds: netvlad, netvlad_aachen, eigenplaces");
   auto* gl = app.add_option("--gamma-low", options.air.gamma_low, "AIR hard/medium threshold");
   auto* gh = app.add_option("--gamma-high", options.air.gamma_high, "AIR medium/easy threshold");
-  app.add_option("--alpha", options.air.alpha, "k fraction for easy queries")->capture_default_str();
-  app.add_option("--beta", options.air.beta, "k fraction for medium queries")->capture_default_str();
+  app.add_option("--alpha", options.air.alpha, "k fraction for easy queries")
+      ->capture_default_str();
+  app.add_option("--beta", options.air.beta, "k fraction for medium queries")
+      ->capture_default_str();
   app.add_option("--n", options.air.n, "retrievals averaged for the score")->capture_default_str();
   app.add_option("--min-inliers", options.min_inliers, "PnP inliers to count as localised")
       ->capture_default_str();
@@ -97,8 +99,8 @@ int main(int argc, char** argv) {
     options.air.n = keep.n;
   }
   // Explicit thresholds win over the map's calibrated ones.
-  options.use_calibrated_thresholds = !no_calibrated && preset.empty() && gl->count() == 0 &&
-                                      gh->count() == 0;
+  options.use_calibrated_thresholds =
+      !no_calibrated && preset.empty() && gl->count() == 0 && gh->count() == 0;
   options.early_exit.enabled = !no_early_exit;
 
   std::string error;

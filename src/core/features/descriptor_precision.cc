@@ -37,9 +37,9 @@ void QuantizeDescriptors(DescriptorPrecision precision, DescriptorMatrix* descri
       *descriptors = descriptors->cast<Eigen::half>().cast<float>();
       return;
     case DescriptorPrecision::kUint8: {
-      *descriptors = ((*descriptors * 255.0f).array().round().cwiseMax(0.0f).cwiseMin(255.0f) /
-                      255.0f)
-                         .matrix();
+      *descriptors =
+          ((*descriptors * 255.0f).array().round().cwiseMax(0.0f).cwiseMin(255.0f) / 255.0f)
+              .matrix();
       // Rounding changes the norm slightly; matching assumes unit rows.
       for (Eigen::Index i = 0; i < descriptors->rows(); ++i) {
         const float norm = descriptors->row(i).norm();

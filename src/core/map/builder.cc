@@ -97,7 +97,8 @@ std::vector<ImagePair> SelectPairs(const std::vector<Rigid3d>& poses, int pairs_
       const double cos_angle = dirs[i].dot(dirs[j]);
       if (cos_angle < std::cos(60.0 * M_PI / 180.0)) continue;
       // One radian of rotation weighs like two metres of translation.
-      const double score = (centres[i] - centres[j]).norm() + 2.0 * std::acos(std::min(1.0, cos_angle));
+      const double score =
+          (centres[i] - centres[j]).norm() + 2.0 * std::acos(std::min(1.0, cos_angle));
       scored.emplace_back(score, j);
     }
     const int keep = std::min<int>(pairs_per_image, scored.size());
@@ -107,11 +108,13 @@ std::vector<ImagePair> SelectPairs(const std::vector<Rigid3d>& poses, int pairs_
       pairs.push_back({std::min(i, j), std::max(i, j)});
     }
   }
-  std::sort(pairs.begin(), pairs.end(),
-            [](const ImagePair& x, const ImagePair& y) { return std::tie(x.a, x.b) < std::tie(y.a, y.b); });
-  pairs.erase(std::unique(pairs.begin(), pairs.end(),
-                          [](const ImagePair& x, const ImagePair& y) { return x.a == y.a && x.b == y.b; }),
-              pairs.end());
+  std::sort(pairs.begin(), pairs.end(), [](const ImagePair& x, const ImagePair& y) {
+    return std::tie(x.a, x.b) < std::tie(y.a, y.b);
+  });
+  pairs.erase(
+      std::unique(pairs.begin(), pairs.end(),
+                  [](const ImagePair& x, const ImagePair& y) { return x.a == y.a && x.b == y.b; }),
+      pairs.end());
   return pairs;
 }
 
@@ -174,8 +177,8 @@ bool BuildMap(const MapBuilderOptions& options, const PosedImageSet& images, Map
     if (ok && (image.cols != camera.width || image.rows != camera.height)) {
       ok = false;
       err = "image " + src.image_path + " is " + std::to_string(image.cols) + "x" +
-            std::to_string(image.rows) + ", the camera says " + std::to_string(camera.width) +
-            "x" + std::to_string(camera.height);
+            std::to_string(image.rows) + ", the camera says " + std::to_string(camera.width) + "x" +
+            std::to_string(camera.height);
     }
     if (ok) ok = extractor.Extract(image, &dst.features, &err);
     if (ok) {
@@ -255,8 +258,8 @@ bool BuildMap(const MapBuilderOptions& options, const PosedImageSet& images, Map
     const double thr = options.max_epipolar_error / focal;
     auto& kept = pair_matches[p];
     for (const FeatureMatch& m : matches) {
-      const Eigen::Vector2d pa = ca.ImageToNormalized(
-          Eigen::Vector2d(ia.features.keypoints(m.query_idx, 0), ia.features.keypoints(m.query_idx, 1)));
+      const Eigen::Vector2d pa = ca.ImageToNormalized(Eigen::Vector2d(
+          ia.features.keypoints(m.query_idx, 0), ia.features.keypoints(m.query_idx, 1)));
       const Eigen::Vector2d pb = cb.ImageToNormalized(
           Eigen::Vector2d(ib.features.keypoints(m.db_idx, 0), ib.features.keypoints(m.db_idx, 1)));
       const Eigen::Vector3d xa = pa.homogeneous(), xb = pb.homogeneous();
@@ -364,7 +367,8 @@ bool BuildMap(const MapBuilderOptions& options, const PosedImageSet& images, Map
       if (pc.z() <= 0) continue;
       const Eigen::Vector2d px = map->cameras[im.camera_id].NormalizedToImage(pc.hnormalized());
       const double e2 =
-          (px - Eigen::Vector2d(im.features.keypoints(k, 0), im.features.keypoints(k, 1))).squaredNorm();
+          (px - Eigen::Vector2d(im.features.keypoints(k, 0), im.features.keypoints(k, 1)))
+              .squaredNorm();
       if (e2 > max_err2) continue;
       auto it = std::find_if(best.begin(), best.end(), [i](const auto& b) { return b.first == i; });
       if (it == best.end()) {
