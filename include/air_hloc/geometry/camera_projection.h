@@ -4,6 +4,8 @@
 
 #include <limits>
 
+#include <Eigen/Core>
+
 #include "air_hloc/geometry/camera.h"
 
 namespace air_hloc {
@@ -51,6 +53,21 @@ inline void NormalizedToImageT(CameraModel model, const double* params, const T&
   // Not a valid enumerator: no projection.
   *u = T(std::numeric_limits<double>::quiet_NaN());
   *v = T(std::numeric_limits<double>::quiet_NaN());
+}
+
+// Pixel residual (projection minus observation) of a point in camera coordinates, for the
+// Ceres cost functors. False for a point at or behind the camera plane, so that the solver
+// rejects steps that move it there.
+template <typename T>
+inline bool ReprojectionResidual(CameraModel model, const double* params,
+                                 const Eigen::Matrix<T, 3, 1>& p, const Eigen::Vector2d& pixel,
+                                 T* residual) {
+  if (!(p.z() > T(1e-12))) return false;
+  T u, v;
+  NormalizedToImageT(model, params, T(p.x() / p.z()), T(p.y() / p.z()), &u, &v);
+  residual[0] = u - pixel.x();
+  residual[1] = v - pixel.y();
+  return true;
 }
 
 }  // namespace air_hloc

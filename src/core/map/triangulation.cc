@@ -87,12 +87,7 @@ struct PointReprojectionCost {
   bool operator()(const T* const xyz_ptr, T* residual) const {
     const Eigen::Map<const Eigen::Matrix<T, 3, 1>> xyz(xyz_ptr);
     const Eigen::Matrix<T, 3, 1> p = rotation.cast<T>() * xyz + translation.cast<T>();
-    if (!(p.z() > T(1e-12))) return false;  // reject steps through the camera plane
-    T u, v;
-    NormalizedToImageT(model, params, T(p.x() / p.z()), T(p.y() / p.z()), &u, &v);
-    residual[0] = u - pixel.x();
-    residual[1] = v - pixel.y();
-    return true;
+    return ReprojectionResidual(model, params, p, pixel, residual);
   }
 
   CameraModel model;

@@ -24,13 +24,7 @@ struct PoseReprojectionCost {
     const Eigen::Map<const Eigen::Quaternion<T>> q(q_ptr);
     const Eigen::Map<const Eigen::Matrix<T, 3, 1>> t(t_ptr);
     const Eigen::Matrix<T, 3, 1> p = q * point.cast<T>() + t;
-    // A step that puts the point behind the camera is rejected by the solver.
-    if (!(p.z() > T(1e-12))) return false;
-    T u, v;
-    NormalizedToImageT(model, params, T(p.x() / p.z()), T(p.y() / p.z()), &u, &v);
-    residual[0] = u - pixel.x();
-    residual[1] = v - pixel.y();
-    return true;
+    return ReprojectionResidual(model, params, p, pixel, residual);
   }
 
   CameraModel model;
