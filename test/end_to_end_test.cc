@@ -89,6 +89,38 @@ TEST_F(EndToEndTest, FixedAndAirLocaliseAccurately) {
   EXPECT_LT(a.summary.median_rotation_deg, 1.0);
 }
 
+TEST_F(EndToEndTest, AfterRetrievalHookCanStopAQuery) {
+  LocaliserOptions options;
+  options.air.k = 6;
+  Localiser localiser(*map_, options);
+  const PosedImage& q = queries_->images.front();
+  const cv::Mat image = cv::imread(q.image_path);
+  const Camera& camera = queries_->cameras[q.camera_id];
+  int calls = 0;
+  LocaliseResult seen;
+  LocaliseResult r;
+  // Stopping: nothing is matched and the query is reported unlocalised.
+  ASSERT_TRUE(localiser.Localise(image, camera, &r, [&](const LocaliseResult& partial) {
+    ++calls;
+    seen = partial;
+    return false;
+  }));
+  EXPECT_EQ(calls, 1);
+  EXPECT_FALSE(r.success);
+  EXPECT_EQ(r.pairs_matched, 0);
+  EXPECT_EQ(r.num_matches, 0);
+  EXPECT_FALSE(r.message.empty());
+  // The hook saw the retrieval stage's outcome.
+  EXPECT_EQ(seen.k, 6);
+  EXPECT_EQ(seen.retrieved.size(), 6u);
+  EXPECT_GT(seen.k_star, 0);
+  EXPECT_NEAR(seen.score, r.score, 1e-12);
+  // Continuing: the same query localises as without a hook.
+  ASSERT_TRUE(localiser.Localise(image, camera, &r, [](const LocaliseResult&) { return true; }));
+  EXPECT_TRUE(r.success) << r.message;
+  EXPECT_GT(r.pairs_matched, 0);
+}
+
 TEST_F(EndToEndTest, OutOfMapImageIsNotLocalised) {
   LocaliserOptions options;
   Localiser localiser(*map_, options);

@@ -2,6 +2,7 @@
 // 2D-3D -> pose. No ROS here; the node and the CLI both call this.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -115,7 +116,12 @@ class Localiser {
   // False (with result->message) only for bad input: empty image, size not matching the
   // camera, bad camera. A query that ran but could not be localised returns true with
   // result->success = false and the reason in result->message.
-  bool Localise(const cv::Mat& image, const Camera& camera, LocaliseResult* result) const;
+  //
+  // after_retrieval, when given, sees the result once retrieval and AIR's decision are in
+  // (score, difficulty, k, k*, retrieved); returning false stops the query there, unlocalised
+  // (e.g. the ROS node skips hard queries while the VIO is healthy).
+  bool Localise(const cv::Mat& image, const Camera& camera, LocaliseResult* result,
+                const std::function<bool(const LocaliseResult&)>& after_retrieval = nullptr) const;
 
   // Stages, public so that evaluation can reuse intermediate results.
   bool ExtractQuery(const cv::Mat& image, LocalFeatures* features, Eigen::VectorXf* global,

@@ -210,7 +210,8 @@ void Localiser::EstimatePose(const LocalFeatures& query, const Camera& camera,
   result->message.clear();
 }
 
-bool Localiser::Localise(const cv::Mat& image, const Camera& camera, LocaliseResult* result) const {
+bool Localiser::Localise(const cv::Mat& image, const Camera& camera, LocaliseResult* result,
+                         const std::function<bool(const LocaliseResult&)>& after_retrieval) const {
   *result = LocaliseResult();
   try {
     camera.Check();
@@ -251,6 +252,10 @@ bool Localiser::Localise(const cv::Mat& image, const Camera& camera, LocaliseRes
     result->retrieved_similarities.push_back(hits[i].similarity);
   }
   result->times.retrieval_ms = timer.ElapsedMs();
+  if (after_retrieval && !after_retrieval(*result)) {
+    result->message = "stopped after retrieval by the caller";
+    return true;
+  }
 
   if (query.size() < options_.min_inliers) {
     result->message = "too few query keypoints (" + std::to_string(query.size()) + ")";

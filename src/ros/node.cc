@@ -4,6 +4,7 @@
 #include <image_transport/transport_hints.h>
 
 #include <algorithm>
+#include <functional>
 #include <exception>
 #include <numeric>
 #include <utility>
@@ -265,55 +266,17 @@ LocaliserNode::Attempt LocaliserNode::Run(const cv::Mat& image, const Camera& ca
     localiser = override_k.get();
   }
   LocaliseResult& r = attempt.result;
-  if (!(allow_skip && options_.skip_hard_queries)) {
-    attempt.ran = localiser->Localise(image, camera, &r);
-    attempt.runtime_ms = total.ElapsedMs();
-    return attempt;
+  std::function<bool(const LocaliseResult&)> after_retrieval;
+  if (allow_skip && options_.skip_hard_queries) {
+    // Hard queries cost the most; while the VIO is healthy they can wait (the paper's idea).
+    after_retrieval = [&](const LocaliseResult& partial) {
+      attempt.skipped = partial.difficulty == Difficulty::kHard && VioHealthy(camera_frame, stamp);
+      return !attempt.skipped;
+    };
   }
-
-  // The same stages as Localiser::Localise, with a stop after retrieval for hard queries.
-  Timer stage;
-  LocalFeatures query;
-  Eigen::VectorXf global;
-  if (!localiser->ExtractQuery(image, &query, &global, &r.message)) {
-    attempt.runtime_ms = total.ElapsedMs();
-    return attempt;
-  }
-  attempt.ran = true;
-  r.times.features_ms = stage.ElapsedMs();
-  stage.Restart();
-  const std::vector<RetrievalHit> hits = localiser->Retrieve(global);
-  const AirDecision decision = localiser->Decide(hits);
-  r.score = decision.score;
-  r.difficulty = decision.difficulty;
-  r.k = decision.k;
-  r.k_star = decision.k_star;
-  for (int i = 0; i < decision.k && i < static_cast<int>(hits.size()); ++i) {
-    r.retrieved.push_back(hits[i].image_idx);
-    r.retrieved_similarities.push_back(hits[i].similarity);
-  }
-  r.times.retrieval_ms = stage.ElapsedMs();
-  if (decision.difficulty == Difficulty::kHard && VioHealthy(camera_frame, stamp)) {
-    attempt.skipped = true;
+  attempt.ran = localiser->Localise(image, camera, &r, after_retrieval);
+  if (attempt.skipped)
     r.message = "hard query skipped while the VIO is healthy (skip_hard_queries)";
-    attempt.runtime_ms = total.ElapsedMs();
-    return attempt;
-  }
-  if (query.size() < options_.localiser.min_inliers) {
-    r.message = "too few query keypoints (" + std::to_string(query.size()) + ")";
-    attempt.runtime_ms = total.ElapsedMs();
-    return attempt;
-  }
-  stage.Restart();
-  const std::vector<int> to_match(
-      r.retrieved.begin(), r.retrieved.begin() + std::min<int>(r.k_star, r.retrieved.size()));
-  std::vector<PairMatches> pairs;
-  localiser->MatchPairs(query, to_match, &pairs);
-  r.pairs_matched = static_cast<int>(pairs.size());
-  r.times.matching_ms = stage.ElapsedMs();
-  stage.Restart();
-  localiser->EstimatePose(query, camera, pairs, &r);
-  r.times.pose_ms = stage.ElapsedMs();
   attempt.runtime_ms = total.ElapsedMs();
   return attempt;
 }
