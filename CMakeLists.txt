@@ -66,6 +66,7 @@ add_library(air_hloc_core
   src/core/retrieval/index.cc
   src/core/map/map.cc
   src/core/map/map_file.cc
+  src/core/map/descriptor_codec.cc
   src/core/map/builder.cc
   src/core/map/triangulation.cc
   src/core/pose/p3p.cc
@@ -116,6 +117,8 @@ if(benchmark_FOUND)
   set_target_properties(air_hloc_matcher_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY
     ${AIR_HLOC_BIN_DIR})
 endif()
+# Map load time and resident memory, full load against memory mapping (docs/benchmarks.md).
+air_hloc_tool(air_hloc_map_load_bench bench/map_load_bench.cc)
 
 # ---------------------------------------------------------------------------------------
 # ROS layer: conversion and scheduling only.
@@ -191,6 +194,7 @@ if(AIR_HLOC_TESTS)
   air_hloc_gtest(metrics_test test/metrics_test.cc)
   air_hloc_gtest(calibration_test test/calibration_test.cc)
   air_hloc_gtest(scene_generator_test test/scene_generator_test.cc)
+  air_hloc_gtest(localiser_test test/localiser_test.cc)
   air_hloc_gtest(end_to_end_test test/end_to_end_test.cc)
   air_hloc_gtest(cli_test test/cli_test.cc)
   add_dependencies(cli_test air_hloc_generate_scene air_hloc_build_map air_hloc_localise

@@ -4,6 +4,9 @@
 
 # --- map and frames ---------------------------------------------------------------------
 # map_path: set by the launch file's `map` argument (a file from air_hloc_build_map).
+map_mmap: true              # memory-map the map: start-up and memory do not grow with it
+map_verify_checksum: true   # CRC over the whole map at start-up (false: faster start-up,
+                            # a corrupted descriptor goes unnoticed; truncation still fails)
 map_frame: map              # REP-105 frame the map (and ~pose) is in
 odom_frame: odom            # the VIO's frame; the node broadcasts map_frame -> odom_frame
 publish_tf: true            # false: only ~pose and ~result, no map->odom
@@ -47,6 +50,8 @@ refine_loss_scale: 1.0      # px, Cauchy loss of the refinement
 refine_max_iterations: 50
 compute_covariance: true    # pose covariance on ~pose (zeros when off)
 early_exit: true            # match in rank order, stop at the first verified pose (AIR mode)
+escalate_on_failure: true   # AIR: no pose from the k* images -> match the rest of the top k
+escalate_unverified: true   # AIR + early exit: no verified pose by k* -> the rest of the top k too
 early_exit_min_inliers: 60  # a pose counts as verified with this many inliers...
 early_exit_min_next_inlier_ratio: 0.3  # ...this fraction of the next image's matches agreeing
 early_exit_min_next_agreeing: 12       # ...at least this many of them

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# Issue-2 benchmark on the shared datasets: map build time, size and load time; fixed k=10 and
-# AIR k=10 accuracy, retrieved ratio, pairs matched and per-stage median/p95 times.
+# Issue-2/4 benchmark on the shared datasets: map build time, size and load time; fixed k=10
+# and AIR k=10 accuracy, retrieved ratio, pairs matched and per-stage median/p95 times, both
+# on the whole machine and pinned to one core (taskset -c 0, one matching thread) as a
+# stand-in for a busy Jetson. Run it on an otherwise idle machine for latency figures.
 # Usage: scripts/benchmark.sh [DATASET_DIR ...]   (default: ../shared/datasets/{gallery,street})
 # Prints a Markdown table; maps and logs go to $AIR_HLOC_BENCH_DIR (default build/bench).
 set -euo pipefail
@@ -21,12 +23,19 @@ for ds in "$@"; do
       "$BIN/air_hloc_calibrate" --map "$map" > "$OUT/$name.calibrate.txt"
     fi
   fi
-  for mode in fixed air; do
-    "$BIN/air_hloc_localise" --map "$map" --dataset "$ds" --mode "$mode" --k 10 \
-        --out "$OUT/$name.$mode.txt" --log "$OUT/$name.$mode.csv" --quiet \
-        > "$OUT/$name.$mode.summary" 2> "$OUT/$name.$mode.stderr"
-    "$BIN/air_hloc_evaluate" --results "$OUT/$name.$mode.txt" --dataset "$ds" \
-        > "$OUT/$name.$mode.eval"
+  for run in fixed air fixed_1core air_1core; do
+    mode="${run%_1core}"
+    pin=()
+    threads=0
+    if [ "$run" != "$mode" ]; then
+      pin=(taskset -c 0)
+      threads=1
+    fi
+    "${pin[@]}" "$BIN/air_hloc_localise" --map "$map" --dataset "$ds" --mode "$mode" --k 10 \
+        --threads "$threads" --out "$OUT/$name.$run.txt" --log "$OUT/$name.$run.csv" --quiet \
+        > "$OUT/$name.$run.summary" 2> "$OUT/$name.$run.stderr"
+    "$BIN/air_hloc_evaluate" --results "$OUT/$name.$run.txt" --dataset "$ds" \
+        --per-query "$OUT/$name.$run.per_query.csv" > "$OUT/$name.$run.eval"
   done
 done
 /usr/bin/python3 "$AIR_HLOC_ROOT/scripts/benchmark_table.py" "$OUT" "$@"

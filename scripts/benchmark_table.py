@@ -17,22 +17,37 @@ def pct(values, p):
     return v[lo] + (v[hi] - v[lo]) * (x - lo)
 
 
+RUNS = ("fixed", "air", "fixed_1core", "air_1core")
+LABELS = {"fixed": "fixed k=10", "air": "air k=10", "fixed_1core": "fixed k=10, 1 core",
+          "air_1core": "air k=10, 1 core"}
+
+
+def rows_ate(out, name, mode):
+    """Per-query ATE (m) over the localised queries, from air_hloc_evaluate --per-query."""
+    path = os.path.join(out, f"{name}.{mode}.per_query.csv")
+    return [float(r["ate_m"]) for r in csv.DictReader(open(path)) if r["ate_m"] != "inf"]
+
+
+def median_ate(values):
+    return statistics.median(values) if values else float("nan")
+
+
 def main():
     out, datasets = sys.argv[1], sys.argv[2:]
-    print("| dataset | mode | localised | median ATE (m) | median ARE (deg) | "
+    print("| dataset | mode | localised | median ATE (mm) | median ARE (deg) | "
           "R(0.25m,2°) | R(0.5m,5°) | R(5m,10°) | k*/k | pairs matched |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     timing = []
     for ds in datasets:
         name = os.path.basename(os.path.normpath(ds))
-        for mode in ("fixed", "air"):
+        for mode in RUNS:
             rows = list(csv.DictReader(open(os.path.join(out, f"{name}.{mode}.csv"))))
             ev = open(os.path.join(out, f"{name}.{mode}.eval")).read().splitlines()
             allrow = next(l for l in ev if l.startswith("all")).split()
             n, fail = int(allrow[1]), int(allrow[2])
             ratio = statistics.mean(int(r["k_star"]) / int(r["k"]) for r in rows if int(r["k"]))
             pairs = statistics.mean(int(r["pairs_matched"]) for r in rows)
-            print(f"| {name} | {mode} k=10 | {n - fail}/{n} | {float(allrow[4]):.3f} | "
+            print(f"| {name} | {LABELS[mode]} | {n - fail}/{n} | {1000 * median_ate(rows_ate(out, name, mode)):.2f} | "
                   f"{float(allrow[6]):.2f} | {allrow[7]} | {allrow[8]} | {allrow[9]} | "
                   f"{ratio:.3f} | {pairs:.2f} |")
             cols = ["t_features_ms", "t_retrieval_ms", "t_matching_ms", "t_pose_ms"]
@@ -45,7 +60,7 @@ def main():
     print("|---|---|---|---|---|---|---|")
     for name, mode, vals, total in timing:
         cells = [f"{pct(v, 50):.1f} / {pct(v, 95):.1f}" for v in vals.values()]
-        print(f"| {name} | {mode} k=10 | " + " | ".join(cells) +
+        print(f"| {name} | {LABELS[mode]} | " + " | ".join(cells) +
               f" | {pct(total, 50):.1f} / {pct(total, 95):.1f} |")
     print()
     print("| dataset | build time (s) | map size (MB) | load time (ms) |")

@@ -28,9 +28,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 RECALLS = [(0.25, 2.0), (0.5, 5.0), (5.0, 10.0)]
-METHODS = ["hloc", "air", "air_ee"]
-LABELS = {"hloc": "HLoc (fixed k)", "air": "AIR-HLoc", "air_ee": "AIR-HLoc + early exit"}
-COLOURS = {"hloc": "tab:blue", "air": "tab:orange", "air_ee": "tab:green"}
+METHODS = ["hloc", "air", "air_ee", "air_plus"]
+LABELS = {"hloc": "HLoc (fixed k)", "air": "AIR-HLoc (paper)", "air_ee": "AIR-HLoc + early exit",
+          "air_plus": "AIR-HLoc + early exit + escalation + guided (default)"}
+COLOURS = {"hloc": "tab:blue", "air": "tab:orange", "air_ee": "tab:green", "air_plus": "tab:red"}
 CLASSES = ["easy", "medium", "hard"]
 
 
@@ -156,7 +157,7 @@ def summarise(rows):
         "ratio": float(np.mean([int(r["k_star"]) / int(r["k"]) for r in rows])) if n else float("nan"),
         "pairs_ratio": float(np.mean([int(r["pairs_matched"]) / int(r["k"]) for r in rows]))
         if n else float("nan"),
-        "emulated_ms": float(np.median([fnum(r["emulated_matching_ms"]) for r in rows]))
+        "emulated_ms": float(np.median([fnum(r.get("emulated_matching_ms", "nan")) for r in rows]))
         if n else float("nan"),
     }
     for m, d in RECALLS:
@@ -168,7 +169,9 @@ def summarise(rows):
 def savefig(fig, outdir, name):
     path = os.path.join(outdir, name)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    tmp = os.path.join(outdir, ".tmp-" + name)
+    fig.savefig(tmp, dpi=110, format="png")
+    os.replace(tmp, path)
     plt.close(fig)
     return name
 
@@ -247,13 +250,13 @@ def main():
                   "how accuracy depends on S regardless of the thresholds.\n")
 
     # Headline comparison at k = 10 (or the nearest k present in all methods).
-    common = sorted(set(runs.ks("hloc")) & set(runs.ks("air")) & set(runs.ks("air_ee")))
+    common = sorted(set.intersection(*(set(runs.ks(m)) for m in METHODS)))
     k_head = 10 if 10 in common else (common[len(common) // 2] if common else None)
     t_by = {}
     for r in timing:
         t_by.setdefault((r["method"], int(r["k"])), []).append(r)
     if k_head is not None:
-        md.append(f"## Headline: fixed k = {k_head} vs AIR k = {k_head} vs AIR + early exit\n")
+        md.append(f"## Headline: fixed k = {k_head} vs AIR k = {k_head} and its extensions\n")
         rows = []
         base_tm = None
         for m in METHODS:
@@ -266,14 +269,16 @@ def main():
             rel = (f"{100 * (tm / base_tm - 1):+.0f}%"
                    if base_tm and not math.isnan(tm) and m != "hloc" else "-")
             rows.append([LABELS[m]] + [fmt(100 * x, 1) for x in s["recalls"]] +
-                        [fmt(s["median_ate"]), fmt(s["median_are"], 2), fmt(s["pairs_ratio"]),
+                        [fmt(1000 * s["median_ate"], 2), fmt(s["median_are"], 3), fmt(s["pairs_ratio"]),
                          fmt(s["pairs"], 2), fmt(tm, 1), rel, fmt(tt, 1)])
         md.append(md_table(["method"] + [n + " %" for n in rec_names] +
-                           ["median ATE (m)", "median ARE (deg)", "retrieved ratio",
+                           ["median ATE (mm)", "median ARE (deg)", "retrieved ratio",
                             "pairs matched", "matching ms (median)", "vs HLoc",
                             "total ms (median)"], rows))
         md.append("Retrieved ratio = images matched / k (AIR: k*/k; with early exit the images "
-                  "actually matched, at most k*). "
+                  "actually matched, at most k*, or k after an escalation). Guided matching "
+                  "projects the top-k images' 3D points instead of matching the images; its "
+                  "time is in the matching time. "
                   "Times are medians of the real `Localiser::Localise` per setting "
                   f"(timing.csv, {meta.get('timing_queries')} queries).\n")
         conds = sorted({r["condition"] for r in runs.rows})
@@ -319,7 +324,7 @@ def main():
     md.append("## Retrieved ratio and matching time vs k\n")
     rows = []
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
-    for m in ["air", "air_ee"]:
+    for m in ["air", "air_ee", "air_plus"]:
         ks = runs.ks(m)
         sums = [summarise(runs.get(m, k)) for k in ks]
         key = "ratio" if m == "air" else "pairs_ratio"
@@ -596,9 +601,60 @@ def main():
                            rows))
         md.append(f"![Calibration]({savefig(fig, outdir, 'calibration_reliability.png')})\n")
 
-    with open(os.path.join(outdir, "report.md"), "w") as f:
-        f.write("\n".join(md))
+    grid_path = os.path.join(outdir, "grid.csv")
+    if os.path.exists(grid_path):
+        md.extend(grid_section(read_csv(grid_path), meta))
+
+    write_atomically(os.path.join(outdir, "report.md"), "\n".join(md))
     print(f"wrote {os.path.join(outdir, 'report.md')}")
+
+
+def write_atomically(path, text):
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def grid_section(grid, meta):
+    """Calibrated thresholds against the best hand-picked pair of a small grid."""
+    groups = {}
+    for r in grid:
+        groups.setdefault((r["method"], float(r["gamma_low"]), float(r["gamma_high"])), []).append(r)
+    cal = (float(meta.get("gamma_low", "nan")), float(meta.get("gamma_high", "nan")))
+    label = meta.get("thresholds", "in effect")
+    k = grid[0]["k"] if grid else "?"
+    out = [f"## {label.capitalize()} thresholds against a hand-picked grid (k = {k})\n",
+           "Every pair gamma_low <= gamma_high from the grid, evaluated on the test queries "
+           "(which a hand-tuner would look at, and calibration does not). Best = highest "
+           "R(0.25 m, 2 deg), then fewest pairs matched; cheapest = fewest pairs matched among "
+           f"the grid pairs that reach the {label} pair's recall.\n"]
+    rows = []
+    for method in ["air", "air_plus"]:
+        sums = {(gl, gh): summarise(rs) for (m, gl, gh), rs in groups.items() if m == method}
+        if not sums:
+            continue
+        c = sums.get(cal)
+        grid_only = {p: s for p, s in sums.items() if p != cal}
+        if not grid_only or c is None:
+            continue
+        best = max(grid_only, key=lambda p: (round(grid_only[p]["recalls"][0], 6),
+                                             -grid_only[p]["pairs"]))
+        reach = [p for p, s in grid_only.items() if s["recalls"][0] >= c["recalls"][0] - 1e-9]
+        cheapest = min(reach, key=lambda p: grid_only[p]["pairs"]) if reach else None
+        for name, p in [(label, cal), ("best grid pair", best), ("cheapest grid pair", cheapest)]:
+            if p is None:
+                rows.append([LABELS[method], name, "-", "-", "-", "-", "-"])
+                continue
+            s = sums[p]
+            rows.append([LABELS[method], name, f"{p[0]:.3f} / {p[1]:.3f}",
+                         fmt(100 * s["recalls"][0], 1), fmt(1000 * s["median_ate"], 2), fmt(s["k_star"], 2),
+                         fmt(s["pairs"], 2)])
+    out.append(md_table(["rule", "thresholds", "gamma_low / gamma_high", "R(0.25 m, 2 deg) %",
+                         "median ATE (mm)", "mean k*", "pairs matched"], rows))
+    return out
 
 
 if __name__ == "__main__":

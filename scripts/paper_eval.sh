@@ -4,7 +4,7 @@
 # 1. builds the map (OUTDIR/map.bin) unless it exists or AIR_HLOC_MAP names one,
 # 2. calibrates AIR's thresholds on it (pseudo-queries, no ground truth) -- first, so that
 #    the sweep's AIR rows use the calibrated thresholds,
-# 3. runs air_hloc_sweep (HLoc k, AIR k, AIR + early exit; CSVs and timings),
+# 3. runs air_hloc_sweep (HLoc k, AIR k and its extensions, a threshold grid; CSVs, timings),
 # 4. writes OUTDIR/report.md and the plots with scripts/paper_eval.py.
 # Binaries: $AIR_HLOC_BIN, else the catkin devel folder build/ws/devel/lib/air_hloc.
 # Knobs (environment): AIR_HLOC_MAP (existing map; calibrated into OUTDIR/calibrated.map,
@@ -59,7 +59,7 @@ else
   MAP="$SOURCE_MAP"
 fi
 
-echo "== sweep (HLoc k, AIR k, AIR + early exit)"
+echo "== sweep (HLoc k, AIR k and its extensions, threshold grid)"
 # shellcheck disable=SC2086
 "$BIN/air_hloc_sweep" --map "$MAP" --dataset "$DATASET" --out "$OUT" --quiet \
     --threads "$THREADS" --timing-queries "${AIR_HLOC_TIMING_QUERIES:--1}" \

@@ -1,29 +1,18 @@
 #include "air_hloc/pose/absolute_pose.h"
 
+#include <gtest/gtest.h>
+
 #include <limits>
 #include <random>
 #include <set>
 
-#include <gtest/gtest.h>
+#include "support/synthetic_pose.h"
 
 namespace air_hloc {
 namespace {
 
-struct Scene {
-  Rigid3d cam_from_world;
-  std::vector<Eigen::Vector2d> points2d;
-  std::vector<Eigen::Vector3d> points3d;
-  std::set<int> outliers;
-};
-
-Camera DistortedCamera() {
-  Camera c;
-  c.model = CameraModel::kOpenCV;
-  c.width = 640;
-  c.height = 480;
-  c.params = {520, 515, 318, 242, -0.25, 0.08, 0.001, -0.001};
-  return c;
-}
+using Scene = testing::PoseScene;
+using testing::DistortedCamera;
 
 // Points seen by `camera` at depths 2-10 m; a fraction of the 2D points replaced by
 // uniformly random pixels.
@@ -38,8 +27,7 @@ Scene MakeScene(const Camera& camera, int n, double outlier_ratio, double noise_
   const Rigid3d world_from_cam = s.cam_from_world.Inverse();
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector2d pixel(ux(rng), uy(rng));
-    const Eigen::Vector3d pc = depth(rng) * camera.ImageToNormalized(pixel).homogeneous();
-    s.points3d.push_back(world_from_cam * pc);
+    s.points3d.push_back(testing::PointSeenAt(camera, world_from_cam, pixel, depth(rng)));
     if (unit(rng) < outlier_ratio) {
       s.outliers.insert(i);
       s.points2d.emplace_back(ux(rng), uy(rng));

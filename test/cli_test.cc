@@ -1,12 +1,12 @@
 // The command-line tools: bad input gives a non-zero exit and a message naming the file and
 // the problem; good input runs the whole chain.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <string>
-
-#include <gtest/gtest.h>
-#include <sys/wait.h>
 
 #include "air_hloc/util/file_util.h"
 #include "support/test_scene.h"
@@ -112,9 +112,26 @@ TEST_F(CliTest, WholeChainRuns) {
   int rows = 0;
   for (std::string line; std::getline(log, line);) rows += !line.empty();
   EXPECT_GT(rows, 0);
-  r = RunTool("air_hloc_evaluate", "--results " + dir_ + "/r.txt --dataset " + scene);
+  r = RunTool("air_hloc_evaluate", "--results " + dir_ + "/r.txt --dataset " + scene +
+                                       " --per-query " + dir_ + "/per_query.csv");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("ATE_med"), std::string::npos) << r.output;
+  // One row per test query, errors of the localised ones finite and small.
+  std::ifstream per_query(dir_ + "/per_query.csv");
+  std::getline(per_query, header);
+  EXPECT_EQ(header, "name,condition,localised,ate_m,are_deg");
+  int queries = 0, localised = 0;
+  for (std::string line; std::getline(per_query, line);) {
+    if (line.empty()) continue;
+    ++queries;
+    if (line.find(",1,") != std::string::npos) {
+      ++localised;
+      const double ate = std::stod(line.substr(line.find(",1,") + 3));
+      EXPECT_LT(ate, 0.05) << line;
+    }
+  }
+  EXPECT_EQ(queries, rows);
+  EXPECT_GT(localised, 0);
 }
 
 }  // namespace

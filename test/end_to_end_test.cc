@@ -7,7 +7,6 @@
 
 #include "air_hloc/eval/metrics.h"
 #include "air_hloc/localiser.h"
-#include "air_hloc/map/builder.h"
 #include "support/test_scene.h"
 
 namespace air_hloc {
@@ -23,19 +22,9 @@ struct RunStats {
 class EndToEndTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    std::string error;
-    PosedImageSet train;
-    ASSERT_TRUE(ReadSevenScenes(testing::SmallScene(), Split::kTrain, &train, &error)) << error;
-    queries_ = new PosedImageSet;
-    ASSERT_TRUE(ReadSevenScenes(testing::SmallScene(), Split::kTest, queries_, &error)) << error;
-    MapBuilderOptions options;
-    options.vlad.num_clusters = 32;
-    map_ = new Map;
-    ASSERT_TRUE(BuildMap(options, train, map_, &error)) << error;
-  }
-  static void TearDownTestSuite() {
-    delete map_;
-    delete queries_;
+    map_ = &testing::SmallSceneMap().map;
+    queries_ = &testing::SmallSceneMap().queries;
+    ASSERT_GT(map_->NumImages(), 0);
   }
 
   RunStats Run(const LocaliserOptions& options) {
@@ -58,11 +47,11 @@ class EndToEndTest : public ::testing::Test {
     return stats;
   }
 
-  static Map* map_;
-  static PosedImageSet* queries_;
+  static const Map* map_;
+  static const PosedImageSet* queries_;
 };
-Map* EndToEndTest::map_ = nullptr;
-PosedImageSet* EndToEndTest::queries_ = nullptr;
+const Map* EndToEndTest::map_ = nullptr;
+const PosedImageSet* EndToEndTest::queries_ = nullptr;
 
 TEST_F(EndToEndTest, FixedAndAirLocaliseAccurately) {
   LocaliserOptions fixed;

@@ -1,18 +1,26 @@
 #include "air_hloc/map/map_file.h"
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 #include <stdlib.h>
 
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <memory>
 #include <random>
 #include <string>
 
+#include "air_hloc/dataset/seven_scenes.h"
+#include "air_hloc/localiser.h"
+#include "air_hloc/map/builder.h"
+#include "air_hloc/map/descriptor_codec.h"
 #include "air_hloc/util/file_util.h"
 
 #include "support/temp_dir.h"
+#include "support/test_scene.h"
 
 namespace air_hloc {
 namespace {
@@ -197,13 +205,14 @@ class MapFileTest : public ::testing::Test {
   }
 
   // Reads a corrupted copy; must fail cleanly and leave the output untouched.
-  std::string ReadCorrupted(const std::string& bytes) {
+  std::string ReadCorrupted(const std::string& bytes,
+                            const MapLoadOptions& options = MapLoadOptions()) {
     const std::string path = dir_.path() + "/corrupted.airhloc";
     WriteBytes(path, bytes);
     Map map;
     map.global_model = "untouched";
     std::string error;
-    EXPECT_FALSE(ReadMap(path, &map, &error));
+    EXPECT_FALSE(ReadMap(path, options, &map, &error));
     EXPECT_EQ(map.global_model, "untouched");
     EXPECT_NE(error.find(path), std::string::npos) << error;
     return error;
@@ -411,6 +420,361 @@ TEST(MapValidateTest, CatchesInconsistencies) {
   m = good;
   m.points3d[0].xyz.x() = std::numeric_limits<double>::quiet_NaN();
   EXPECT_FALSE(m.Validate(&error));
+}
+
+TEST(MapValidateTest, CatchesEveryBadIdAndNonFiniteKeypoint) {
+  const Map good = MakeMap(DescriptorPrecision::kFloat32);
+  const int64_t num_points = static_cast<int64_t>(good.points3d.size());
+  std::string error;
+  for (int64_t id : {int64_t{-2}, num_points, num_points + 1, std::numeric_limits<int64_t>::min(),
+                     std::numeric_limits<int64_t>::max()}) {
+    Map m = good;
+    m.images[2].point3d_ids[7] = id;
+    EXPECT_FALSE(m.Validate(&error)) << id;
+    EXPECT_NE(error.find("refers to 3D point " + std::to_string(id)), std::string::npos) << error;
+  }
+  Map m = good;
+  m.images[2].point3d_ids[7] = num_points - 1;  // the last valid id
+  m.images[2].point3d_ids[8] = kNoPoint3D;
+  EXPECT_TRUE(m.Validate(&error)) << error;
+  for (float bad : {std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity(),
+                    std::numeric_limits<float>::quiet_NaN()}) {
+    m = good;
+    m.images[2].features.keypoints(8, 1) = bad;
+    EXPECT_FALSE(m.Validate(&error)) << bad;
+    m = good;
+    m.images[0].features.scales(4) = bad;
+    EXPECT_FALSE(m.Validate(&error)) << bad;
+  }
+  m = good;
+  m.images[2].features.keypoints(8, 1) = std::numeric_limits<float>::max();  // finite
+  m.images[2].features.keypoints(7, 0) = std::numeric_limits<float>::denorm_min();
+  EXPECT_TRUE(m.Validate(&error)) << error;
+}
+
+// ---------------------------------------------------------------------------------------
+// Memory-mapped loading.
+
+MapLoadOptions Mapped(bool verify_checksum) {
+  MapLoadOptions options;
+  options.memory_map = true;
+  options.verify_checksum = verify_checksum;
+  return options;
+}
+
+// Section (offset, size) of a tag in a map file's bytes.
+std::pair<uint64_t, uint64_t> FindSection(const std::string& bytes, const std::string& name) {
+  uint32_t num_sections;
+  std::memcpy(&num_sections, &bytes[12], 4);
+  for (uint32_t i = 0; i < num_sections; ++i) {
+    uint64_t offset, size;
+    std::memcpy(&offset, &bytes[24 + 24 * i + 8], 8);
+    std::memcpy(&size, &bytes[24 + 24 * i + 16], 8);
+    if (bytes.compare(24 + 24 * i, 4, name) == 0) return {offset, size};
+  }
+  ADD_FAILURE() << "no section " << name;
+  return {0, 0};
+}
+
+// A mapped map's features copied into MapImage, as a full load has them.
+Map Materialise(const Map& mapped) {
+  Map out = mapped;
+  out.mapped_features.reset();
+  for (int i = 0; i < mapped.NumImages(); ++i) {
+    mapped.CopyFeatures(i, &out.images[i].features);
+    const ImageFeatureView view = mapped.Features(i);
+    out.images[i].point3d_ids.assign(view.point3d_ids, view.point3d_ids + view.size);
+  }
+  return out;
+}
+
+bool SameBytes(const DescriptorMatrix& a, const DescriptorMatrix& b) {
+  return a.rows() == b.rows() && a.cols() == b.cols() &&
+         std::memcmp(a.data(), b.data(), sizeof(float) * a.size()) == 0;
+}
+
+// Whether this process maps path (/proc/self/maps lists mapped files by path, with
+// " (deleted)" after it once removed).
+bool IsMapped(const std::string& path) {
+  std::ifstream maps("/proc/self/maps");
+  std::string line;
+  while (std::getline(maps, line)) {
+    if (line.find(path) != std::string::npos) return true;
+  }
+  return false;
+}
+
+TEST(DescriptorCodecTest, HalfConversionsMatchEigen) {
+  // Every half value, through the vectorised path (long runs) and its tail (odd length).
+  std::vector<uint16_t> all(65536 + 7);
+  for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<uint16_t>(i);
+  std::vector<float> floats(all.size());
+  HalfToFloat(all.data(), all.size(), floats.data());
+  for (size_t i = 0; i < all.size(); ++i) {
+    const float expected = static_cast<float>(Eigen::numext::bit_cast<Eigen::half>(all[i]));
+    if (std::isnan(expected)) {
+      EXPECT_TRUE(std::isnan(floats[i])) << i;
+    } else {
+      EXPECT_EQ(Eigen::numext::bit_cast<uint32_t>(floats[i]),
+                Eigen::numext::bit_cast<uint32_t>(expected))
+          << i;
+    }
+  }
+  // Round to nearest even: random values, halfway cases, subnormals, overflow.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> uniform(-70000.0f, 70000.0f);
+  std::vector<float> in;
+  for (int i = 0; i < 4000; ++i) in.push_back(uniform(rng) / std::pow(10.0f, i % 9));
+  for (uint16_t h : {uint16_t{0x3c00}, uint16_t{0x0001}, uint16_t{0x03ff}, uint16_t{0x7bff}}) {
+    const float f = static_cast<float>(Eigen::numext::bit_cast<Eigen::half>(h));
+    in.push_back(std::nextafter(f, 1e9f));
+    in.push_back(f * (1 + 1.0f / 2048));  // halfway to the next half
+  }
+  in.push_back(1e-9f);
+  in.push_back(-0.0f);
+  std::vector<uint16_t> halves(in.size());
+  FloatToHalf(in.data(), in.size(), halves.data());
+  for (size_t i = 0; i < in.size(); ++i) {
+    EXPECT_EQ(halves[i], Eigen::numext::bit_cast<uint16_t>(Eigen::half(in[i]))) << in[i];
+  }
+}
+
+TEST_F(MapFileTest, MappedAccessorsMatchAFullLoadForEveryPrecision) {
+  for (DescriptorPrecision precision :
+       {DescriptorPrecision::kFloat32, DescriptorPrecision::kFloat16,
+        DescriptorPrecision::kUint8}) {
+    SCOPED_TRACE(DescriptorPrecisionName(precision));
+    const std::string path = dir_.path() + "/" + DescriptorPrecisionName(precision) + ".airhloc";
+    std::string error;
+    ASSERT_TRUE(WriteMap(path, MakeMap(precision), &error)) << error;
+    Map full;
+    ASSERT_TRUE(ReadMap(path, &full, &error)) << error;
+    EXPECT_FALSE(full.IsMemoryMapped());
+    for (bool verify : {true, false}) {
+      Map mapped;
+      ASSERT_TRUE(ReadMap(path, Mapped(verify), &mapped, &error)) << error;
+      ASSERT_TRUE(mapped.IsMemoryMapped());
+      ASSERT_EQ(mapped.NumImages(), full.NumImages());
+      DescriptorMatrix scratch;
+      for (int i = 0; i < mapped.NumImages(); ++i) {
+        // Nothing copied into the image records...
+        EXPECT_EQ(mapped.images[i].features.size(), 0);
+        EXPECT_TRUE(mapped.images[i].point3d_ids.empty());
+        // ...and the same bytes through the accessors.
+        const ImageFeatureView a = mapped.Features(i);
+        const ImageFeatureView b = full.Features(i);
+        ASSERT_EQ(a.size, b.size);
+        EXPECT_EQ(std::memcmp(a.keypoints, b.keypoints, sizeof(float) * 2 * a.size), 0);
+        EXPECT_EQ(std::memcmp(a.point3d_ids, b.point3d_ids, sizeof(int64_t) * a.size), 0);
+        const DescriptorMatrix& d = mapped.Descriptors(i, &scratch);
+        EXPECT_EQ(&d, &scratch);
+        EXPECT_TRUE(SameBytes(d, full.Descriptors(i, nullptr))) << "image " << i;
+        EXPECT_TRUE(SameBytes(mapped.Descriptors(i, nullptr), full.Descriptors(i, nullptr)));
+      }
+      ExpectMapsEqual(full, Materialise(mapped), 0);
+      EXPECT_TRUE(mapped.Validate(&error)) << error;
+    }
+  }
+}
+
+TEST_F(MapFileTest, MappedLoadWithChecksumRejectsTruncatedAndCorruptedFiles) {
+  const size_t size = bytes_.size();
+  for (size_t length : {size_t{0}, size_t{11}, size_t{30}, size / 2, size - 1}) {
+    const std::string error = ReadCorrupted(bytes_.substr(0, length), Mapped(true));
+    EXPECT_TRUE(error.find("truncated") != std::string::npos ||
+                error.find("not an air_hloc map") != std::string::npos)
+        << length << ": " << error;
+  }
+  // A flipped byte inside the bulk descriptor section: found by the checksum.
+  const auto desc = FindSection(bytes_, "DESC");
+  std::string bytes = bytes_;
+  bytes[desc.first + 64 + 5] ^= 0x10;
+  EXPECT_NE(ReadCorrupted(bytes, Mapped(true)).find("checksum"), std::string::npos);
+}
+
+TEST_F(MapFileTest, MappedLoadWithoutChecksumStillChecksStructure) {
+  // Truncation changes the size the header declares: found without the checksum.
+  const size_t size = bytes_.size();
+  for (size_t length : {size_t{5}, size_t{20}, size / 3, size - 4, size - 1}) {
+    const std::string error = ReadCorrupted(bytes_.substr(0, length), Mapped(false));
+    EXPECT_TRUE(error.find("truncated") != std::string::npos ||
+                error.find("not an air_hloc map") != std::string::npos)
+        << length << ": " << error;
+  }
+  // An out-of-range 3D id or a non-finite keypoint is found by validation, before any use.
+  const auto ids = FindSection(bytes_, "P3ID");
+  std::string bytes = bytes_;
+  const int64_t bad_id = 1000;
+  std::memcpy(&bytes[ids.first + 64 + 8], &bad_id, 8);
+  EXPECT_NE(ReadCorrupted(bytes, Mapped(false)).find("3D point 1000"), std::string::npos);
+  const auto kpts = FindSection(bytes_, "KPTS");
+  bytes = bytes_;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::memcpy(&bytes[kpts.first + 64 + 4], &nan, 4);
+  EXPECT_NE(ReadCorrupted(bytes, Mapped(false)).find("non-finite"), std::string::npos);
+  // A damaged section table is still caught.
+  bytes = bytes_;
+  const uint64_t huge = uint64_t{1} << 40;
+  std::memcpy(&bytes[24 + 16], &huge, 8);
+  EXPECT_NE(ReadCorrupted(bytes, Mapped(false)).find("outside the file"), std::string::npos);
+
+  // The documented trade-off: a flipped descriptor byte is not detected without the
+  // checksum (it changes a descriptor value, nothing else).
+  const auto desc = FindSection(bytes_, "DESC");
+  bytes = bytes_;
+  bytes[desc.first + 64 + 5] ^= 0x10;
+  const std::string path = dir_.path() + "/flipped.airhloc";
+  WriteBytes(path, bytes);
+  Map map;
+  std::string error;
+  ASSERT_TRUE(ReadMap(path, Mapped(false), &map, &error)) << error;
+  DescriptorMatrix scratch;
+  EXPECT_FALSE(SameBytes(map.Descriptors(0, &scratch), map_.images[0].features.descriptors));
+  EXPECT_FALSE(ReadMap(path, Mapped(true), &map, &error));
+}
+
+TEST_F(MapFileTest, WritingAMappedMapRoundTrips) {
+  for (DescriptorPrecision precision :
+       {DescriptorPrecision::kFloat32, DescriptorPrecision::kFloat16,
+        DescriptorPrecision::kUint8}) {
+    SCOPED_TRACE(DescriptorPrecisionName(precision));
+    const std::string path = dir_.path() + "/source.airhloc";
+    const std::string copy = dir_.path() + "/copy.airhloc";
+    std::string error;
+    ASSERT_TRUE(WriteMap(path, MakeMap(precision), &error)) << error;
+    Map mapped;
+    ASSERT_TRUE(ReadMap(path, Mapped(true), &mapped, &error)) << error;
+    // Same content: the same file, byte for byte (the stored encoding is copied as is).
+    ASSERT_TRUE(WriteMap(copy, mapped, &error)) << error;
+    EXPECT_EQ(ReadBytes(copy), ReadBytes(path));
+    // A changed small section (what calibration does) is written, the features kept.
+    mapped.calibrated.gamma_low = 0.11;
+    ASSERT_TRUE(WriteMap(copy, mapped, &error)) << error;
+    Map read;
+    ASSERT_TRUE(ReadMap(copy, &read, &error)) << error;
+    EXPECT_EQ(read.calibrated.gamma_low, 0.11);
+    ExpectMapsEqual(Materialise(mapped), read, 0);
+  }
+
+  // Another storage precision: the mapped descriptors are decoded and re-encoded.
+  const std::string path = dir_.path() + "/half.airhloc";
+  std::string error;
+  ASSERT_TRUE(WriteMap(path, MakeMap(DescriptorPrecision::kFloat16), &error)) << error;
+  Map mapped;
+  ASSERT_TRUE(ReadMap(path, Mapped(false), &mapped, &error)) << error;
+  mapped.sift.descriptor_precision = DescriptorPrecision::kFloat32;
+  const std::string wide = dir_.path() + "/wide.airhloc";
+  ASSERT_TRUE(WriteMap(wide, mapped, &error)) << error;
+  EXPECT_GT(fs::file_size(wide), fs::file_size(path));
+  Map read;
+  ASSERT_TRUE(ReadMap(wide, &read, &error)) << error;
+  ExpectMapsEqual(Materialise(mapped), read, 0);  // float16 values are exact in float32
+
+  // Onto the very file it maps (air_hloc_calibrate --map M writes M): the old file stays
+  // mapped and readable, the new one is complete.
+  mapped.sift.descriptor_precision = DescriptorPrecision::kFloat16;
+  mapped.calibrated.gamma_high = 0.77;
+  ASSERT_TRUE(WriteMap(path, mapped, &error)) << error;
+  ASSERT_TRUE(ReadMap(path, &read, &error)) << error;
+  EXPECT_EQ(read.calibrated.gamma_high, 0.77);
+  ExpectMapsEqual(Materialise(mapped), read, 0);
+}
+
+TEST_F(MapFileTest, ACopyOfAMappedMapOutlivesTheOriginal) {
+  std::string error;
+  Map full;
+  ASSERT_TRUE(ReadMap(path_, &full, &error)) << error;
+  EXPECT_FALSE(IsMapped(path_));  // a full load unmaps the file before returning
+  auto original = std::make_unique<Map>();
+  ASSERT_TRUE(ReadMap(path_, Mapped(true), original.get(), &error)) << error;
+  EXPECT_TRUE(IsMapped(path_));
+  Map copy = *original;
+  original.reset();
+  fs::remove(path_);  // the mapping keeps the data, as for any open file
+  EXPECT_TRUE(IsMapped(path_));
+  DescriptorMatrix scratch;
+  for (int i = 0; i < copy.NumImages(); ++i) {
+    EXPECT_TRUE(SameBytes(copy.Descriptors(i, &scratch), full.images[i].features.descriptors));
+  }
+  ExpectMapsEqual(full, Materialise(copy), 0);
+  // The last copy unmaps it.
+  copy = Map();
+  EXPECT_FALSE(IsMapped(path_));
+}
+
+TEST_F(MapFileTest, ValidateChecksMappedLayout) {
+  Map mapped;
+  std::string error;
+  ASSERT_TRUE(ReadMap(path_, Mapped(true), &mapped, &error)) << error;
+  ASSERT_TRUE(mapped.Validate(&error)) << error;
+
+  Map m = mapped;
+  m.images[0].point3d_ids.push_back(1);  // in-memory features next to mapped ones
+  EXPECT_FALSE(m.Validate(&error));
+  EXPECT_NE(error.find("in-memory features"), std::string::npos) << error;
+
+  m = mapped;
+  m.images.pop_back();  // records and row offsets no longer agree
+  m.global_descriptors.conservativeResize(2, Eigen::NoChange);
+  EXPECT_FALSE(m.Validate(&error));
+  EXPECT_NE(error.find("row offsets"), std::string::npos) << error;
+
+  auto layout = std::make_shared<MappedFeatures>(*mapped.mapped_features);
+  layout->first_row[2] = layout->first_row[1] - 1;  // image 1: -1 rows
+  m = mapped;
+  m.mapped_features = layout;
+  EXPECT_FALSE(m.Validate(&error));
+
+  // A 3D point removed: ids read through the mapping go out of range.
+  m = mapped;
+  m.points3d.pop_back();
+  EXPECT_FALSE(m.Validate(&error));
+  EXPECT_NE(error.find("refers to 3D point"), std::string::npos) << error;
+  EXPECT_FALSE(WriteMap(dir_.path() + "/bad.airhloc", m, &error));
+}
+
+// The pipeline gives the same result on a mapped map as on a full load.
+TEST(MappedMapLocaliserTest, SameResultsAsAFullLoad) {
+  std::string error;
+  PosedImageSet train, queries;
+  ASSERT_TRUE(ReadSevenScenes(testing::SmallScene(), Split::kTrain, &train, &error)) << error;
+  ASSERT_TRUE(ReadSevenScenes(testing::SmallScene(), Split::kTest, &queries, &error)) << error;
+  MapBuilderOptions options;
+  options.vlad.num_clusters = 32;
+  Map built;
+  ASSERT_TRUE(BuildMap(options, train, &built, &error)) << error;
+  ASSERT_EQ(built.sift.descriptor_precision, DescriptorPrecision::kFloat16);
+  TempDir dir;
+  const std::string path = dir.path() + "/scene.airhloc";
+  ASSERT_TRUE(WriteMap(path, built, &error)) << error;
+  Map full, mapped;
+  ASSERT_TRUE(ReadMap(path, &full, &error)) << error;
+  ASSERT_TRUE(ReadMap(path, Mapped(false), &mapped, &error)) << error;
+
+  LocaliserOptions localiser_options;
+  localiser_options.air.k = 5;
+  localiser_options.num_threads = 2;
+  const Localiser a(full, localiser_options);
+  const Localiser b(mapped, localiser_options);
+  int localised = 0;
+  for (size_t q = 0; q < queries.images.size(); q += 4) {
+    const PosedImage& query = queries.images[q];
+    const cv::Mat image = cv::imread(query.image_path);
+    ASSERT_FALSE(image.empty()) << query.image_path;
+    const Camera& camera = queries.cameras[query.camera_id];
+    LocaliseResult ra, rb;
+    ASSERT_TRUE(a.Localise(image, camera, &ra)) << ra.message;
+    ASSERT_TRUE(b.Localise(image, camera, &rb)) << rb.message;
+    EXPECT_EQ(ra.success, rb.success) << query.name;
+    EXPECT_EQ(ra.retrieved, rb.retrieved);
+    EXPECT_EQ(ra.num_matches, rb.num_matches);
+    EXPECT_EQ(ra.num_correspondences, rb.num_correspondences);
+    EXPECT_EQ(ra.num_inliers, rb.num_inliers);
+    EXPECT_EQ(ra.cam_from_world.rotation.coeffs(), rb.cam_from_world.rotation.coeffs());
+    EXPECT_EQ(ra.cam_from_world.translation, rb.cam_from_world.translation);
+    localised += ra.success;
+  }
+  EXPECT_GT(localised, 0);  // the comparison covered real poses
 }
 
 }  // namespace

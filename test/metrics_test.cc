@@ -10,7 +10,6 @@
 #include "air_hloc/eval/localise_log.h"
 #include "air_hloc/util/file_util.h"
 #include "air_hloc/util/text_parse.h"
-
 #include "support/temp_dir.h"
 
 namespace air_hloc {
@@ -194,6 +193,7 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   rows[0].result.times.pose_ms = 3.25;
   rows[0].result.distinct_support = 37.5;
   rows[0].result.confidence = 0.875;
+  rows[0].result.escalated = true;
   rows[1].name = "b";
   rows[1].result.difficulty = Difficulty::kMedium;
   rows[1].result.message = "too few inliers, 12 < 20 (\"weak\")";
@@ -208,8 +208,9 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   ASSERT_TRUE(ReadFileToString(path, &text, &error)) << error;
   const std::vector<std::string> lines = SplitLines(text);
   ASSERT_EQ(lines.size(), 4u);
-  EXPECT_EQ(lines[0], std::string(kLocaliseLogHeader) +
-                          ",pairs_matched,correspondences,distinct_support,confidence,message");
+  EXPECT_EQ(lines[0],
+            std::string(kLocaliseLogHeader) +
+                ",pairs_matched,correspondences,distinct_support,confidence,escalated,message");
 
   const std::vector<std::string> header = SplitCsv(lines[0]);
   const std::vector<std::string> r0 = SplitCsv(lines[1]);
@@ -228,19 +229,21 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   EXPECT_EQ(r0[13], "640");
   EXPECT_NEAR(std::stod(r0[14]), 37.5, 1e-9);
   EXPECT_NEAR(std::stod(r0[15]), 0.875, 1e-9);
-  EXPECT_EQ(r0[16], "");
+  EXPECT_EQ(r0[16], "1");
+  EXPECT_EQ(r0[17], "");
 
   const std::vector<std::string> r1 = SplitCsv(lines[2]);
   ASSERT_EQ(r1.size(), header.size());
   EXPECT_EQ(r1[2], "medium");
   EXPECT_EQ(r1[7], "0");
-  EXPECT_EQ(r1[16], rows[1].result.message);
+  EXPECT_EQ(r1[16], "0");
+  EXPECT_EQ(r1[17], rows[1].result.message);
 
   const std::vector<std::string> r2 = SplitCsv(lines[3]);
   ASSERT_EQ(r2.size(), header.size());
   EXPECT_EQ(r2[0], "c,d");
   EXPECT_EQ(r2[2], "hard");
-  EXPECT_EQ(r2[16], "line break");
+  EXPECT_EQ(r2[17], "line break");
 }
 
 }  // namespace

@@ -39,6 +39,8 @@ TEST(NodeOptions, ReadsEveryGroup) {
   p["ransac_max_iterations"] = 500;
   p["min_inliers"] = 30;
   p["early_exit"] = true;
+  p["escalate_on_failure"] = false;  // the defaults are true
+  p["escalate_unverified"] = false;
   p["publish_tf"] = false;
   p["odom_frame"] = std::string("vio_odom");
   p["max_rate"] = 2.5;
@@ -57,12 +59,30 @@ TEST(NodeOptions, ReadsEveryGroup) {
   EXPECT_EQ(o.localiser.ransac.max_iterations, 500);
   EXPECT_EQ(o.localiser.min_inliers, 30);
   EXPECT_TRUE(o.localiser.early_exit.enabled);
+  EXPECT_FALSE(o.localiser.escalate_on_failure);
+  EXPECT_FALSE(o.localiser.escalate_unverified);
   EXPECT_FALSE(o.publish_tf);
   EXPECT_EQ(o.TfOptions().odom_frame, "vio_odom");
   EXPECT_FALSE(o.TfOptions().publish_tf);
   EXPECT_DOUBLE_EQ(o.max_rate, 2.5);
   EXPECT_TRUE(o.skip_hard_queries);
   EXPECT_NO_THROW(o.Check());
+}
+
+TEST(NodeOptions, MapLoadingParameters) {
+  NodeOptions o;
+  EXPECT_TRUE(o.map_mmap);  // start-up that does not grow with the map
+  EXPECT_TRUE(o.map_verify_checksum);
+  XmlRpc::XmlRpcValue p = Params();
+  p["map_mmap"] = false;
+  p["map_verify_checksum"] = false;
+  std::string error;
+  ASSERT_TRUE(NodeOptionsFromXmlRpc(p, &o, nullptr, &error)) << error;
+  EXPECT_FALSE(o.map_mmap);
+  EXPECT_FALSE(o.map_verify_checksum);
+  p["map_mmap"] = std::string("yes");
+  EXPECT_FALSE(NodeOptionsFromXmlRpc(p, &o, nullptr, &error));
+  EXPECT_NE(error.find("~map_mmap"), std::string::npos) << error;
 }
 
 TEST(NodeOptions, WrongTypeNamesTheParameter) {

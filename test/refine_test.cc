@@ -1,27 +1,17 @@
 #include "air_hloc/pose/refine.h"
 
-#include <random>
+#include <gtest/gtest.h>
 
 #include <Eigen/Cholesky>
-#include <gtest/gtest.h>
+#include <random>
+
+#include "support/synthetic_pose.h"
 
 namespace air_hloc {
 namespace {
 
-struct Scene {
-  Rigid3d cam_from_world;
-  std::vector<Eigen::Vector2d> points2d;
-  std::vector<Eigen::Vector3d> points3d;
-};
-
-Camera DistortedCamera() {
-  Camera c;
-  c.model = CameraModel::kOpenCV;
-  c.width = 640;
-  c.height = 480;
-  c.params = {520, 515, 318, 242, -0.25, 0.08, 0.001, -0.001};
-  return c;
-}
+using Scene = testing::PoseScene;
+using testing::DistortedCamera;
 
 // Fixed ground-truth pose, points from `seed`; the noise uses its own stream so that
 // changing the noise level keeps the geometry.
@@ -37,8 +27,7 @@ Scene MakeScene(const Camera& camera, int n, double noise_px, uint64_t seed,
   const Rigid3d world_from_cam = s.cam_from_world.Inverse();
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector2d pixel(ux(rng), uy(rng));
-    s.points3d.push_back(world_from_cam *
-                         (depth(rng) * camera.ImageToNormalized(pixel).homogeneous()));
+    s.points3d.push_back(testing::PointSeenAt(camera, world_from_cam, pixel, depth(rng)));
     s.points2d.push_back(pixel + Eigen::Vector2d(noise(noise_rng), noise(noise_rng)));
   }
   return s;

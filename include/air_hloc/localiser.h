@@ -4,10 +4,9 @@
 
 #include <functional>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "air_hloc/features/matcher.h"
 #include "air_hloc/features/sift.h"
@@ -37,14 +36,39 @@ struct EarlyExitOptions {
   void Check() const;
 };
 
+// Guided matching (beyond the paper): once AIR has a pose, the 3D points seen by the top-k
+// retrieved images are projected into the query and matched to query keypoints near them,
+// and the pose is refined on all inliers. A projection-bounded search costs a fraction of a
+// full descriptor matching, so the pairs that AIR and early exit skip still add accuracy.
+struct GuidedMatchingOptions {
+  bool enabled = true;
+  // Search radius around each projected point. The pose is already verified, so true
+  // matches land within a pixel or two; on gallery/street 2 px gave a lower median error
+  // than 3-6 px (wider radii admit near-duplicates that the ratio test keeps).
+  double radius_px = 2.0;
+  double ratio = 0.8;           // Lowe ratio: best against second-best candidate distance
+  double min_similarity = 0.7;  // descriptor dot-product floor for a guided match
+
+  void Check() const;
+};
+
 struct LocaliserOptions {
   AirOptions air;
   MatcherOptions matcher;
   RansacOptions ransac;
   PoseRefinementOptions refine;
   EarlyExitOptions early_exit;
+  GuidedMatchingOptions guided;  // AIR mode only; fixed mode stays plain HLoc
   // Use the map's calibrated thresholds (when it has them) instead of air.gamma_*.
   bool use_calibrated_thresholds = true;
+  // AIR only (beyond the paper): a query that its k* images do not localise is matched
+  // against the rest of the top k, so AIR loses no query that HLoc's k would localise; only
+  // queries that fail anyway pay for the full k.
+  bool escalate_on_failure = true;
+  // With early exit as well: a query whose candidates never verified before k* (the next
+  // image kept disagreeing) is matched against the rest of the top k too. Such a pose may
+  // rest on a repeated structure that only more images expose.
+  bool escalate_unverified = true;
   // Fewer RANSAC inliers than this: not localised.
   int min_inliers = 20;
   // Confidence against repeated structure (pose/pose_confidence.h). Support is counted in
@@ -84,11 +108,13 @@ struct LocaliseResult {
   int k = 0;
   int k_star = 0;
   int pairs_matched = 0;
+  bool escalated = false;  // k* pairs gave no (verified) pose; the rest of the top k were matched
   std::vector<int> retrieved;  // top-k image indices, best first
   std::vector<float> retrieved_similarities;
   int num_matches = 0;          // 2D-2D matches over the matched pairs
   int num_correspondences = 0;  // 2D-3D
   int num_inliers = 0;
+  int num_guided = 0;  // 2D-3D correspondences added by guided matching
   // Inliers of the best competing pose (ambiguity check), 0 if none or disabled.
   int runner_up_inliers = 0;
   // Distinctive support (see LocaliserOptions) of the pose and of the competing pose, and
@@ -105,6 +131,13 @@ struct LocaliseResult {
 struct PairMatches {
   int image_idx = -1;
   std::vector<FeatureMatch> matches;
+};
+
+// How many of the ranked pairs a query used (RunMatchSchedule).
+struct MatchSchedule {
+  int pairs_used = 0;
+  bool verified = false;  // early exit stopped on a verified pose
+  bool escalated = false;
 };
 
 class Localiser {
@@ -134,6 +167,26 @@ class Localiser {
   // 2D-3D from the pairs (every distinct 3D id per query keypoint), PnP, refinement.
   void EstimatePose(const LocalFeatures& query, const Camera& camera,
                     const std::vector<PairMatches>& pairs, LocaliseResult* result) const;
+  // Correspondences of one pair that reproject within the RANSAC threshold under
+  // cam_from_world; *total gets the pair's correspondence count.
+  int CountAgreeing(const LocalFeatures& query, const Camera& camera, const PairMatches& pair,
+                    const Rigid3d& cam_from_world, int* total) const;
+  // Guided matching (GuidedMatchingOptions) against the given images, then refinement on
+  // the inliers among the pairs' and the guided correspondences. Needs result->success;
+  // keeps the pose when refinement fails. Adds the search to result->times.matching_ms and
+  // the refinement to result->times.pose_ms.
+  void PolishPose(const LocalFeatures& query, const Camera& camera, const std::vector<int>& images,
+                  const std::vector<PairMatches>& pairs, LocaliseResult* result) const;
+  // Which of the ranked pairs a query uses: the k* of the decision; with early exit, matched
+  // in batches in rank order until a verified pose exists; with escalation, on to k when the
+  // pairs give no pose (or, with escalate_unverified, no verified one). match_first(n) must make
+  // pairs [0, n) of the ranking available in *pairs (n only grows); pose_of_first(n) gives the pose
+  // from pairs [0, n). Localise runs it on fresh matches, the evaluation sweep on cached ones, so
+  // both follow one rule.
+  MatchSchedule RunMatchSchedule(
+      const LocalFeatures& query, const Camera& camera, const AirDecision& decision,
+      const std::vector<PairMatches>& pairs, const std::function<void(int n)>& match_first,
+      const std::function<const LocaliseResult&(int n)>& pose_of_first) const;
 
   const LocaliserOptions& options() const { return options_; }
   const Map& map() const { return map_; }

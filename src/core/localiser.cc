@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <stdexcept>
 #include <unordered_set>
 
@@ -24,12 +25,21 @@ void EarlyExitOptions::Check() const {
     throw std::invalid_argument("EarlyExitOptions: min_confidence must be in [0, 1]");
 }
 
+void GuidedMatchingOptions::Check() const {
+  if (!(radius_px > 0)) throw std::invalid_argument("GuidedMatchingOptions: radius_px must be > 0");
+  if (!(ratio > 0 && ratio <= 1))
+    throw std::invalid_argument("GuidedMatchingOptions: ratio must be in (0, 1]");
+  if (!(min_similarity >= -1 && min_similarity <= 1))
+    throw std::invalid_argument("GuidedMatchingOptions: min_similarity must be in [-1, 1]");
+}
+
 void LocaliserOptions::Check() const {
   air.Check();
   matcher.Check();
   ransac.Check();
   refine.Check();
   early_exit.Check();
+  guided.Check();
   if (min_inliers < 4) throw std::invalid_argument("LocaliserOptions: min_inliers must be >= 4");
   if (!(ambiguity_ratio >= 0 && ambiguity_ratio <= 1))
     throw std::invalid_argument("LocaliserOptions: ambiguity_ratio must be in [0, 1]");
@@ -93,8 +103,9 @@ void Localiser::MatchPairs(const LocalFeatures& query, const std::vector<int>& i
   ParallelFor(static_cast<int>(image_ids.size()), options_.num_threads, [&](int i) {
     PairMatches& pm = (*pairs)[i];
     pm.image_idx = image_ids[i];
-    MatchDescriptors(options_.matcher, query.descriptors,
-                     map_.images[image_ids[i]].features.descriptors, &pm.matches);
+    DescriptorMatrix scratch;
+    MatchDescriptors(options_.matcher, query.descriptors, map_.Descriptors(image_ids[i], &scratch),
+                     &pm.matches);
   });
 }
 
@@ -110,7 +121,7 @@ struct Correspondences {
 
 void AddCorrespondences(const Map& map, const LocalFeatures& query, const PairMatches& pair,
                         Correspondences* corr) {
-  const MapImage& image = map.images[pair.image_idx];
+  const ImageFeatureView image = map.Features(pair.image_idx);
   for (const FeatureMatch& m : pair.matches) {
     const int64_t pid = image.point3d_ids[m.db_idx];
     if (pid == kNoPoint3D) continue;
@@ -122,7 +133,202 @@ void AddCorrespondences(const Map& map, const LocalFeatures& query, const PairMa
   }
 }
 
+// The pose fields of a result, which EstimatePose fills.
+void AssignPose(const LocaliseResult& from, LocaliseResult* to) {
+  to->success = from.success;
+  to->message = from.message;
+  to->cam_from_world = from.cam_from_world;
+  to->covariance = from.covariance;
+  to->num_matches = from.num_matches;
+  to->num_correspondences = from.num_correspondences;
+  to->num_inliers = from.num_inliers;
+  to->runner_up_inliers = from.runner_up_inliers;
+  to->distinct_support = from.distinct_support;
+  to->runner_up_support = from.runner_up_support;
+  to->confidence = from.confidence;
+}
+
 }  // namespace
+
+int Localiser::CountAgreeing(const LocalFeatures& query, const Camera& camera,
+                             const PairMatches& pair, const Rigid3d& cam_from_world,
+                             int* total) const {
+  Correspondences corr;
+  AddCorrespondences(map_, query, pair, &corr);
+  int agree = 0;
+  const double thr = options_.ransac.max_error;
+  for (size_t j = 0; j < corr.points2d.size(); ++j) {
+    const Eigen::Vector3d pc = cam_from_world * corr.points3d[j];
+    if (pc.z() <= 0) continue;
+    if ((camera.NormalizedToImage(pc.hnormalized()) - corr.points2d[j]).norm() < thr) ++agree;
+  }
+  if (total) *total = static_cast<int>(corr.points2d.size());
+  return agree;
+}
+
+void Localiser::PolishPose(const LocalFeatures& query, const Camera& camera,
+                           const std::vector<int>& images, const std::vector<PairMatches>& pairs,
+                           LocaliseResult* result) const {
+  if (!result->success || query.size() == 0) return;
+  Timer timer;
+  const GuidedMatchingOptions& g = options_.guided;
+  Correspondences corr;
+  for (const PairMatches& pair : pairs) AddCorrespondences(map_, query, pair, &corr);
+  const size_t from_pairs = corr.points2d.size();
+
+  // Query keypoints bucketed on a grid of radius-sized cells (CSR layout).
+  const double cell = g.radius_px;
+  const int gw = static_cast<int>(std::ceil(camera.width / cell)) + 1;
+  const int gh = static_cast<int>(std::ceil(camera.height / cell)) + 1;
+  auto cell_of = [&](double x, double y, int* cx, int* cy) {
+    *cx = static_cast<int>(std::floor(x / cell));
+    *cy = static_cast<int>(std::floor(y / cell));
+    return *cx >= 0 && *cy >= 0 && *cx < gw && *cy < gh;
+  };
+  std::vector<int> start(static_cast<size_t>(gw) * gh + 1, 0), order(query.size());
+  std::vector<int> cell_idx(query.size(), -1);
+  for (int i = 0; i < query.size(); ++i) {
+    int cx, cy;
+    if (cell_of(query.keypoints(i, 0), query.keypoints(i, 1), &cx, &cy)) {
+      cell_idx[i] = cy * gw + cx;
+      ++start[cell_idx[i] + 1];
+    }
+  }
+  for (size_t c = 1; c < start.size(); ++c) start[c] += start[c - 1];
+  std::vector<int> fill(start.begin(), start.end() - 1);
+  for (int i = 0; i < query.size(); ++i) {
+    if (cell_idx[i] >= 0) order[fill[cell_idx[i]]++] = i;
+  }
+
+  const Rigid3d& pose = result->cam_from_world;
+  const double r2 = g.radius_px * g.radius_px;
+  const float ratio2 = static_cast<float>(g.ratio * g.ratio);
+  DescriptorMatrix scratch;
+  // Covisible images share most points: each 3D point is searched for once, through its
+  // observation in the best-ranked image.
+  std::vector<uint8_t> tried(map_.points3d.size(), 0);
+  for (int image_idx : images) {
+    const ImageFeatureView view = map_.Features(image_idx);
+    const DescriptorMatrix& desc = map_.Descriptors(image_idx, &scratch);
+    for (int j = 0; j < view.size; ++j) {
+      const int64_t pid = view.point3d_ids[j];
+      if (pid == kNoPoint3D || tried[pid]) continue;
+      tried[pid] = 1;
+      const Eigen::Vector3d pc = pose * map_.points3d[pid].xyz;
+      if (pc.z() <= 0) continue;
+      const Eigen::Vector2d uv = camera.NormalizedToImage(pc.hnormalized());
+      int cx, cy;
+      if (!cell_of(uv.x(), uv.y(), &cx, &cy)) continue;
+      int best = -1;
+      float best_sim = -2, second_sim = -2;
+      for (int y = std::max(0, cy - 1); y <= std::min(gh - 1, cy + 1); ++y) {
+        for (int x = std::max(0, cx - 1); x <= std::min(gw - 1, cx + 1); ++x) {
+          const int c = y * gw + x;
+          for (int t = start[c]; t < start[c + 1]; ++t) {
+            const int q = order[t];
+            const double dx = query.keypoints(q, 0) - uv.x(), dy = query.keypoints(q, 1) - uv.y();
+            if (dx * dx + dy * dy > r2) continue;
+            const float sim = query.descriptors.row(q).dot(desc.row(j));
+            if (sim > best_sim) {
+              second_sim = best_sim;
+              best_sim = sim;
+              best = q;
+            } else if (sim > second_sim) {
+              second_sim = sim;
+            }
+          }
+        }
+      }
+      if (best < 0 || best_sim < g.min_similarity) continue;
+      // Squared distances of unit vectors: 2 - 2 s.
+      if (second_sim > -2 && (2 - 2 * best_sim) > ratio2 * (2 - 2 * second_sim)) continue;
+      const uint64_t key = (static_cast<uint64_t>(best) << 40) ^ static_cast<uint64_t>(pid);
+      if (!corr.seen.insert(key).second) continue;
+      corr.points2d.emplace_back(query.keypoints(best, 0), query.keypoints(best, 1));
+      corr.points3d.push_back(map_.points3d[pid].xyz);
+      corr.query_idx.push_back(best);
+    }
+  }
+
+  result->times.matching_ms += timer.ElapsedMs();
+  timer.Restart();
+  // Inliers of the verified pose among all correspondences, then one refinement.
+  const double thr2 = options_.ransac.max_error * options_.ransac.max_error;
+  std::vector<Eigen::Vector2d> in2d;
+  std::vector<Eigen::Vector3d> in3d;
+  for (size_t i = 0; i < corr.points2d.size(); ++i) {
+    const Eigen::Vector3d pc = pose * corr.points3d[i];
+    if (pc.z() <= 0) continue;
+    if ((camera.NormalizedToImage(pc.hnormalized()) - corr.points2d[i]).squaredNorm() < thr2) {
+      in2d.push_back(corr.points2d[i]);
+      in3d.push_back(corr.points3d[i]);
+    }
+  }
+  Rigid3d refined = pose;
+  Matrix6d covariance = Matrix6d::Zero();
+  PoseRefinementStats stats;
+  const bool refine =
+      static_cast<int>(in2d.size()) > result->num_inliers &&
+      RefinePose(options_.refine, in2d, in3d, camera, &refined, &covariance, &stats);
+  result->times.pose_ms += timer.ElapsedMs();
+  if (!refine) return;
+  result->cam_from_world = refined;
+  result->covariance = covariance;
+  result->num_guided = static_cast<int>(corr.points2d.size() - from_pairs);
+  result->num_correspondences = static_cast<int>(corr.points2d.size());
+  result->num_inliers = static_cast<int>(in2d.size());
+}
+
+MatchSchedule Localiser::RunMatchSchedule(
+    const LocalFeatures& query, const Camera& camera, const AirDecision& decision,
+    const std::vector<PairMatches>& pairs, const std::function<void(int n)>& match_first,
+    const std::function<const LocaliseResult&(int n)>& pose_of_first) const {
+  MatchSchedule schedule;
+  const bool air = air_.mode == RetrievalMode::kAir;
+  const int k_star = decision.k_star;
+  if (!(options_.early_exit.enabled && air)) {
+    match_first(k_star);
+    schedule.pairs_used = k_star;
+  } else {
+    // A batch of (thread count) images at a time. After each batch but the last, the pose
+    // from all but the newest image must have enough inliers, be confident, and explain the
+    // newest image's correspondences; then the pose from all matched images is final. A
+    // query that needs all k* images is not verified: with escalate_unverified it goes on to
+    // k (checking the last batch too was tried: 0.1 pairs fewer on gallery, but a repeated
+    // picture then verified a pose 2 m off that k images correct).
+    const EarlyExitOptions& ee = options_.early_exit;
+    const int batch = std::max(1, ResolveNumThreads(options_.num_threads));
+    int n = 0;
+    while (n < k_star) {
+      n = std::min(k_star, n + batch);
+      match_first(n);
+      if (n < 2 || n == k_star) continue;
+      const LocaliseResult& candidate = pose_of_first(n - 1);
+      if (!candidate.success || candidate.num_inliers < ee.min_inliers ||
+          candidate.confidence < ee.min_confidence) {
+        continue;
+      }
+      int total = 0;
+      const int agree =
+          CountAgreeing(query, camera, pairs[n - 1], candidate.cam_from_world, &total);
+      if (agree >= ee.min_next_agreeing && agree >= ee.min_next_inlier_ratio * total) {
+        schedule.verified = true;
+        break;
+      }
+    }
+    schedule.pairs_used = n;
+  }
+  const bool unverified =
+      options_.early_exit.enabled && options_.escalate_unverified && !schedule.verified;
+  if (air && decision.k > schedule.pairs_used &&
+      ((options_.escalate_on_failure && !pose_of_first(schedule.pairs_used).success) ||
+       unverified)) {
+    match_first(decision.k);
+    schedule.pairs_used = decision.k;
+    schedule.escalated = true;
+  }
+  return schedule;
+}
 
 void Localiser::EstimatePose(const LocalFeatures& query, const Camera& camera,
                              const std::vector<PairMatches>& pairs, LocaliseResult* result) const {
@@ -261,63 +467,40 @@ bool Localiser::Localise(const cv::Mat& image, const Camera& camera, LocaliseRes
     result->message = "too few query keypoints (" + std::to_string(query.size()) + ")";
     return true;
   }
-  const std::vector<int> to_match(result->retrieved.begin(),
-                                  result->retrieved.begin() + decision.k_star);
-  const bool early_exit = options_.early_exit.enabled && air_.mode == RetrievalMode::kAir;
-  if (!early_exit) {
-    timer.Restart();
-    std::vector<PairMatches> pairs;
-    MatchPairs(query, to_match, &pairs);
-    result->pairs_matched = static_cast<int>(pairs.size());
-    result->times.matching_ms = timer.ElapsedMs();
-    timer.Restart();
-    EstimatePose(query, camera, pairs, result);
-    result->times.pose_ms = timer.ElapsedMs();
-    return true;
-  }
-
-  // Early exit: match in rank order, a batch of (thread count) images at a time. After each
-  // batch, the pose from all but the newest image must have enough inliers and explain the
-  // newest image's correspondences; then the pose from all matched images is final.
-  const int batch = std::max(1, ResolveNumThreads(options_.num_threads));
+  // Matches and poses are made on demand by the schedule; poses are memoised by the
+  // number of pairs they use, so the final pose is never estimated twice.
   std::vector<PairMatches> pairs;
-  size_t next = 0;
-  while (next < to_match.size()) {
-    const size_t end = std::min(to_match.size(), next + batch);
+  std::map<int, LocaliseResult> poses;
+  auto match_first = [&](int n) {
+    if (n <= static_cast<int>(pairs.size())) return;
     timer.Restart();
     std::vector<PairMatches> matched;
-    MatchPairs(query, std::vector<int>(to_match.begin() + next, to_match.begin() + end), &matched);
-    result->times.matching_ms += timer.ElapsedMs();
+    MatchPairs(
+        query,
+        std::vector<int>(result->retrieved.begin() + pairs.size(), result->retrieved.begin() + n),
+        &matched);
     for (auto& pm : matched) pairs.push_back(std::move(pm));
-    next = end;
-    result->pairs_matched = static_cast<int>(pairs.size());
-    if (pairs.size() < 2 || next == to_match.size()) continue;
-
+    result->times.matching_ms += timer.ElapsedMs();
+  };
+  auto pose_of_first = [&](int n) -> const LocaliseResult& {
+    auto it = poses.find(n);
+    if (it != poses.end()) return it->second;
     timer.Restart();
-    const std::vector<PairMatches> earlier(pairs.begin(), pairs.end() - 1);
-    LocaliseResult candidate;
-    EstimatePose(query, camera, earlier, &candidate);
-    bool verified = false;
-    if (candidate.success && candidate.num_inliers >= options_.early_exit.min_inliers &&
-        candidate.confidence >= options_.early_exit.min_confidence) {
-      Correspondences newest;
-      AddCorrespondences(map_, query, pairs.back(), &newest);
-      int agree = 0;
-      const double thr = options_.ransac.max_error;
-      for (size_t j = 0; j < newest.points2d.size(); ++j) {
-        const Eigen::Vector3d pc = candidate.cam_from_world * newest.points3d[j];
-        if (pc.z() <= 0) continue;
-        if ((camera.NormalizedToImage(pc.hnormalized()) - newest.points2d[j]).norm() < thr) ++agree;
-      }
-      verified = agree >= options_.early_exit.min_next_agreeing &&
-                 agree >= options_.early_exit.min_next_inlier_ratio * newest.points2d.size();
-    }
+    LocaliseResult pose;
+    EstimatePose(query, camera, std::vector<PairMatches>(pairs.begin(), pairs.begin() + n), &pose);
     result->times.pose_ms += timer.ElapsedMs();
-    if (verified) break;
+    return poses.emplace(n, std::move(pose)).first->second;
+  };
+  const MatchSchedule schedule =
+      RunMatchSchedule(query, camera, decision, pairs, match_first, pose_of_first);
+  result->pairs_matched = schedule.pairs_used;
+  result->escalated = schedule.escalated;
+  AssignPose(pose_of_first(schedule.pairs_used), result);
+  if (air_.mode == RetrievalMode::kAir && options_.guided.enabled && result->success) {
+    PolishPose(query, camera, result->retrieved,
+               std::vector<PairMatches>(pairs.begin(), pairs.begin() + schedule.pairs_used),
+               result);
   }
-  timer.Restart();
-  EstimatePose(query, camera, pairs, result);
-  result->times.pose_ms += timer.ElapsedMs();
   return true;
 }
 

@@ -24,9 +24,13 @@ int main(int argc, char** argv) {
   }
 
   auto map = std::make_shared<air_hloc::Map>();
+  air_hloc::MapLoadOptions load_options;
+  load_options.memory_map = options.map_mmap;
+  load_options.verify_checksum = options.map_verify_checksum;
   air_hloc::Timer timer;
   try {
-    if (!air_hloc::ReadMap(options.map_path, map.get(), &error) || !map->Validate(&error)) {
+    // ReadMap validates the map it returns.
+    if (!air_hloc::ReadMap(options.map_path, load_options, map.get(), &error)) {
       ROS_FATAL("air_hloc: cannot load the map: %s", error.c_str());
       return 1;
     }
@@ -34,7 +38,7 @@ int main(int argc, char** argv) {
     ROS_FATAL("air_hloc: cannot load the map %s: %s", options.map_path.c_str(), e.what());
     return 1;
   }
-  const double load_s = timer.ElapsedMs() / 1e3;
+  const double load_ms = timer.ElapsedMs();
 
   std::unique_ptr<air_hloc::LocaliserNode> node;
   try {
@@ -44,10 +48,11 @@ int main(int argc, char** argv) {
     return 1;
   }
   ROS_INFO(
-      "air_hloc: map %s (%d images, %zu points) loaded in %.1f s; localising images "
-      "from %s",
-      options.map_path.c_str(), map->NumImages(), map->points3d.size(), load_s,
-      nh.resolveName("image").c_str());
+      "air_hloc: map %s (%d images, %zu points) loaded in %.0f ms (%s, checksum %s); "
+      "localising images from %s",
+      options.map_path.c_str(), map->NumImages(), map->points3d.size(), load_ms,
+      map->IsMemoryMapped() ? "memory-mapped" : "copied",
+      load_options.verify_checksum ? "verified" : "not verified", nh.resolveName("image").c_str());
 
   // Several threads: image callbacks must keep flowing while timers run.
   ros::AsyncSpinner spinner(2);

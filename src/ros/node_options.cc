@@ -122,6 +122,8 @@ Reader String(std::string NodeOptions::*field) {
 const std::vector<std::pair<std::string, Reader>>& Readers() {
   static const std::vector<std::pair<std::string, Reader>> readers = {
       {"map_path", String(&NodeOptions::map_path)},
+      {"map_mmap", Bool(&NodeOptions::map_mmap)},
+      {"map_verify_checksum", Bool(&NodeOptions::map_verify_checksum)},
       {"map_frame", String(&NodeOptions::map_frame)},
       {"odom_frame", String(&NodeOptions::odom_frame)},
       {"publish_tf", Bool(&NodeOptions::publish_tf)},
@@ -169,6 +171,8 @@ const std::vector<std::pair<std::string, Reader>>& Readers() {
       {"refine_max_iterations", Int(AIR_HLOC_FIELD(localiser.refine.max_num_iterations))},
       {"compute_covariance", BoolRef(AIR_HLOC_FIELD(localiser.refine.compute_covariance))},
       {"early_exit", BoolRef(AIR_HLOC_FIELD(localiser.early_exit.enabled))},
+      {"escalate_on_failure", BoolRef(AIR_HLOC_FIELD(localiser.escalate_on_failure))},
+      {"escalate_unverified", BoolRef(AIR_HLOC_FIELD(localiser.escalate_unverified))},
       {"early_exit_min_inliers", Int(AIR_HLOC_FIELD(localiser.early_exit.min_inliers))},
       {"early_exit_min_next_inlier_ratio",
        Double(AIR_HLOC_FIELD(localiser.early_exit.min_next_inlier_ratio))},

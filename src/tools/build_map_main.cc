@@ -1,6 +1,7 @@
 // air_hloc_build_map: posed mapping images (7-Scenes layout) -> one binary map file.
 #include <cstdio>
 #include <iostream>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -15,6 +16,7 @@ int main(int argc, char** argv) {
   std::string dataset, out, precision = "float16";
   MapBuilderOptions options;
   bool no_depth = false, quiet = false;
+  int max_images = 0;
   app.add_option("--dataset", dataset, "dataset root in the 7-Scenes layout")->required();
   app.add_option("--out", out, "map file to write")->required();
   app.add_flag("--no-depth", no_depth, "triangulate 3D points instead of lifting depth");
@@ -32,6 +34,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--threads", options.num_threads, "worker threads (0: all cores)")
       ->capture_default_str();
+  app.add_option("--max-images", max_images,
+                 "map only this many mapping images, evenly spaced over the TrainSplit "
+                 "sequences in order (0: all), e.g. for maps of several sizes")
+      ->capture_default_str();
   app.add_flag("--quiet", quiet, "no progress output");
   CLI11_PARSE(app, argc, argv);
 
@@ -39,6 +45,10 @@ int main(int argc, char** argv) {
   if (!DescriptorPrecisionFromName(precision, &options.sift.descriptor_precision)) {
     std::cerr << "air_hloc_build_map: error: --precision '" << precision
               << "' is not one of float32, float16, uint8\n";
+    return 2;
+  }
+  if (max_images < 0) {
+    std::cerr << "air_hloc_build_map: error: --max-images must be >= 0 (0: all)\n";
     return 2;
   }
   try {
@@ -52,6 +62,15 @@ int main(int argc, char** argv) {
   if (!ReadSevenScenes(dataset, Split::kTrain, &images, &error)) {
     std::cerr << "air_hloc_build_map: error: " << error << "\n";
     return 1;
+  }
+  const size_t total = images.images.size();
+  if (max_images > 0 && static_cast<size_t>(max_images) < total) {
+    // Evenly spaced, so that a smaller map still covers the whole scene.
+    std::vector<PosedImage> subset;
+    for (size_t i = 0; i < static_cast<size_t>(max_images); ++i) {
+      subset.push_back(images.images[i * total / max_images]);
+    }
+    images.images = std::move(subset);
   }
   Timer timer;
   std::string last_stage;

@@ -14,6 +14,7 @@
 #include "air_hloc/features/matcher.h"
 #include "air_hloc/localiser.h"
 #include "air_hloc/map/map_file.h"
+#include "tool_util.h"
 #include "air_hloc/util/text_parse.h"
 #include "air_hloc/util/timer.h"
 
@@ -101,19 +102,12 @@ int main(int argc, char** argv) {
   }
   if (out_path.empty()) out_path = map_path;
 
+  // A full load: the calibrated map is written back, possibly over this file.
   Map map;
-  if (!ReadMap(map_path, &map, &error)) {
-    std::cerr << kTool << error << "\n";
-    return 1;
-  }
-  SetMatcherBlasThreads(1);
   std::unique_ptr<Localiser> localiser;
-  try {
-    localiser = std::make_unique<Localiser>(map, options);
-  } catch (const std::invalid_argument& e) {
-    std::cerr << kTool << e.what() << "\n";
-    return 2;
-  }
+  if (const int rc = LoadMapAndLocaliser(kTool, map_path, MapLoadOptions(), options, &map,
+                                         &localiser))
+    return rc;
 
   std::vector<PseudoQueryObservation> observations;
   Timer timer;

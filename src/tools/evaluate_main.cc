@@ -1,13 +1,14 @@
 // air_hloc_evaluate: accuracy of a results file against a dataset's ground truth.
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
 #include <map>
 
-#include <CLI/CLI.hpp>
-
 #include "air_hloc/dataset/hloc_io.h"
 #include "air_hloc/dataset/seven_scenes.h"
+#include "air_hloc/eval/localise_log.h"
 #include "air_hloc/eval/metrics.h"
+#include "air_hloc/util/file_util.h"
 
 namespace {
 
@@ -24,10 +25,13 @@ void PrintRow(const std::string& label, const air_hloc::EvaluationSummary& s) {
 int main(int argc, char** argv) {
   using namespace air_hloc;
   CLI::App app{"Evaluate localisation results: ATE/ARE (mean, median) and recalls."};
-  std::string results_path, dataset;
+  std::string results_path, dataset, per_query_path;
   app.add_option("--results", results_path, "results: name qw qx qy qz tx ty tz")->required();
   app.add_option("--dataset", dataset, "7-Scenes dataset with the TestSplit ground truth")
       ->required();
+  app.add_option("--per-query", per_query_path,
+                 "also write name,condition,localised,ate_m,are_deg per query (inf: not "
+                 "localised)");
   CLI11_PARSE(app, argc, argv);
 
   std::string error;
@@ -39,6 +43,23 @@ int main(int argc, char** argv) {
       !ComputePoseErrors(results, gt, &errors, &error)) {
     std::cerr << "air_hloc_evaluate: error: " << error << "\n";
     return 1;
+  }
+  if (!per_query_path.empty()) {
+    std::string text = "name,condition,localised,ate_m,are_deg\n";
+    char buf[96];
+    for (size_t i = 0; i < errors.size(); ++i) {
+      const PoseError& e = errors[i];
+      if (e.localised) {
+        std::snprintf(buf, sizeof(buf), ",1,%.6f,%.5f\n", e.position_m, e.rotation_deg);
+      } else {
+        std::snprintf(buf, sizeof(buf), ",0,inf,inf\n");
+      }
+      text += CsvQuote(e.name) + "," + CsvQuote(gt.images[i].condition) + buf;
+    }
+    if (!WriteFileAtomically(per_query_path, text, &error)) {
+      std::cerr << "air_hloc_evaluate: error: " << error << "\n";
+      return 1;
+    }
   }
   const auto thresholds = DefaultRecallThresholds();
   std::printf("%-8s %5s %5s %9s %9s %8s %8s", "subset", "n", "fail", "ATE_mean", "ATE_med",

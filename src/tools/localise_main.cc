@@ -1,8 +1,7 @@
 // air_hloc_localise: batch localisation of query images against a map.
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
-
-#include <CLI/CLI.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "air_hloc/dataset/hloc_io.h"
@@ -13,6 +12,7 @@
 #include "air_hloc/map/map_file.h"
 #include "air_hloc/util/file_util.h"
 #include "air_hloc/util/timer.h"
+#include "tool_util.h"
 
 namespace {
 
@@ -32,7 +32,8 @@ int main(int argc, char** argv) {
   std::string map_path, dataset, queries_path, images_root, out, log_path, mode = "air", preset;
   LocaliserOptions options;
   options.early_exit.enabled = true;
-  bool no_calibrated = false, no_early_exit = false, quiet = false;
+  bool no_calibrated = false, no_early_exit = false, no_escalate = false,
+       no_escalate_unverified = false, no_guided = false, quiet = false;
   app.add_option("--map", map_path, "map file from air_hloc_build_map")->required();
   auto* ds = app.add_option("--dataset", dataset, "7-Scenes dataset: localise its TestSplit");
   auto* ql = app.add_option("--queries", queries_path, "hloc query list: name MODEL w h params");
@@ -69,10 +70,31 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--no-calibrated", no_calibrated, "ignore the map's calibrated thresholds");
   app.add_flag("--no-early-exit", no_early_exit, "match all k* images");
+  app.add_flag("--no-escalate", no_escalate,
+               "AIR: never match the rest of the top k (implies --no-escalate-unverified)");
+  app.add_flag("--no-escalate-unverified", no_escalate_unverified,
+               "AIR + early exit: match the rest of the top k only when the k* images give no "
+               "pose, not when they give an unverified one");
+  app.add_flag(
+      "--no-guided", no_guided,
+      "AIR: no guided matching of the top-k images' 3D points before the final refinement");
+  app.add_option("--guided-radius", options.guided.radius_px, "guided matching radius (px)")
+      ->capture_default_str();
+  app.add_option("--guided-ratio", options.guided.ratio, "guided matching Lowe ratio")
+      ->capture_default_str();
   app.add_option("--threads", options.num_threads, "matching threads (0: all cores)")
       ->capture_default_str();
+  MapLoadOptions load_options;
+  bool no_map_checksum = false;
+  app.add_flag("--map-mmap", load_options.memory_map,
+               "memory-map the map instead of copying it (start-up and memory do not grow with "
+               "the map's features; same results)");
+  app.add_flag("--map-no-checksum", no_map_checksum,
+               "skip the map's CRC check (with --map-mmap: start-up without reading the file; "
+               "structure and 3D ids are still checked)");
   app.add_flag("--quiet", quiet, "no per-query output");
   CLI11_PARSE(app, argc, argv);
+  load_options.verify_checksum = !no_map_checksum;
 
   if (dataset.empty() && queries_path.empty()) {
     std::cerr << kTool << "give --dataset DIR or --queries LIST --images ROOT\n";
@@ -102,6 +124,9 @@ int main(int argc, char** argv) {
   options.use_calibrated_thresholds =
       !no_calibrated && preset.empty() && gl->count() == 0 && gh->count() == 0;
   options.early_exit.enabled = !no_early_exit;
+  options.escalate_on_failure = !no_escalate;
+  options.escalate_unverified = !no_escalate && !no_escalate_unverified;
+  options.guided.enabled = !no_guided;
 
   std::string error;
   std::vector<Query> queries;
@@ -130,27 +155,23 @@ int main(int argc, char** argv) {
   }
 
   Map map;
-  Timer load_timer;
-  if (!ReadMap(map_path, &map, &error)) {
-    std::cerr << kTool << error << "\n";
-    return 1;
-  }
-  const double load_ms = load_timer.ElapsedMs();
   std::unique_ptr<Localiser> localiser;
-  try {
-    localiser = std::make_unique<Localiser>(map, options);
-  } catch (const std::invalid_argument& e) {
-    std::cerr << kTool << e.what() << "\n";
-    return 2;
-  }
+  double load_ms = 0;
+  if (const int rc =
+          LoadMapAndLocaliser(kTool, map_path, load_options, options, &map, &localiser, &load_ms))
+    return rc;
   const AirOptions& air = localiser->effective_air();
   {
-    std::fprintf(stderr, "map: %d images, %zu points, loaded in %.0f ms; mode %s k=%d",
-                 map.NumImages(), map.points3d.size(), load_ms, mode.c_str(), air.k);
+    std::fprintf(stderr, "map: %d images, %zu points, loaded in %.0f ms%s; mode %s k=%d",
+                 map.NumImages(), map.points3d.size(), load_ms,
+                 map.IsMemoryMapped() ? " (memory-mapped)" : "", mode.c_str(), air.k);
     if (air.mode == RetrievalMode::kAir)
-      std::fprintf(stderr, " gamma=(%.3f, %.3f)%s early_exit=%s", air.gamma_low, air.gamma_high,
+      std::fprintf(stderr, " gamma=(%.3f, %.3f)%s early_exit=%s escalate=%s guided=%s",
+                   air.gamma_low, air.gamma_high,
                    options.use_calibrated_thresholds && map.calibrated.valid ? " (calibrated)" : "",
-                   options.early_exit.enabled ? "on" : "off");
+                   options.early_exit.enabled ? "on" : "off",
+                   options.escalate_on_failure ? "on" : "off",
+                   options.guided.enabled ? "on" : "off");
     std::fprintf(stderr, "\n");
   }
 

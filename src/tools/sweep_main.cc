@@ -3,11 +3,18 @@
 // evaluates every setting from the cached matches:
 //   hloc k    the pose from the top k images (HLoc's fixed k),
 //   air k     AIR's k* <= k from the score S, the pose from the top k*,
-//   air_ee k  AIR with the localiser's early exit, emulated on the cached matches.
+//   air_ee k  AIR with the localiser's early exit,
+//   air_plus k  AIR with early exit, escalation and guided matching (air_hloc_localise's
+//               default),
+// each AIR setting through Localiser::RunMatchSchedule (and PolishPose) on the cached
+// matches.
 // Because EstimatePose is deterministic (seeded RANSAC), a setting evaluated from cached
 // matches gives the pose Localiser::Localise would give; the timing pass runs the real
 // Localise per setting and reports any disagreement with the emulation.
-// Outputs (OUTDIR): runs.csv, pairs.csv, timing.csv, sweep_meta.csv.
+// A grid of hand-picked (gamma_low, gamma_high) pairs is evaluated the same way at one k,
+// next to the calibrated pair, for the paper's rule and the default one.
+// Outputs (OUTDIR): runs.csv, pairs.csv, grid.csv, timing.csv, sweep_meta.csv.
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -15,11 +22,9 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <unordered_set>
-
-#include <CLI/CLI.hpp>
-#include <opencv2/imgcodecs.hpp>
 
 #include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/eval/localise_log.h"
@@ -31,6 +36,7 @@
 #include "air_hloc/util/parallel.h"
 #include "air_hloc/util/text_parse.h"
 #include "air_hloc/util/timer.h"
+#include "tool_util.h"
 
 namespace {
 
@@ -66,42 +72,6 @@ std::string Num(double v) {
   return buf;
 }
 
-// The 2D-3D correspondences of one pair (distinct (keypoint, 3D point)), as the
-// localiser forms them, for the agreement check and the ground-truth inlier count.
-void PairCorrespondences(const Map& map, const LocalFeatures& query, const PairMatches& pair,
-                         std::vector<Eigen::Vector2d>* points2d,
-                         std::vector<Eigen::Vector3d>* points3d) {
-  points2d->clear();
-  points3d->clear();
-  const MapImage& image = map.images[pair.image_idx];
-  std::unordered_set<uint64_t> seen;
-  for (const FeatureMatch& m : pair.matches) {
-    const int64_t pid = image.point3d_ids[m.db_idx];
-    if (pid == kNoPoint3D) continue;
-    const uint64_t key = (static_cast<uint64_t>(m.query_idx) << 40) ^ static_cast<uint64_t>(pid);
-    if (!seen.insert(key).second) continue;
-    points2d->emplace_back(query.keypoints(m.query_idx, 0), query.keypoints(m.query_idx, 1));
-    points3d->push_back(map.points3d[pid].xyz);
-  }
-}
-
-// Correspondences of the pair that reproject within threshold_px under cam_from_world.
-int CountAgreeing(const Map& map, const LocalFeatures& query, const Camera& camera,
-                  const PairMatches& pair, const Rigid3d& cam_from_world, double threshold_px,
-                  int* total) {
-  std::vector<Eigen::Vector2d> p2;
-  std::vector<Eigen::Vector3d> p3;
-  PairCorrespondences(map, query, pair, &p2, &p3);
-  int agree = 0;
-  for (size_t j = 0; j < p2.size(); ++j) {
-    const Eigen::Vector3d pc = cam_from_world * p3[j];
-    if (pc.z() <= 0) continue;
-    if ((camera.NormalizedToImage(pc.hnormalized()) - p2[j]).norm() < threshold_px) ++agree;
-  }
-  *total = static_cast<int>(p2.size());
-  return agree;
-}
-
 // Poses from the top j cached pairs, memoised: EstimatePose is deterministic.
 class PoseCache {
  public:
@@ -126,32 +96,21 @@ class PoseCache {
   std::map<int, LocaliseResult> cache_;
 };
 
-// The early-exit loop of Localiser::Localise (src/core/localiser.cc), on cached matches:
-// images are matched in rank order, a batch of (thread count) at a time; after a batch
-// that is not the last, the pose from all but the newest image must have at least
-// min_inliers inliers and explain the newest image's correspondences (at least
-// min_next_agreeing and min_next_inlier_ratio of them within the RANSAC threshold); then
-// matching stops. The answer is the pose from all matched images. Keep in step with the
-// localiser: the timing pass compares the two and reports any disagreement.
-const LocaliseResult& EmulateEarlyExit(const Localiser& localiser, const LocalFeatures& query,
-                                       const Camera& camera, const std::vector<PairMatches>& pairs,
-                                       int k_star, PoseCache* cache, int* pairs_matched) {
-  const EarlyExitOptions& ee = localiser.options().early_exit;
-  const double thr = localiser.options().ransac.max_error;
-  const int batch = std::max(1, ResolveNumThreads(localiser.options().num_threads));
-  int next = 0;
-  while (next < k_star) {
-    next = std::min(k_star, next + batch);
-    *pairs_matched = next;
-    if (next < 2 || next == k_star) continue;
-    const LocaliseResult& candidate = cache->Get(next - 1);
-    if (!candidate.success || candidate.num_inliers < ee.min_inliers) continue;
-    int total = 0;
-    const int agree = CountAgreeing(localiser.map(), query, camera, pairs[next - 1],
-                                    candidate.cam_from_world, thr, &total);
-    if (agree >= ee.min_next_agreeing && agree >= ee.min_next_inlier_ratio * total) break;
-  }
-  return cache->Get(*pairs_matched);
+// The localiser options of one setting: hloc is plain HLoc; air is the paper's rule;
+// air_ee adds early exit; air_plus adds escalation and guided matching too
+// (air_hloc_localise's default).
+LocaliserOptions SettingOptions(const LocaliserOptions& base, const AirOptions& air,
+                                const std::string& method, int k) {
+  LocaliserOptions o = base;
+  o.air = air;
+  o.air.k = k;
+  o.air.mode = method == "hloc" ? RetrievalMode::kFixed : RetrievalMode::kAir;
+  o.use_calibrated_thresholds = false;  // air already holds the thresholds in effect
+  o.early_exit.enabled = method == "air_ee" || method == "air_plus";
+  o.escalate_on_failure = method == "air_plus";
+  o.escalate_unverified = method == "air_plus";
+  o.guided.enabled = method == "air_plus";
+  return o;
 }
 
 struct Query {
@@ -160,8 +119,15 @@ struct Query {
 };
 
 struct Setting {
-  std::string method;  // hloc, air, air_ee
+  std::string method;  // hloc, air, air_ee, air_plus
   int k;
+};
+
+// A hand-picked threshold pair, evaluated at one k against the calibrated one.
+struct GridSetting {
+  std::string method;  // air or air_plus
+  double gamma_low, gamma_high;
+  std::unique_ptr<Localiser> localiser;
 };
 
 // What the sweep found for one (query, setting), to compare with the real Localise.
@@ -180,7 +146,8 @@ int main(int argc, char** argv) {
                                           air_ks_text = "4,5,10,20,30";
   LocaliserOptions base;
   base.num_threads = 1;
-  int timing_queries = -1, max_queries = 0;
+  int timing_queries = -1, max_queries = 0, grid_k = 10;
+  std::string grid_text = "0.1,0.15,0.2,0.25,0.3,0.35,0.4,0.45,0.5";
   bool quiet = false;
   app.add_option("--map", map_path, "map file from air_hloc_build_map")->required();
   app.add_option("--dataset", dataset, "7-Scenes dataset: its TestSplit are the queries")
@@ -198,6 +165,11 @@ int main(int argc, char** argv) {
   app.add_option("--timing-queries", timing_queries,
                  "queries (evenly spread) timed with the real Localise per setting; -1: all")
       ->capture_default_str();
+  app.add_option("--grid-gammas", grid_text,
+                 "hand-picked thresholds: every gamma_low <= gamma_high pair from this list is "
+                 "evaluated at --grid-k against the calibrated pair (grid.csv); empty: none")
+      ->capture_default_str();
+  app.add_option("--grid-k", grid_k, "k of the threshold grid")->capture_default_str();
   app.add_option("--max-queries", max_queries, "only the first N queries (0: all), for trials")
       ->capture_default_str();
   app.add_option("--threads", base.num_threads, "matching threads (timings are per setting)")
@@ -209,6 +181,24 @@ int main(int argc, char** argv) {
   std::vector<int> hloc_ks, air_ks;
   if (!ParseKList(hloc_ks_text, &hloc_ks, &error) || !ParseKList(air_ks_text, &air_ks, &error)) {
     std::cerr << kTool << error << "\n";
+    return 2;
+  }
+  std::vector<double> grid_gammas;
+  {
+    std::stringstream ss(grid_text);
+    std::string token;
+    while (std::getline(ss, token, ',')) {
+      double v = 0;
+      if (!ParseDouble(token, &v)) {
+        std::cerr << kTool << "bad --grid-gammas value '" << token << "'\n";
+        return 2;
+      }
+      grid_gammas.push_back(v);
+    }
+    std::sort(grid_gammas.begin(), grid_gammas.end());
+  }
+  if (grid_k < 1) {
+    std::cerr << kTool << "--grid-k must be >= 1\n";
     return 2;
   }
   if ((gl->count() == 0) != (gh->count() == 0)) {
@@ -244,19 +234,9 @@ int main(int argc, char** argv) {
   }
 
   Map map;
-  if (!ReadMap(map_path, &map, &error)) {
-    std::cerr << kTool << error << "\n";
-    return 1;
-  }
-  // Per-pair matching runs one GEMM at a time: one BLAS thread per matching thread.
-  SetMatcherBlasThreads(1);
   std::unique_ptr<Localiser> localiser;
-  try {
-    localiser = std::make_unique<Localiser>(map, base);
-  } catch (const std::invalid_argument& e) {
-    std::cerr << kTool << e.what() << "\n";
-    return 2;
-  }
+  if (const int rc = LoadMapAndLocaliser(kTool, map_path, MapLoadOptions(), base, &map, &localiser))
+    return rc;
   const AirOptions air = localiser->effective_air();
   const bool calibrated = base.use_calibrated_thresholds && map.calibrated.valid;
   const int max_k = std::max(hloc_ks.back(), air_ks.back());
@@ -272,6 +252,35 @@ int main(int argc, char** argv) {
   for (int k : hloc_ks) settings.push_back({"hloc", k});
   for (int k : air_ks) settings.push_back({"air", k});
   for (int k : air_ks) settings.push_back({"air_ee", k});
+  for (int k : air_ks) settings.push_back({"air_plus", k});
+  // One localiser per setting (the map is shared): the sweep runs each setting's matching
+  // schedule on cached matches, the timing pass runs its real Localise.
+  std::vector<std::unique_ptr<Localiser>> setting_localisers;
+  for (const Setting& s : settings) {
+    setting_localisers.push_back(
+        std::make_unique<Localiser>(map, SettingOptions(base, air, s.method, s.k)));
+  }
+
+  // The threshold grid: every gamma_low <= gamma_high from the list, for the paper's rule
+  // and for the default one, next to the thresholds in effect (calibrated or given).
+  std::vector<GridSetting> grid;
+  if (!grid_gammas.empty()) {
+    for (const char* method : {"air", "air_plus"}) {
+      std::vector<std::pair<double, double>> pairs = {{air.gamma_low, air.gamma_high}};
+      for (size_t i = 0; i < grid_gammas.size(); ++i)
+        for (size_t j = i; j < grid_gammas.size(); ++j)
+          pairs.emplace_back(grid_gammas[i], grid_gammas[j]);
+      for (const auto& [gl_value, gh_value] : pairs) {
+        AirOptions a = air;
+        a.gamma_low = gl_value;
+        a.gamma_high = gh_value;
+        grid.push_back({method, gl_value, gh_value,
+                        std::make_unique<Localiser>(map, SettingOptions(base, a, method, grid_k))});
+      }
+    }
+  }
+  std::string grid_csv =
+      "query,method,gamma_low,gamma_high,k,k_star,pairs_matched,success,ate_m,are_deg\n";
 
   std::string runs =
       "query,condition,method,k,k_star,pairs_matched,success,ate_m,are_deg,score,difficulty,"
@@ -280,7 +289,6 @@ int main(int argc, char** argv) {
       "query,rank,image,similarity,num_matches,num_query_keypoints,match_ratio,"
       "num_2d3d,gt_inliers,image_distance_m,match_ms\n";
   std::map<std::pair<int, int>, Emulated> emulated;  // (query, setting)
-  const double ransac_thr = base.ransac.max_error;
   Timer total_timer;
 
   for (size_t qi = 0; qi < queries.size(); ++qi) {
@@ -329,8 +337,7 @@ int main(int argc, char** argv) {
     for (size_t r = 0; r < pairs.size(); ++r) {
       const MapImage& db = map.images[pairs[r].image_idx];
       int num_2d3d = 0;
-      const int gt_inliers =
-          CountAgreeing(map, features, q.camera, pairs[r], gt, ransac_thr, &num_2d3d);
+      const int gt_inliers = localiser->CountAgreeing(features, q.camera, pairs[r], gt, &num_2d3d);
       const double dist = (ProjectionCenter(db.cam_from_world) - ProjectionCenter(gt)).norm();
       const int m = static_cast<int>(pairs[r].matches.size());
       pairs_csv += qname + "," + std::to_string(r + 1) + "," + CsvQuote(db.name) + "," +
@@ -342,23 +349,41 @@ int main(int argc, char** argv) {
     }
 
     PoseCache cache(*localiser, features, q.camera, pairs);
+    std::vector<int> hits_ids;
+    for (const RetrievalHit& hit : hits) hits_ids.push_back(hit.image_idx);
+    LocaliseResult polished;
     LocaliseResult no_keypoints;
     no_keypoints.message = "too few query keypoints";
+    // One setting on the cached matches: the schedule, then guided matching if enabled.
+    auto evaluate = [&](const Localiser& setting, const AirDecision& d, int* pairs_matched,
+                        double* ms) -> const LocaliseResult* {
+      *pairs_matched = 0;
+      *ms = 0;
+      if (!enough_keypoints || d.k_star == 0) return &no_keypoints;
+      // Every pair is cached already: matching is a no-op, poses come from the cache.
+      const MatchSchedule schedule = setting.RunMatchSchedule(
+          features, q.camera, d, pairs, [](int) {},
+          [&](int n) -> const LocaliseResult& { return cache.Get(n); });
+      *pairs_matched = schedule.pairs_used;
+      for (int i = 0; i < *pairs_matched; ++i) *ms += match_ms[i];
+      const LocaliseResult* r = &cache.Get(*pairs_matched);
+      if (setting.options().guided.enabled && r->success) {
+        polished = *r;
+        polished.times = StageTimes();
+        setting.PolishPose(
+            features, q.camera, std::vector<int>(hits_ids.begin(), hits_ids.begin() + d.k),
+            std::vector<PairMatches>(pairs.begin(), pairs.begin() + *pairs_matched), &polished);
+        *ms += polished.times.matching_ms;
+        r = &polished;
+      }
+      return r;
+    };
     for (size_t si = 0; si < settings.size(); ++si) {
       const Setting& s = settings[si];
-      AirOptions a = air;
-      a.k = s.k;
-      a.mode = s.method == "hloc" ? RetrievalMode::kFixed : RetrievalMode::kAir;
-      const AirDecision d = localiser->Decide(hits, a);
-      int pairs_matched = enough_keypoints ? d.k_star : 0;
-      const LocaliseResult* r = &no_keypoints;
-      if (enough_keypoints && d.k_star > 0) {
-        r = s.method == "air_ee" ? &EmulateEarlyExit(*localiser, features, q.camera, pairs,
-                                                     d.k_star, &cache, &pairs_matched)
-                                 : &cache.Get(d.k_star);
-      }
+      const AirDecision d = setting_localisers[si]->Decide(hits);
+      int pairs_matched = 0;
       double ms = 0;
-      for (int i = 0; i < pairs_matched; ++i) ms += match_ms[i];
+      const LocaliseResult* r = evaluate(*setting_localisers[si], d, &pairs_matched, &ms);
       const double ate = r->success ? PositionErrorMeters(gt, r->cam_from_world) : kInf;
       const double are = r->success ? RotationErrorDegrees(gt, r->cam_from_world) : kInf;
       runs += prefix + s.method + "," + std::to_string(s.k) + "," + std::to_string(d.k_star) + "," +
@@ -369,6 +394,17 @@ int main(int argc, char** argv) {
       emulated[{static_cast<int>(qi), static_cast<int>(si)}] = {d.k_star, pairs_matched, r->success,
                                                                 r->cam_from_world};
     }
+    for (const GridSetting& g : grid) {
+      const AirDecision d = g.localiser->Decide(hits);
+      int pairs_matched = 0;
+      double ms = 0;
+      const LocaliseResult* r = evaluate(*g.localiser, d, &pairs_matched, &ms);
+      grid_csv += qname + "," + g.method + "," + Num(g.gamma_low) + "," + Num(g.gamma_high) + "," +
+                  std::to_string(d.k) + "," + std::to_string(d.k_star) + "," +
+                  std::to_string(pairs_matched) + "," + (r->success ? "1," : "0,") +
+                  Num(r->success ? PositionErrorMeters(gt, r->cam_from_world) : kInf) + "," +
+                  Num(r->success ? RotationErrorDegrees(gt, r->cam_from_world) : kInf) + "\n";
+    }
     if (!quiet) {
       const LocaliseResult& full = cache.Get(std::min<int>(10, static_cast<int>(pairs.size())));
       std::fprintf(stderr, "[%zu/%zu] %s S=%.3f %s; hloc k=10: %s %.3f m\n", qi + 1, queries.size(),
@@ -378,7 +414,8 @@ int main(int argc, char** argv) {
                    full.success ? PositionErrorMeters(gt, full.cam_from_world) : kInf);
     }
   }
-  if (!WriteFileAtomically(JoinPath(out_dir, "runs.csv"), runs, &error) ||
+  if ((!grid.empty() && !WriteFileAtomically(JoinPath(out_dir, "grid.csv"), grid_csv, &error)) ||
+      !WriteFileAtomically(JoinPath(out_dir, "runs.csv"), runs, &error) ||
       !WriteFileAtomically(JoinPath(out_dir, "pairs.csv"), pairs_csv, &error)) {
     std::cerr << kTool << error << "\n";
     return 1;
@@ -389,16 +426,6 @@ int main(int argc, char** argv) {
   const int num_timed = timing_queries < 0
                             ? static_cast<int>(queries.size())
                             : std::min<int>(timing_queries, static_cast<int>(queries.size()));
-  std::vector<std::unique_ptr<Localiser>> timed;
-  for (const Setting& s : settings) {
-    LocaliserOptions o = base;
-    o.air = air;
-    o.air.k = s.k;
-    o.air.mode = s.method == "hloc" ? RetrievalMode::kFixed : RetrievalMode::kAir;
-    o.use_calibrated_thresholds = false;  // air already holds the thresholds in effect
-    o.early_exit.enabled = s.method == "air_ee";
-    timed.push_back(std::make_unique<Localiser>(map, o));
-  }
   std::string timing =
       "query,method,k,k_star,pairs_matched,success,features_ms,retrieval_ms,matching_ms,"
       "pose_ms,total_ms,agrees_with_sweep\n";
@@ -412,7 +439,7 @@ int main(int argc, char** argv) {
     if (image.empty()) continue;
     for (size_t si = 0; si < settings.size(); ++si) {
       LocaliseResult r;
-      if (!timed[si]->Localise(image, q.camera, &r)) continue;
+      if (!setting_localisers[si]->Localise(image, q.camera, &r)) continue;
       const Emulated& e = emulated[{qi, static_cast<int>(si)}];
       // Same decision, same pairs, same outcome and (up to float noise) the same pose.
       bool agrees =

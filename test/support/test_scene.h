@@ -1,13 +1,15 @@
 // Shared by the tests that need a generated scene: makes it once per test binary.
 #pragma once
 
+#include <gtest/gtest.h>
+
 #include <cstdlib>
 #include <filesystem>
 #include <string>
 #include <vector>
 
-#include <gtest/gtest.h>
-
+#include "air_hloc/dataset/seven_scenes.h"
+#include "air_hloc/map/builder.h"
 #include "air_hloc/sim/scene_generator.h"
 
 namespace air_hloc {
@@ -53,6 +55,29 @@ inline const std::string& SmallScene() {
     return dir;
   }();
   return root;
+}
+
+// The small scene's map (VLAD with 32 words) and its test queries, built once per process.
+struct SceneMap {
+  Map map;
+  PosedImageSet queries;
+};
+inline const SceneMap& SmallSceneMap() {
+  static const SceneMap* scene = [] {
+    auto* s = new SceneMap;
+    std::string error;
+    PosedImageSet train;
+    if (!ReadSevenScenes(SmallScene(), Split::kTrain, &train, &error) ||
+        !ReadSevenScenes(SmallScene(), Split::kTest, &s->queries, &error)) {
+      ADD_FAILURE() << error;
+      return s;
+    }
+    MapBuilderOptions options;
+    options.vlad.num_clusters = 32;
+    if (!BuildMap(options, train, &s->map, &error)) ADD_FAILURE() << "map build failed: " << error;
+    return s;
+  }();
+  return *scene;
 }
 
 }  // namespace testing

@@ -17,6 +17,13 @@ namespace air_hloc {
 struct NodeOptions {
   // Map file written by air_hloc_build_map (required).
   std::string map_path;
+  // Memory-map the map (map_file.h MapLoadOptions): start-up time and resident memory do
+  // not grow with the map's features, and several nodes share one copy in the page cache.
+  bool map_mmap = true;
+  // CRC over the whole map file at start-up; false: a mapped load reads only the small
+  // sections and the keypoints and 3D ids (about 12 ms for a 600-image map), but a corrupted
+  // descriptor goes unnoticed. A truncated or structurally damaged file fails either way.
+  bool map_verify_checksum = true;
   // REP-105 frames: the correction is published as map_frame -> odom_frame.
   std::string map_frame = "map";
   std::string odom_frame = "odom";

@@ -282,13 +282,15 @@ bool ObservePseudoQuery(const Localiser& localiser, int query_idx,
   for (int i = 0; i < decision.k; ++i) ids.push_back(hits[i].image_idx);
   obs.retrieved = ids;
   std::vector<PairMatches> pairs;
-  localiser.MatchPairs(image.features, ids, &pairs);
+  LocalFeatures features;
+  map.CopyFeatures(query_idx, &features);
+  localiser.MatchPairs(features, ids, &pairs);
   const Camera& camera = map.cameras[image.camera_id];
   std::vector<PairMatches> prefix;
   for (int j = 0; j < decision.k; ++j) {
     prefix.push_back(pairs[j]);
     LocaliseResult r;
-    localiser.EstimatePose(image.features, camera, prefix, &r);
+    localiser.EstimatePose(features, camera, prefix, &r);
     PseudoQueryOutcome outcome;
     outcome.localised = r.success;
     outcome.inliers = r.num_inliers;

@@ -19,7 +19,7 @@ const char* const kLocaliseLogHeader =
     "name,score,difficulty,k,k_star,matches,inliers,success,t_features_ms,t_retrieval_ms,"
     "t_matching_ms,t_pose_ms";
 const char* const kLocaliseLogExtraColumns =
-    ",pairs_matched,correspondences,distinct_support,confidence,message";
+    ",pairs_matched,correspondences,distinct_support,confidence,escalated,message";
 
 std::string CsvQuote(const std::string& field) {
   std::string out = "\"";
@@ -42,11 +42,12 @@ bool WriteLocaliseLog(const std::string& path, const std::vector<LocaliseLogRow>
   char buffer[512];
   for (const LocaliseLogRow& row : rows) {
     const LocaliseResult& r = row.result;
-    std::snprintf(
-        buffer, sizeof(buffer), ",%.6f,%s,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%d,%d,%.2f,%.3f,",
-        r.score, DifficultyName(r.difficulty).c_str(), r.k, r.k_star, r.num_matches, r.num_inliers,
-        r.success ? 1 : 0, r.times.features_ms, r.times.retrieval_ms, r.times.matching_ms,
-        r.times.pose_ms, r.pairs_matched, r.num_correspondences, r.distinct_support, r.confidence);
+    std::snprintf(buffer, sizeof(buffer),
+                  ",%.6f,%s,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%d,%d,%.2f,%.3f,%d,", r.score,
+                  DifficultyName(r.difficulty).c_str(), r.k, r.k_star, r.num_matches, r.num_inliers,
+                  r.success ? 1 : 0, r.times.features_ms, r.times.retrieval_ms, r.times.matching_ms,
+                  r.times.pose_ms, r.pairs_matched, r.num_correspondences, r.distinct_support,
+                  r.confidence, r.escalated ? 1 : 0);
     text += CsvField(row.name);
     text += buffer;
     text += CsvQuote(r.message);

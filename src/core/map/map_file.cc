@@ -10,9 +10,12 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <memory>
+#include <stdexcept>
 #include <vector>
 
+#include "air_hloc/map/descriptor_codec.h"
 #include "air_hloc/util/file_util.h"
 
 #if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
@@ -91,6 +94,17 @@ uint64_t ElementSize(DType dtype) {
   return 1;
 }
 
+DescriptorPrecision DescriptorEncoding(DType dtype) {
+  switch (dtype) {
+    case kFloat16:
+      return DescriptorPrecision::kFloat16;
+    case kUint8:
+      return DescriptorPrecision::kUint8;
+    default:
+      return DescriptorPrecision::kFloat32;
+  }
+}
+
 DType DescriptorDType(DescriptorPrecision precision) {
   switch (precision) {
     case DescriptorPrecision::kFloat16:
@@ -137,14 +151,27 @@ class ByteWriter {
 
 // Borrowed array data, written as is or converted from float32 on the fly (descriptors at
 // reduced precision), so the map is never copied whole.
+// kMappedImage: one image of a memory-mapped map, decoded through Map::Descriptors when
+// written and encoded as `target`, so that no more than one image is decoded at a time.
 struct Chunk {
-  enum Encoding { kRaw, kFloatToHalf, kFloatToUint8 };
-  const void* data = nullptr;
-  size_t count = 0;  // bytes for kRaw, floats otherwise
+  enum Encoding { kRaw, kFloatToHalf, kFloatToUint8, kMappedImage };
+  const void* data = nullptr;  // kMappedImage: the Map
+  size_t count = 0;            // bytes for kRaw, floats otherwise
   Encoding encoding = kRaw;
+  int image = -1;  // kMappedImage
+  DType target = kFloat32;
 
   size_t Bytes() const {
-    return encoding == kRaw ? count : encoding == kFloatToHalf ? 2 * count : count;
+    switch (encoding) {
+      case kRaw:
+      case kFloatToUint8:
+        return count;
+      case kFloatToHalf:
+        return 2 * count;
+      case kMappedImage:
+        return ElementSize(target) * count;
+    }
+    return count;
   }
 };
 
@@ -209,13 +236,24 @@ class ChecksummedWriter {
   }
   bool WriteChunk(const Chunk& chunk, std::string* error) {
     if (chunk.encoding == Chunk::kRaw) return Write(chunk.data, chunk.count, error);
+    if (chunk.encoding == Chunk::kMappedImage) {
+      const Map& map = *static_cast<const Map*>(chunk.data);
+      const DescriptorMatrix& d = map.Descriptors(chunk.image, &decoded_);
+      Chunk floats{d.data(), static_cast<size_t>(d.size()), Chunk::kRaw};
+      if (chunk.target == kFloat32) {
+        floats.count *= sizeof(float);
+      } else {
+        floats.encoding = chunk.target == kFloat16 ? Chunk::kFloatToHalf : Chunk::kFloatToUint8;
+      }
+      return WriteChunk(floats, error);
+    }
     const float* in = static_cast<const float*>(chunk.data);
     constexpr size_t kBlock = 1 << 16;
     for (size_t start = 0; start < chunk.count; start += kBlock) {
       const size_t n = std::min(kBlock, chunk.count - start);
       if (chunk.encoding == Chunk::kFloatToHalf) {
         half_buffer_.resize(n);
-        for (size_t i = 0; i < n; ++i) half_buffer_[i] = Eigen::half(in[start + i]);
+        FloatToHalf(in + start, n, half_buffer_.data());
         if (!Write(half_buffer_.data(), 2 * n, error)) return false;
       } else {
         byte_buffer_.resize(n);
@@ -233,8 +271,9 @@ class ChecksummedWriter {
  private:
   AtomicFileWriter* file_;
   uint32_t crc_ = Crc(0, nullptr, 0);
-  std::vector<Eigen::half> half_buffer_;
+  std::vector<uint16_t> half_buffer_;
   std::vector<uint8_t> byte_buffer_;
+  DescriptorMatrix decoded_;
 };
 
 // ---------------------------------------------------------------------------------------
@@ -304,6 +343,25 @@ class MappedFile {
   }
   const uint8_t* data() const { return static_cast<const uint8_t*>(data_); }
   size_t size() const { return size_; }
+  // Paging hints; failures only cost speed or resident memory, so they are ignored.
+  void Advise(int advice) const { Advise(0, size_, advice); }
+  void Advise(size_t offset, size_t length, int advice) const {  // offset: page multiple
+    if (data_ != nullptr && length > 0) madvise(static_cast<char*>(data_) + offset, length, advice);
+  }
+  // CRC-32 of the first `length` bytes, read through the mapping in windows that are
+  // released after use, so that verifying a mapped file never holds all of it.
+  uint32_t ChecksumReleasing(size_t length) const {
+    constexpr size_t kWindow = size_t{8} << 20;  // a multiple of any page size
+    Advise(MADV_SEQUENTIAL);
+    uint32_t crc = Crc(0, nullptr, 0);
+    for (size_t start = 0; start < length; start += kWindow) {
+      const size_t n = std::min(kWindow, length - start);
+      crc = Crc(crc, data() + start, n);
+      Advise(start, n, MADV_DONTNEED);  // the pages stay in the page cache
+    }
+    Advise(MADV_NORMAL);
+    return crc;
+  }
 
  private:
   void* data_ = nullptr;
@@ -317,29 +375,11 @@ struct ArrayView {
   const uint8_t* data = nullptr;
 };
 
-// Descriptor rows from their stored encoding back to float32; uint8 rows are re-normalised
-// as QuantizeDescriptors does.
+// Descriptor rows from their stored encoding back to float32.
 void DecodeDescriptors(const ArrayView& view, uint64_t first_row, DescriptorMatrix* out) {
-  const size_t n = static_cast<size_t>(out->size());
-  if (n == 0) return;
-  const size_t start = first_row * view.cols;
-  float* dst = out->data();
-  if (view.dtype == kFloat32) {
-    std::memcpy(dst, view.data + start * 4, n * 4);
-  } else if (view.dtype == kFloat16) {
-    for (size_t i = 0; i < n; ++i) {
-      uint16_t bits;
-      std::memcpy(&bits, view.data + (start + i) * 2, 2);
-      dst[i] = static_cast<float>(Eigen::numext::bit_cast<Eigen::half>(bits));
-    }
-  } else {
-    const uint8_t* src = view.data + start;
-    for (size_t i = 0; i < n; ++i) dst[i] = src[i] / 255.0f;
-    for (Eigen::Index r = 0; r < out->rows(); ++r) {
-      const float norm = out->row(r).norm();
-      if (norm > 0) out->row(r) /= norm;
-    }
-  }
+  DecodeDescriptorRows(DescriptorEncoding(view.dtype),
+                       view.data + first_row * view.cols * ElementSize(view.dtype), out->rows(),
+                       out->cols(), out);
 }
 
 // dtype 0: any of the float encodings (descriptors); the stored one goes to view->dtype.
@@ -544,21 +584,26 @@ bool WriteMap(const std::string& path, const Map& map, std::string* error) {
     sections.push_back(SmallSection(kTagCameras, std::move(w.bytes())));
   }
 
+  // A memory-mapped map's features are written from its mapping (validated above).
+  const MappedFeatures* mapped = map.mapped_features.get();
   uint64_t total_keypoints = 0;
   uint64_t descriptor_dim = 0;
   {
     ByteWriter w;
     w.Put<uint64_t>(map.images.size());
-    for (const MapImage& image : map.images) {
+    for (int i = 0; i < map.NumImages(); ++i) {
+      const MapImage& image = map.images[i];
       w.PutString(image.name);
       w.Put<int32_t>(image.camera_id);
       const Eigen::Quaterniond& q = image.cam_from_world.rotation;
       for (double v : {q.w(), q.x(), q.y(), q.z()}) w.Put<double>(v);
       for (int k = 0; k < 3; ++k) w.Put<double>(image.cam_from_world.translation[k]);
-      w.Put<uint64_t>(image.features.keypoints.rows());
-      w.Put<uint32_t>(static_cast<uint32_t>(image.features.descriptors.cols()));
-      total_keypoints += image.features.keypoints.rows();
-      if (image.features.keypoints.rows() > 0) descriptor_dim = image.features.descriptors.cols();
+      const uint64_t n = static_cast<uint64_t>(map.Features(i).size);
+      const uint64_t dim = mapped ? mapped->descriptor_dim : image.features.descriptors.cols();
+      w.Put<uint64_t>(n);
+      w.Put<uint32_t>(static_cast<uint32_t>(dim));
+      total_keypoints += n;
+      if (n > 0) descriptor_dim = dim;
     }
     sections.push_back(SmallSection(kTagImages, std::move(w.bytes())));
   }
@@ -573,19 +618,41 @@ bool WriteMap(const std::string& path, const Map& map, std::string* error) {
   descriptors.head = ArrayHeader(descriptor_dtype, total_keypoints, descriptor_dim);
   point_ids.tag = kTagPointIds;
   point_ids.head = ArrayHeader(kInt64, total_keypoints, 1);
-  for (const MapImage& image : map.images) {
-    const LocalFeatures& f = image.features;
-    if (f.size() == 0) continue;
-    keypoints.AddRaw(f.keypoints.data(), sizeof(float) * f.keypoints.size());
-    scales.AddRaw(f.scales.data(), sizeof(float) * f.scales.size());
-    if (descriptor_dtype == kFloat32) {
-      descriptors.AddRaw(f.descriptors.data(), sizeof(float) * f.descriptors.size());
+  if (mapped) {
+    // The arrays are contiguous in the mapping: written as they are. Descriptors too when
+    // the stored encoding is the one to write (byte-identical, no decoding).
+    const size_t rows = static_cast<size_t>(total_keypoints);
+    keypoints.AddRaw(mapped->keypoints, 2 * sizeof(float) * rows);
+    scales.AddRaw(mapped->scales, sizeof(float) * rows);
+    point_ids.AddRaw(mapped->point3d_ids, sizeof(int64_t) * rows);
+    if (DescriptorDType(mapped->descriptor_encoding) == descriptor_dtype) {
+      descriptors.AddRaw(mapped->descriptors, EncodedValueSize(mapped->descriptor_encoding) * rows *
+                                                  mapped->descriptor_dim);
     } else {
-      descriptors.chunks.push_back(
-          {f.descriptors.data(), static_cast<size_t>(f.descriptors.size()),
-           descriptor_dtype == kFloat16 ? Chunk::kFloatToHalf : Chunk::kFloatToUint8});
+      for (int i = 0; i < map.NumImages(); ++i) {
+        const size_t n = static_cast<size_t>(mapped->NumRows(i));
+        if (n == 0) continue;
+        Chunk chunk{&map, n * mapped->descriptor_dim, Chunk::kMappedImage};
+        chunk.image = i;
+        chunk.target = descriptor_dtype;
+        descriptors.chunks.push_back(chunk);
+      }
     }
-    point_ids.AddRaw(image.point3d_ids.data(), sizeof(int64_t) * image.point3d_ids.size());
+  } else {
+    for (const MapImage& image : map.images) {
+      const LocalFeatures& f = image.features;
+      if (f.size() == 0) continue;
+      keypoints.AddRaw(f.keypoints.data(), sizeof(float) * f.keypoints.size());
+      scales.AddRaw(f.scales.data(), sizeof(float) * f.scales.size());
+      if (descriptor_dtype == kFloat32) {
+        descriptors.AddRaw(f.descriptors.data(), sizeof(float) * f.descriptors.size());
+      } else {
+        descriptors.chunks.push_back(
+            {f.descriptors.data(), static_cast<size_t>(f.descriptors.size()),
+             descriptor_dtype == kFloat16 ? Chunk::kFloatToHalf : Chunk::kFloatToUint8});
+      }
+      point_ids.AddRaw(image.point3d_ids.data(), sizeof(int64_t) * image.point3d_ids.size());
+    }
   }
   sections.push_back(std::move(keypoints));
   sections.push_back(std::move(scales));
@@ -697,11 +764,24 @@ bool ReadMapHeader(const std::string& path, uint32_t* version, std::string* erro
   return CheckHeader(path, head, n < 0 ? 0 : static_cast<size_t>(n), version, error);
 }
 
+void MapLoadOptions::Check() const {}
+
 bool ReadMap(const std::string& path, Map* map, std::string* error) {
-  MappedFile file;
-  if (!file.Open(path, error)) return false;
-  const uint8_t* data = file.data();
-  const size_t size = file.size();
+  return ReadMap(path, MapLoadOptions(), map, error);
+}
+
+bool ReadMap(const std::string& path, const MapLoadOptions& options, Map* map, std::string* error) {
+  try {
+    options.Check();
+  } catch (const std::invalid_argument& e) {
+    if (error) *error = path + ": " + e.what();
+    return false;
+  }
+  // Shared: a memory-mapped Map (and its copies) keep it; a full load drops it on return.
+  const auto file = std::make_shared<MappedFile>();
+  if (!file->Open(path, error)) return false;
+  const uint8_t* data = file->data();
+  const size_t size = file->size();
 
   uint32_t version;
   if (!CheckHeader(path, data, size, &version, error)) return false;
@@ -728,15 +808,21 @@ bool ReadMap(const std::string& path, Map* map, std::string* error) {
     }
     return false;
   }
-  uint32_t stored_crc;
-  std::memcpy(&stored_crc, data + size - kChecksumSize, kChecksumSize);
-  if (Crc(Crc(0, nullptr, 0), data, size - kChecksumSize) != stored_crc) {
-    if (error) *error = path + ": checksum mismatch: the map file is corrupted";
-    return false;
+  if (options.verify_checksum) {
+    uint32_t stored_crc;
+    std::memcpy(&stored_crc, data + size - kChecksumSize, kChecksumSize);
+    // A full load reads every byte again to copy it: releasing would only add page faults.
+    const uint32_t crc = options.memory_map ? file->ChecksumReleasing(size - kChecksumSize)
+                                            : Crc(Crc(0, nullptr, 0), data, size - kChecksumSize);
+    if (crc != stored_crc) {
+      if (error) *error = path + ": checksum mismatch: the map file is corrupted";
+      return false;
+    }
   }
 
-  // From here on the bytes are what the writer wrote; the checks below still guard
-  // against a file crafted with a valid checksum.
+  // With the checksum verified the bytes are what the writer wrote; the checks below guard
+  // against a file crafted with a valid checksum, and against any damage when the checksum
+  // is not verified.
   auto corrupt = [&](const std::string& what) {
     if (error) *error = path + ": corrupted map file: " + what;
     return false;
@@ -801,27 +887,57 @@ bool ReadMap(const std::string& path, Map* map, std::string* error) {
       (total_keypoints > 0 && (scales.cols != 1 || point_ids.cols != 1))) {
     return corrupt("feature arrays do not match the image records");
   }
-  uint64_t first = 0;
-  for (size_t i = 0; i < result.images.size(); ++i) {
-    LocalFeatures& f = result.images[i].features;
-    const Eigen::Index n = static_cast<Eigen::Index>(records[i].num_keypoints);
-    const Eigen::Index dim = static_cast<Eigen::Index>(records[i].descriptor_dim);
-    if (n > 0 && static_cast<uint64_t>(dim) != descriptors.cols) {
-      return corrupt("descriptor dimension of image " + std::to_string(i));
+  if (options.memory_map) {
+    // Views into the mapping. The writer puts every array on a 64-byte boundary; anything
+    // else is a damaged table (and would make the typed pointers misaligned).
+    for (const Span* s : {&kp_span, &sc_span, &de_span, &id_span}) {
+      if ((s->data - data) % kAlignment != 0) return corrupt("feature section not aligned");
     }
-    f.keypoints.resize(n, 2);
-    f.scales.resize(n);
-    f.descriptors.resize(n, dim);
-    result.images[i].point3d_ids.resize(n);
-    if (n > 0) {
-      std::memcpy(f.keypoints.data(), keypoints.data + first * 2 * sizeof(float),
-                  n * 2 * sizeof(float));
-      std::memcpy(f.scales.data(), scales.data + first * sizeof(float), n * sizeof(float));
-      DecodeDescriptors(descriptors, first, &f.descriptors);
-      std::memcpy(result.images[i].point3d_ids.data(), point_ids.data + first * sizeof(int64_t),
-                  n * sizeof(int64_t));
+    if (descriptors.cols > static_cast<uint64_t>(std::numeric_limits<int>::max())) {
+      return corrupt("descriptor dimension " + std::to_string(descriptors.cols));
     }
-    first += n;
+    auto mapped = std::make_shared<MappedFeatures>();
+    mapped->keypoints = reinterpret_cast<const float*>(keypoints.data);
+    mapped->scales = reinterpret_cast<const float*>(scales.data);
+    mapped->point3d_ids = reinterpret_cast<const int64_t*>(point_ids.data);
+    mapped->descriptors = descriptors.data;
+    mapped->descriptor_encoding = DescriptorEncoding(descriptors.dtype);
+    mapped->descriptor_dim = static_cast<int>(descriptors.cols);
+    mapped->num_rows = static_cast<int64_t>(total_keypoints);
+    mapped->first_row.reserve(records.size() + 1);
+    mapped->first_row.push_back(0);
+    for (size_t i = 0; i < records.size(); ++i) {
+      if (records[i].num_keypoints > 0 && records[i].descriptor_dim != descriptors.cols) {
+        return corrupt("descriptor dimension of image " + std::to_string(i));
+      }
+      mapped->first_row.push_back(mapped->first_row.back() +
+                                  static_cast<int64_t>(records[i].num_keypoints));
+    }
+    mapped->owner = file;
+    result.mapped_features = std::move(mapped);
+  } else {
+    uint64_t first = 0;
+    for (size_t i = 0; i < result.images.size(); ++i) {
+      LocalFeatures& f = result.images[i].features;
+      const Eigen::Index n = static_cast<Eigen::Index>(records[i].num_keypoints);
+      const Eigen::Index dim = static_cast<Eigen::Index>(records[i].descriptor_dim);
+      if (n > 0 && static_cast<uint64_t>(dim) != descriptors.cols) {
+        return corrupt("descriptor dimension of image " + std::to_string(i));
+      }
+      f.keypoints.resize(n, 2);
+      f.scales.resize(n);
+      f.descriptors.resize(n, dim);
+      result.images[i].point3d_ids.resize(n);
+      if (n > 0) {
+        std::memcpy(f.keypoints.data(), keypoints.data + first * 2 * sizeof(float),
+                    n * 2 * sizeof(float));
+        std::memcpy(f.scales.data(), scales.data + first * sizeof(float), n * sizeof(float));
+        DecodeDescriptors(descriptors, first, &f.descriptors);
+        std::memcpy(result.images[i].point3d_ids.data(), point_ids.data + first * sizeof(int64_t),
+                    n * sizeof(int64_t));
+      }
+      first += n;
+    }
   }
 
   if (!find(kTagPoints, &span)) return corrupt("missing section PTS3");
@@ -856,6 +972,12 @@ bool ReadMap(const std::string& path, Map* map, std::string* error) {
   if (!find(kTagCalibration, &span)) return corrupt("missing section CALB");
   if (!ParseCalibration(span, &result.calibrated, &what)) return corrupt(what);
 
+  if (options.memory_map) {
+    // The checksum and the small sections (now copied into the Map) faulted pages into
+    // this process; drop them (they stay in the page cache, and are read again on use),
+    // so that a mapped Map's resident memory is only what it uses from here on.
+    file->Advise(MADV_DONTNEED);
+  }
   if (!result.Validate(&what)) {
     if (error) *error = path + ": " + what;
     return false;
