@@ -60,6 +60,7 @@ early_exit_min_confidence: 0.75        # ...and this confidence (see below)
 distinct_similarity: 0.85   # query keypoints this similar are repeats of one pattern
 min_distinct_support: 4.0   # less distinctive support: not confident, not localised (0: off)
 ambiguity_ratio: 0.7        # a second pose with this share of the support: not localised (0: off)
+min_confidence: 0.5         # support / (support + runner-up + min support) below this: not localised
 ambiguity_min_distance: 0.5 # m, how far apart two poses must be to compete
 ambiguity_min_angle: 10.0   # deg, or this far turned
 num_threads: 0              # matching threads (0: all cores)

@@ -41,6 +41,7 @@ TEST(NodeOptions, ReadsEveryGroup) {
   p["early_exit"] = true;
   p["escalate_on_failure"] = false;  // the defaults are true
   p["escalate_unverified"] = false;
+  p["min_confidence"] = 0.6;
   p["publish_tf"] = false;
   p["odom_frame"] = std::string("vio_odom");
   p["max_rate"] = 2.5;
@@ -61,6 +62,7 @@ TEST(NodeOptions, ReadsEveryGroup) {
   EXPECT_TRUE(o.localiser.early_exit.enabled);
   EXPECT_FALSE(o.localiser.escalate_on_failure);
   EXPECT_FALSE(o.localiser.escalate_unverified);
+  EXPECT_DOUBLE_EQ(o.localiser.min_confidence, 0.6);
   EXPECT_FALSE(o.publish_tf);
   EXPECT_EQ(o.TfOptions().odom_frame, "vio_odom");
   EXPECT_FALSE(o.TfOptions().publish_tf);

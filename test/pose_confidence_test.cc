@@ -174,6 +174,35 @@ TEST(PoseConfidenceTest, TwoCopiesOfAPictureAreAmbiguous) {
   EXPECT_FALSE(out.has_runner_up);
 }
 
+// The picture at the true place and half of it again 3 m away: the second pose has half
+// the support, below the ambiguity ratio, so only the confidence floor can reject it.
+TEST(PoseConfidenceTest, ConfidenceFloorRejectsAPoseWithAStrongRunnerUp) {
+  const Query q = MakeQuery(4);
+  Correspondences c;
+  for (int k = 0; k < Query::kPicture; ++k) {
+    c.Add(q, k, Eigen::Vector3d::Zero());
+    if (k % 2 == 0) c.Add(q, k, Eigen::Vector3d(0, 3, 0));
+  }
+  c.AddOutliers(q, 30, 4);
+  Rigid3d ransac_pose;
+  int ransac_inliers = 0;
+  PoseConfidence out;
+  ASSERT_TRUE(Assess(PoseConfidenceOptions(), q, c, &ransac_pose, &ransac_inliers, &out));
+  ASSERT_TRUE(out.has_runner_up);
+  EXPECT_TRUE(out.confident) << out.reason;  // confidence ~0.65 passes the 0.5 default
+  EXPECT_GT(out.confidence, 0.5);
+  EXPECT_LT(out.confidence, 0.75);
+
+  PoseConfidenceOptions strict;
+  strict.min_confidence = 0.75;
+  ASSERT_TRUE(Assess(strict, q, c, &ransac_pose, &ransac_inliers, &out));
+  EXPECT_FALSE(out.confident);
+  EXPECT_NE(out.reason.find("low confidence"), std::string::npos) << out.reason;
+
+  strict.min_confidence = 1.0;
+  EXPECT_THROW(strict.Check(), std::invalid_argument);
+}
+
 // Only the tiles are matched (correctly): 150 inliers but three distinct patterns, too
 // little to trust; the same pose from the distinct picture is confident.
 TEST(PoseConfidenceTest, PoseOnRepeatedTextureAloneIsNotConfident) {

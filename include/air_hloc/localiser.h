@@ -84,6 +84,8 @@ struct LocaliserOptions {
   double ambiguity_ratio = 0.7;
   double ambiguity_min_distance = 0.5;  // m
   double ambiguity_min_angle = 10.0;    // deg
+  // Confidence below this: not confident (PoseConfidenceOptions::min_confidence).
+  double min_confidence = 0.5;
   // Matching threads for the k* pairs; 0: hardware concurrency.
   int num_threads = 0;
 

@@ -49,6 +49,8 @@ void LocaliserOptions::Check() const {
     throw std::invalid_argument("LocaliserOptions: distinct_similarity must be in (-1, 1]");
   if (!(min_distinct_support >= 0))
     throw std::invalid_argument("LocaliserOptions: min_distinct_support must be >= 0");
+  if (!(min_confidence >= 0 && min_confidence < 1))
+    throw std::invalid_argument("LocaliserOptions: min_confidence must be in [0, 1)");
   if (num_threads < 0) throw std::invalid_argument("LocaliserOptions: num_threads must be >= 0");
 }
 
@@ -372,6 +374,7 @@ void Localiser::EstimatePose(const LocalFeatures& query, const Camera& camera,
     confidence_options.ambiguity_min_distance = options_.ambiguity_min_distance;
     confidence_options.ambiguity_min_angle = options_.ambiguity_min_angle;
     confidence_options.min_inliers = options_.min_inliers;
+    confidence_options.min_confidence = options_.min_confidence;
     PoseConfidence confidence;
     std::string error;
     if (!AssessPoseConfidence(confidence_options, options_.ransac, query, corr.points2d,

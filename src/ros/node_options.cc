@@ -172,6 +172,7 @@ const std::vector<std::pair<std::string, Reader>>& Readers() {
       {"compute_covariance", BoolRef(AIR_HLOC_FIELD(localiser.refine.compute_covariance))},
       {"early_exit", BoolRef(AIR_HLOC_FIELD(localiser.early_exit.enabled))},
       {"escalate_on_failure", BoolRef(AIR_HLOC_FIELD(localiser.escalate_on_failure))},
+      {"min_confidence", Double(AIR_HLOC_FIELD(localiser.min_confidence))},
       {"escalate_unverified", BoolRef(AIR_HLOC_FIELD(localiser.escalate_unverified))},
       {"early_exit_min_inliers", Int(AIR_HLOC_FIELD(localiser.early_exit.min_inliers))},
       {"early_exit_min_next_inlier_ratio",

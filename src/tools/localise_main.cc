@@ -65,6 +65,9 @@ int main(int argc, char** argv) {
   app.add_option("--min-distinct-support", options.min_distinct_support,
                  "distinctive inlier support needed to count as localised")
       ->capture_default_str();
+  app.add_option("--min-confidence", options.min_confidence,
+                 "pose confidence below which a query is not localised (0: off)")
+      ->capture_default_str();
   app.add_option("--distinct-similarity", options.distinct_similarity,
                  "descriptor similarity above which query keypoints count as repeats")
       ->capture_default_str();

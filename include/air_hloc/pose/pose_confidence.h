@@ -40,6 +40,11 @@ struct PoseConfidenceOptions {
   double ambiguity_min_distance = 0.5;
   double ambiguity_min_angle = 10.0;
   int min_inliers = 20;
+  // Below this confidence (PoseConfidence::confidence) a pose is not confident either.
+  // 0.5 means the pose's support must exceed the runner-up's plus min_distinct_support:
+  // it catches weak poses whose runner-up is far below ambiguity_ratio but whose own
+  // support is barely above the minimum. 0 disables.
+  double min_confidence = 0.5;
 
   void Check() const;  // Throws std::invalid_argument.
 };

@@ -21,6 +21,8 @@ void PoseConfidenceOptions::Check() const {
     throw std::invalid_argument("PoseConfidenceOptions: ambiguity thresholds must be >= 0");
   if (min_inliers < 4)
     throw std::invalid_argument("PoseConfidenceOptions: min_inliers must be >= 4");
+  if (!(min_confidence >= 0 && min_confidence < 1))
+    throw std::invalid_argument("PoseConfidenceOptions: min_confidence must be in [0, 1)");
 }
 
 void DistinctivenessWeights(const LocalFeatures& query, const std::vector<int>& keypoints,
@@ -203,6 +205,14 @@ bool AssessPoseConfidence(const PoseConfidenceOptions& options, const RansacOpti
                   "ambiguous: a second pose %.2f m / %.1f deg away has distinctive support "
                   "%.1f against %.1f",
                   distance, angle, out->runner_up_support, out->distinct_support);
+    out->reason = buf;
+    return true;
+  }
+  if (out->confidence < options.min_confidence) {
+    std::snprintf(buf, sizeof(buf),
+                  "low confidence %.2f < %.2f (distinctive support %.1f, runner-up %.1f)",
+                  out->confidence, options.min_confidence, out->distinct_support,
+                  out->runner_up_support);
     out->reason = buf;
     return true;
   }
