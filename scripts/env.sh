@@ -8,9 +8,24 @@ export ROS_HOME="${ROS_HOME:-$AIR_HLOC_WS/ros_home}"
 export ROS_LOG_DIR="${ROS_LOG_DIR:-$ROS_HOME/log}"
 AIR_HLOC_JOBS="${AIR_HLOC_JOBS:-$(nproc)}"
 
+# The workspace's package folder holds one link per top-level entry of the repository, all
+# but build/: a single link to the repository would let roslaunch, which searches a
+# package's folder following links, find every launch file again through build/ws/src.
+air_hloc_link_package() {
+  local pkg="$AIR_HLOC_WS/src/air_hloc" entry
+  if [ -L "$pkg" ]; then rm "$pkg"; fi  # the single link of earlier versions
+  mkdir -p "$pkg"
+  find "$pkg" -mindepth 1 -maxdepth 1 -type l -delete
+  for entry in "$AIR_HLOC_ROOT"/* "$AIR_HLOC_ROOT"/.[!.]*; do
+    [ -e "$entry" ] || continue
+    case "$(basename "$entry")" in build | .git) continue ;; esac
+    ln -s "$entry" "$pkg/$(basename "$entry")"
+  done
+}
+
 air_hloc_build() {  # extra args go to catkin_make
   mkdir -p "$AIR_HLOC_WS/src"
-  ln -sfn "$AIR_HLOC_ROOT" "$AIR_HLOC_WS/src/air_hloc"
+  air_hloc_link_package
   (cd "$AIR_HLOC_WS" && catkin_make -DPYTHON_EXECUTABLE=/usr/bin/python3 \
       -DCMAKE_BUILD_TYPE=Release -j"$AIR_HLOC_JOBS" "$@")
 }
