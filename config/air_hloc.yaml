@@ -56,6 +56,7 @@ early_exit_min_inliers: 60  # a pose counts as verified with this many inliers..
 early_exit_min_next_inlier_ratio: 0.3  # ...this fraction of the next image's matches agreeing
 early_exit_min_next_agreeing: 12       # ...at least this many of them
 early_exit_min_confidence: 0.75        # ...and this confidence (see below)
+early_exit_batch_size: 2               # images matched per early-exit step (not the core count)
 # --- confidence against repeated structure (pose/pose_confidence.h) -----------------------
 distinct_similarity: 0.85   # query keypoints this similar are repeats of one pattern
 min_distinct_support: 4.0   # less distinctive support: not confident, not localised (0: off)

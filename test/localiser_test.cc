@@ -134,6 +134,28 @@ TEST_F(LocaliserTest, EarlyExitStopsBeforeKStarOnAVerifiedPose) {
   EXPECT_GT(stopped_early, 0);
 }
 
+// Early exit steps by batch_size, not by the thread count: the same pairs and the same pose
+// on any machine.
+TEST_F(LocaliserTest, ResultsDoNotDependOnTheThreadCount) {
+  LocaliserOptions one = AirOptionsFor(true, true);
+  LocaliserOptions four = one;
+  four.num_threads = 4;
+  Localiser a(*map_, one), b(*map_, four);
+  for (size_t i = 0; i < queries_->images.size(); i += 4) {
+    const PosedImage& q = queries_->images[i];
+    const cv::Mat image = cv::imread(q.image_path);
+    const Camera& camera = queries_->cameras[q.camera_id];
+    LocaliseResult ra, rb;
+    ASSERT_TRUE(a.Localise(image, camera, &ra));
+    ASSERT_TRUE(b.Localise(image, camera, &rb));
+    EXPECT_EQ(ra.pairs_matched, rb.pairs_matched) << q.name;
+    EXPECT_EQ(ra.success, rb.success) << q.name;
+    if (ra.success && rb.success) {
+      EXPECT_LT(PositionErrorMeters(ra.cam_from_world, rb.cam_from_world), 1e-9) << q.name;
+    }
+  }
+}
+
 TEST_F(LocaliserTest, GuidedMatchingAddsInliersAndKeepsThePoseAccurate) {
   LocaliserOptions with = AirOptionsFor(true, true);
   LocaliserOptions without = with;

@@ -42,6 +42,7 @@ TEST(NodeOptions, ReadsEveryGroup) {
   p["escalate_on_failure"] = false;  // the defaults are true
   p["escalate_unverified"] = false;
   p["min_confidence"] = 0.6;
+  p["early_exit_batch_size"] = 3;
   p["publish_tf"] = false;
   p["odom_frame"] = std::string("vio_odom");
   p["max_rate"] = 2.5;
@@ -63,6 +64,7 @@ TEST(NodeOptions, ReadsEveryGroup) {
   EXPECT_FALSE(o.localiser.escalate_on_failure);
   EXPECT_FALSE(o.localiser.escalate_unverified);
   EXPECT_DOUBLE_EQ(o.localiser.min_confidence, 0.6);
+  EXPECT_EQ(o.localiser.early_exit.batch_size, 3);
   EXPECT_FALSE(o.publish_tf);
   EXPECT_EQ(o.TfOptions().odom_frame, "vio_odom");
   EXPECT_FALSE(o.TfOptions().publish_tf);

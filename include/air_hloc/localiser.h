@@ -32,6 +32,10 @@ struct EarlyExitOptions {
   // ...and the candidate is confident (LocaliseResult::confidence): stopping on a pose
   // whose runner-up is close would lock in a repeated-structure mistake.
   double min_confidence = 0.75;
+  // Images matched per step (in parallel). Fixed rather than the thread count, so that the
+  // pairs matched and the pose do not depend on the machine: on an 8-core board a batch
+  // of 8 would match all of k* = 5 before the first check.
+  int batch_size = 2;
 
   void Check() const;
 };

@@ -23,6 +23,7 @@ void EarlyExitOptions::Check() const {
     throw std::invalid_argument("EarlyExitOptions: min_next_agreeing must be >= 0");
   if (!(min_confidence >= 0 && min_confidence <= 1))
     throw std::invalid_argument("EarlyExitOptions: min_confidence must be in [0, 1]");
+  if (batch_size < 1) throw std::invalid_argument("EarlyExitOptions: batch_size must be >= 1");
 }
 
 void GuidedMatchingOptions::Check() const {
@@ -292,14 +293,14 @@ MatchSchedule Localiser::RunMatchSchedule(
     match_first(k_star);
     schedule.pairs_used = k_star;
   } else {
-    // A batch of (thread count) images at a time. After each batch but the last, the pose
+    // A batch of ee.batch_size images at a time. After each batch but the last, the pose
     // from all but the newest image must have enough inliers, be confident, and explain the
     // newest image's correspondences; then the pose from all matched images is final. A
     // query that needs all k* images is not verified: with escalate_unverified it goes on to
     // k (checking the last batch too was tried: 0.1 pairs fewer on gallery, but a repeated
     // picture then verified a pose 2 m off that k images correct).
     const EarlyExitOptions& ee = options_.early_exit;
-    const int batch = std::max(1, ResolveNumThreads(options_.num_threads));
+    const int batch = ee.batch_size;
     int n = 0;
     while (n < k_star) {
       n = std::min(k_star, n + batch);

@@ -179,6 +179,7 @@ const std::vector<std::pair<std::string, Reader>>& Readers() {
        Double(AIR_HLOC_FIELD(localiser.early_exit.min_next_inlier_ratio))},
       {"early_exit_min_next_agreeing", Int(AIR_HLOC_FIELD(localiser.early_exit.min_next_agreeing))},
       {"early_exit_min_confidence", Double(AIR_HLOC_FIELD(localiser.early_exit.min_confidence))},
+      {"early_exit_batch_size", Int(AIR_HLOC_FIELD(localiser.early_exit.batch_size))},
       {"distinct_similarity", Double(AIR_HLOC_FIELD(localiser.distinct_similarity))},
       {"min_distinct_support", Double(AIR_HLOC_FIELD(localiser.min_distinct_support))},
       {"ambiguity_ratio", Double(AIR_HLOC_FIELD(localiser.ambiguity_ratio))},

@@ -73,6 +73,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--no-calibrated", no_calibrated, "ignore the map's calibrated thresholds");
   app.add_flag("--no-early-exit", no_early_exit, "match all k* images");
+  app.add_option("--early-exit-batch", options.early_exit.batch_size,
+                 "images matched per early-exit step")
+      ->capture_default_str();
   app.add_flag("--no-escalate", no_escalate,
                "AIR: never match the rest of the top k (implies --no-escalate-unverified)");
   app.add_flag("--no-escalate-unverified", no_escalate_unverified,

@@ -491,6 +491,7 @@ int main(int argc, char** argv) {
   meta += "early_exit_min_next_inlier_ratio," + Num(base.early_exit.min_next_inlier_ratio) + "\n";
   meta +=
       "early_exit_min_next_agreeing," + std::to_string(base.early_exit.min_next_agreeing) + "\n";
+  meta += "early_exit_batch_size," + std::to_string(base.early_exit.batch_size) + "\n";
   meta += "threads," + std::to_string(base.num_threads) + "\n";
   meta += "timing_queries," + std::to_string(num_timed) + "\n";
   meta += "timing_compared," + std::to_string(compared) + "\n";
