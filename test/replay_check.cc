@@ -90,10 +90,25 @@ TEST(Replay, CorrectedPoseBeatsDriftingVio) {
   // The player waits for this service: everything above is subscribed by then.
   ros::ServiceServer ready = pnh.advertiseService("ready", &Ready);
 
-  // The bag is over once simulated time reaches the last frame (rosbag's /clock, at 100 Hz,
-  // stops just short of it); then give the node a moment to finish the frame in hand.
+  // The bag is over once simulated time reaches the last frame (rosbag's /clock stops just
+  // short of it), or once the clock, having passed the first frame, stands still for 5 s:
+  // a player that falls behind on a busy machine publishes the last frames without the
+  // clock ticks between them. Then give the node a moment to finish the frame in hand.
   const ros::Time last_stamp = truth.back().stamp - ros::Duration(0.05);
-  ASSERT_TRUE(test::WaitFor([&] { return ros::Time::now() >= last_stamp; }, timeout))
+  ros::Time seen = ros::Time::now();
+  ros::WallTime seen_at = ros::WallTime::now();
+  ASSERT_TRUE(test::WaitFor(
+      [&] {
+        const ros::Time now = ros::Time::now();
+        if (now >= last_stamp) return true;
+        if (now != seen) {
+          seen = now;
+          seen_at = ros::WallTime::now();
+          return false;
+        }
+        return now >= truth.front().stamp && (ros::WallTime::now() - seen_at).toSec() > 5.0;
+      },
+      timeout))
       << "the bag did not play to its end (sim time " << ros::Time::now() << ")";
   test::WaitFor(
       [&] {
