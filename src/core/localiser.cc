@@ -158,13 +158,10 @@ int Localiser::CountAgreeing(const LocalFeatures& query, const Camera& camera,
                              int* total) const {
   Correspondences corr;
   AddCorrespondences(map_, query, pair, &corr);
-  int agree = 0;
-  const double thr = options_.ransac.max_error;
-  for (size_t j = 0; j < corr.points2d.size(); ++j) {
-    const Eigen::Vector3d pc = cam_from_world * corr.points3d[j];
-    if (pc.z() <= 0) continue;
-    if ((camera.NormalizedToImage(pc.hnormalized()) - corr.points2d[j]).norm() < thr) ++agree;
-  }
+  const int agree =
+      static_cast<int>(ExplainedCorrespondences(cam_from_world, corr.points2d, corr.points3d,
+                                                camera, options_.ransac.max_error)
+                           .size());
   if (total) *total = static_cast<int>(corr.points2d.size());
   return agree;
 }
@@ -256,16 +253,12 @@ void Localiser::PolishPose(const LocalFeatures& query, const Camera& camera,
   result->times.matching_ms += timer.ElapsedMs();
   timer.Restart();
   // Inliers of the verified pose among all correspondences, then one refinement.
-  const double thr2 = options_.ransac.max_error * options_.ransac.max_error;
   std::vector<Eigen::Vector2d> in2d;
   std::vector<Eigen::Vector3d> in3d;
-  for (size_t i = 0; i < corr.points2d.size(); ++i) {
-    const Eigen::Vector3d pc = pose * corr.points3d[i];
-    if (pc.z() <= 0) continue;
-    if ((camera.NormalizedToImage(pc.hnormalized()) - corr.points2d[i]).squaredNorm() < thr2) {
-      in2d.push_back(corr.points2d[i]);
-      in3d.push_back(corr.points3d[i]);
-    }
+  for (int i : ExplainedCorrespondences(pose, corr.points2d, corr.points3d, camera,
+                                        options_.ransac.max_error)) {
+    in2d.push_back(corr.points2d[i]);
+    in3d.push_back(corr.points3d[i]);
   }
   Rigid3d refined = pose;
   Matrix6d covariance = Matrix6d::Zero();

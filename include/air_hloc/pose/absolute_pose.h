@@ -1,9 +1,8 @@
 // Absolute pose from 2D-3D correspondences: P3P inside LO-RANSAC, error in pixels.
 #pragma once
 
-#include <vector>
-
 #include <Eigen/Core>
+#include <vector>
 
 #include "air_hloc/geometry/camera.h"
 #include "air_hloc/geometry/rigid3.h"
@@ -37,9 +36,16 @@ class AbsolutePoseEstimator {
 // (cam_from_world is then left as it was). False when the input is degenerate (fewer than
 // 4 points, mismatched sizes, non-finite values, invalid camera, all 3D points collinear).
 // stats may be null. Throws std::invalid_argument on bad options.
-bool EstimateAbsolutePose(const RansacOptions& options, const std::vector<Eigen::Vector2d>& points2d,
+bool EstimateAbsolutePose(const RansacOptions& options,
+                          const std::vector<Eigen::Vector2d>& points2d,
                           const std::vector<Eigen::Vector3d>& points3d, const Camera& camera,
-                          Rigid3d* cam_from_world, std::vector<int>* inliers,
-                          RansacStats* stats);
+                          Rigid3d* cam_from_world, std::vector<int>* inliers, RansacStats* stats);
+
+// Indices of the correspondences that cam_from_world reprojects within max_error px (in
+// front of the camera).
+std::vector<int> ExplainedCorrespondences(const Rigid3d& cam_from_world,
+                                          const std::vector<Eigen::Vector2d>& points2d,
+                                          const std::vector<Eigen::Vector3d>& points3d,
+                                          const Camera& camera, double max_error);
 
 }  // namespace air_hloc

@@ -1,10 +1,9 @@
 #include "air_hloc/pose/absolute_pose.h"
 
+#include <Eigen/Dense>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
-
-#include <Eigen/Dense>
 
 #include "air_hloc/pose/p3p.h"
 
@@ -147,6 +146,21 @@ bool EstimateAbsolutePose(const RansacOptions& options,
   if (stats != nullptr) *stats = result;
   if (!inliers->empty()) *cam_from_world = model;
   return true;
+}
+
+std::vector<int> ExplainedCorrespondences(const Rigid3d& cam_from_world,
+                                          const std::vector<Eigen::Vector2d>& points2d,
+                                          const std::vector<Eigen::Vector3d>& points3d,
+                                          const Camera& camera, double max_error) {
+  std::vector<int> explained;
+  const double max_error2 = max_error * max_error;
+  for (size_t i = 0; i < points2d.size(); ++i) {
+    const Eigen::Vector3d p = cam_from_world * points3d[i];
+    if (!(p.z() > 0)) continue;
+    if ((camera.NormalizedToImage(p.hnormalized()) - points2d[i]).squaredNorm() < max_error2)
+      explained.push_back(static_cast<int>(i));
+  }
+  return explained;
 }
 
 }  // namespace air_hloc

@@ -56,26 +56,6 @@ void DistinctivenessWeights(const LocalFeatures& query, const std::vector<int>& 
   }
 }
 
-namespace {
-
-// Correspondences that `cam_from_world` reprojects within max_error px.
-std::vector<int> Explained(const Rigid3d& cam_from_world,
-                           const std::vector<Eigen::Vector2d>& points2d,
-                           const std::vector<Eigen::Vector3d>& points3d, const Camera& camera,
-                           double max_error) {
-  std::vector<int> explained;
-  const double max_error2 = max_error * max_error;
-  for (size_t i = 0; i < points2d.size(); ++i) {
-    const Eigen::Vector3d p = cam_from_world * points3d[i];
-    if (!(p.z() > 0)) continue;
-    if ((camera.NormalizedToImage(p.hnormalized()) - points2d[i]).squaredNorm() < max_error2)
-      explained.push_back(static_cast<int>(i));
-  }
-  return explained;
-}
-
-}  // namespace
-
 bool AssessPoseConfidence(const PoseConfidenceOptions& options, const RansacOptions& ransac,
                           const LocalFeatures& query, const std::vector<Eigen::Vector2d>& points2d,
                           const std::vector<Eigen::Vector3d>& points3d,
@@ -133,7 +113,8 @@ bool AssessPoseConfidence(const PoseConfidenceOptions& options, const RansacOpti
       angle = RotationErrorDegrees(best, second);
       if (distance > options.ambiguity_min_distance || angle > options.ambiguity_min_angle) {
         // Its support counts everything it explains, as the best pose's inliers do.
-        second_inliers = Explained(second, points2d, points3d, camera, ransac.max_error);
+        second_inliers =
+            ExplainedCorrespondences(second, points2d, points3d, camera, ransac.max_error);
       }
     }
   }
@@ -209,10 +190,9 @@ bool AssessPoseConfidence(const PoseConfidenceOptions& options, const RansacOpti
     return true;
   }
   if (out->confidence < options.min_confidence) {
-    std::snprintf(buf, sizeof(buf),
-                  "low confidence %.2f < %.2f (distinctive support %.1f, runner-up %.1f)",
-                  out->confidence, options.min_confidence, out->distinct_support,
-                  out->runner_up_support);
+    std::snprintf(
+        buf, sizeof(buf), "low confidence %.2f < %.2f (distinctive support %.1f, runner-up %.1f)",
+        out->confidence, options.min_confidence, out->distinct_support, out->runner_up_support);
     out->reason = buf;
     return true;
   }
