@@ -23,11 +23,21 @@ air_hloc_link_package() {
   done
 }
 
+# ccache, when installed, makes rebuilds in other clones or worktrees cheap; paths below
+# CCACHE_BASEDIR are hashed relative to the build folder, so clones side by side share hits.
+air_hloc_launcher_args() {
+  if command -v ccache >/dev/null 2>&1 && [ "${AIR_HLOC_CCACHE:-1}" = 1 ]; then
+    export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$(dirname "$AIR_HLOC_ROOT")}"
+    echo "-DCMAKE_CXX_COMPILER_LAUNCHER=ccache"
+  fi
+}
+
 air_hloc_build() {  # extra args go to catkin_make
   mkdir -p "$AIR_HLOC_WS/src"
   air_hloc_link_package
+  # shellcheck disable=SC2046
   (cd "$AIR_HLOC_WS" && catkin_make -DPYTHON_EXECUTABLE=/usr/bin/python3 \
-      -DCMAKE_BUILD_TYPE=Release -j"$AIR_HLOC_JOBS" "$@")
+      -DCMAKE_BUILD_TYPE=Release $(air_hloc_launcher_args) -j"$AIR_HLOC_JOBS" "$@")
 }
 
 air_hloc_source() {
