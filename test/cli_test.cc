@@ -8,7 +8,9 @@
 #include <sstream>
 #include <string>
 
+#include "air_hloc/map/map_file.h"
 #include "air_hloc/util/file_util.h"
+#include "support/map_bytes.h"
 #include "support/test_scene.h"
 
 namespace air_hloc {
@@ -70,6 +72,22 @@ TEST_F(CliTest, LocaliseReportsMissingAndCorruptMaps) {
                                        dir_ + "/r.txt --mode sometimes");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("--mode"), std::string::npos) << r.output;
+}
+
+TEST_F(CliTest, LocaliseReportsACraftedMapInsteadOfCrashing) {
+  // A valid map whose PCA mean claims 5 rows of no columns, with the checksum fixed up.
+  Map map;
+  std::string error;
+  const std::string path = dir_ + "/crafted.map";
+  ASSERT_TRUE(WriteMap(path, map, &error)) << error;
+  std::string bytes;
+  ASSERT_TRUE(ReadFileToString(path, &bytes, &error)) << error;
+  ASSERT_TRUE(WriteFileAtomically(path, testing::ForgeArrayShape(bytes, "VPMN", 5, 0), &error));
+  const RunResult r =
+      RunTool("air_hloc_localise", "--map " + path + " --dataset " + testing::SmallScene() +
+                                       " --out " + dir_ + "/r.txt");
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("crafted.map: corrupted map file"), std::string::npos) << r.output;
 }
 
 TEST_F(CliTest, LocaliseReportsMalformedQueryList) {

@@ -1,24 +1,34 @@
 #include "air_hloc/map/map_file.h"
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
-#include <opencv2/imgcodecs.hpp>
 #include <stdlib.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
+#include <cerrno>
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <future>
 #include <limits>
 #include <memory>
+#include <opencv2/imgcodecs.hpp>
 #include <random>
 #include <string>
+#include <vector>
 
 #include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/localiser.h"
 #include "air_hloc/map/builder.h"
 #include "air_hloc/map/descriptor_codec.h"
 #include "air_hloc/util/file_util.h"
-
+#include "support/map_bytes.h"
 #include "support/temp_dir.h"
 #include "support/test_scene.h"
 
@@ -27,6 +37,10 @@ namespace {
 
 namespace fs = std::filesystem;
 
+using testing::Crc32;
+using testing::FindSection;
+using testing::FixChecksum;
+using testing::ForgeArrayShape;
 using testing::TempDir;
 
 std::string ReadBytes(const std::string& path) {
@@ -39,21 +53,6 @@ std::string ReadBytes(const std::string& path) {
 void WriteBytes(const std::string& path, const std::string& bytes) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-}
-
-// Bitwise CRC-32 (IEEE, as zlib), independent of the implementation under test.
-uint32_t Crc32(const std::string& bytes, size_t size) {
-  uint32_t crc = 0xffffffffu;
-  for (size_t i = 0; i < size; ++i) {
-    crc ^= static_cast<uint8_t>(bytes[i]);
-    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
-  }
-  return ~crc;
-}
-
-void FixChecksum(std::string* bytes) {
-  const uint32_t crc = Crc32(*bytes, bytes->size() - 4);
-  std::memcpy(&(*bytes)[bytes->size() - 4], &crc, 4);
 }
 
 DescriptorMatrix RandomUnitRows(int rows, int cols, std::mt19937* rng) {
@@ -462,20 +461,6 @@ MapLoadOptions Mapped(bool verify_checksum) {
   return options;
 }
 
-// Section (offset, size) of a tag in a map file's bytes.
-std::pair<uint64_t, uint64_t> FindSection(const std::string& bytes, const std::string& name) {
-  uint32_t num_sections;
-  std::memcpy(&num_sections, &bytes[12], 4);
-  for (uint32_t i = 0; i < num_sections; ++i) {
-    uint64_t offset, size;
-    std::memcpy(&offset, &bytes[24 + 24 * i + 8], 8);
-    std::memcpy(&size, &bytes[24 + 24 * i + 16], 8);
-    if (bytes.compare(24 + 24 * i, 4, name) == 0) return {offset, size};
-  }
-  ADD_FAILURE() << "no section " << name;
-  return {0, 0};
-}
-
 // A mapped map's features copied into MapImage, as a full load has them.
 Map Materialise(const Map& mapped) {
   Map out = mapped;
@@ -731,6 +716,152 @@ TEST_F(MapFileTest, ValidateChecksMappedLayout) {
   EXPECT_FALSE(m.Validate(&error));
   EXPECT_NE(error.find("refers to 3D point"), std::string::npos) << error;
   EXPECT_FALSE(WriteMap(dir_.path() + "/bad.airhloc", m, &error));
+}
+
+// ---------------------------------------------------------------------------------------
+// Crafted files with a valid checksum, and files that are not files.
+
+TEST_F(MapFileTest, ArraysWithRowsButNoColumnsFailInBothModes) {
+  // No payload, so nothing bounds the row count; a null data pointer behind it.
+  for (const char* name : {"VPMN", "VCEN", "VPPJ", "GDSC", "KPTS", "SCAL", "DESC", "P3ID"}) {
+    for (uint64_t rows : {uint64_t{5}, uint64_t{1} << 40, ~uint64_t{0}}) {
+      SCOPED_TRACE(std::string(name) + " rows " + std::to_string(rows));
+      const std::string bytes = ForgeArrayShape(bytes_, name, rows, 0);
+      EXPECT_NE(ReadCorrupted(bytes).find("corrupted map file"), std::string::npos);
+      EXPECT_NE(ReadCorrupted(bytes, Mapped(false)).find("corrupted map file"), std::string::npos);
+    }
+  }
+  // An empty array with an absurd column count is no dimension either.
+  const std::string bytes = ForgeArrayShape(bytes_, "GDSC", 0, ~uint64_t{0});
+  EXPECT_NE(ReadCorrupted(bytes).find("bad shape"), std::string::npos);
+}
+
+TEST_F(MapFileTest, NonFiniteRetrievalDataInAFileFails) {
+  const float inf = std::numeric_limits<float>::infinity();
+  for (const char* name : {"GDSC", "VCEN", "VPMN", "VPPJ"}) {
+    SCOPED_TRACE(name);
+    std::string bytes = bytes_;
+    std::memcpy(&bytes[FindSection(bytes_, name).first + 64 + 4], &inf, 4);
+    FixChecksum(&bytes);
+    EXPECT_NE(ReadCorrupted(bytes).find("not finite"), std::string::npos);
+    EXPECT_NE(ReadCorrupted(bytes, Mapped(true)).find("not finite"), std::string::npos);
+  }
+  // SIFT options the extractor would reject: max_keypoints is the first field.
+  std::string bytes = bytes_;
+  const int32_t bad_keypoints = -5;
+  std::memcpy(&bytes[FindSection(bytes_, "SIFT").first], &bad_keypoints, 4);
+  FixChecksum(&bytes);
+  EXPECT_NE(ReadCorrupted(bytes).find("max_keypoints"), std::string::npos);
+}
+
+TEST_F(MapFileTest, AFifoFailsWithoutBlocking) {
+  const std::string fifo = dir_.path() + "/map.fifo";
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0) << std::strerror(errno);
+  for (int call = 0; call < 3; ++call) {
+    SCOPED_TRACE(call);
+    auto result = std::async(std::launch::async, [&] {
+      Map map;
+      std::string error;
+      uint32_t version;
+      const bool ok = call == 2 ? ReadMapHeader(fifo, &version, &error)
+                                : ReadMap(fifo, Mapped(call == 1), &map, &error);
+      return std::make_pair(ok, error);
+    });
+    if (result.wait_for(std::chrono::seconds(10)) != std::future_status::ready) {
+      ADD_FAILURE() << "the loader blocks on a FIFO";
+      // A writer end releases the blocked open, so that the test ends.
+      const int fd = open(fifo.c_str(), O_WRONLY | O_NONBLOCK);
+      if (fd >= 0) close(fd);
+    }
+    const auto [ok, error] = result.get();
+    EXPECT_FALSE(ok);
+    EXPECT_NE(error.find("not a regular file"), std::string::npos) << error;
+    EXPECT_NE(error.find(fifo), std::string::npos) << error;
+  }
+}
+
+// In a death-test child: limits the address space to what the process uses plus the
+// mapping of the file and a quarter of it again (not enough for a full copy of its bulk,
+// which is also larger than the 64 MiB heaps that glibc reserves per thread arena), loads
+// the map and exits 0 when the load failed with an out-of-memory message.
+[[noreturn]] void LoadWithAddressSpaceFor(const std::string& path, uint64_t file_size) {
+  long pages = 0;
+  std::ifstream("/proc/self/statm") >> pages;
+  const rlim_t limit =
+      static_cast<rlim_t>(pages) * sysconf(_SC_PAGESIZE) + file_size + file_size / 4;
+  const struct rlimit rl = {limit, limit};
+  if (setrlimit(RLIMIT_AS, &rl) != 0) std::_Exit(3);
+  Map map;
+  std::string message;
+  const bool ok = ReadMap(path, &map, &message);
+  std::fprintf(stderr, "%s\n", message.c_str());
+  std::_Exit(ok ? 1 : (message.find("out of memory") != std::string::npos ? 0 : 2));
+}
+
+// The loader's memory is bounded by the file, but a full load of a big map can still
+// exhaust the address space: a clean error, not an escaping std::bad_alloc.
+TEST_F(MapFileTest, OutOfMemoryDuringALoadIsAnError) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "AddressSanitizer reserves the address space that this test limits";
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+  GTEST_SKIP() << "AddressSanitizer reserves the address space that this test limits";
+#endif
+#endif
+  Map big = map_;
+  big.global_model = "external";  // no VLAD dimension check against the codebook
+  big.global_descriptors = DescriptorMatrix::Constant(3, 8 << 20, 0.5f);  // 96 MiB
+  const std::string path = dir_.path() + "/big.airhloc";
+  std::string error;
+  ASSERT_TRUE(WriteMap(path, big, &error)) << error;
+  big = Map();
+  const uint64_t file_size = fs::file_size(path);
+  ::testing::FLAGS_gtest_death_test_style = "fast";
+  EXPECT_EXIT(LoadWithAddressSpaceFor(path, file_size), ::testing::ExitedWithCode(0),
+              "out of memory");
+}
+
+TEST(MapValidateTest, NonFiniteRetrievalDataAndBadStoredOptionsFail) {
+  const Map good = MakeMap(DescriptorPrecision::kFloat32);
+  const float inf = std::numeric_limits<float>::infinity();
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  struct Case {
+    const char* what;
+    std::function<void(Map*)> damage;
+  };
+  const std::vector<Case> cases = {
+      {"global descriptors", [&](Map* m) { m->global_descriptors(1, 2) = inf; }},
+      {"global descriptors", [&](Map* m) { m->global_descriptors(0, 0) = nan; }},
+      {"VLAD codebook", [&](Map* m) { m->vlad.centers(3, 1) = nan; }},
+      {"VLAD PCA mean", [&](Map* m) { m->vlad.pca_mean(7) = -inf; }},
+      {"VLAD PCA projection", [&](Map* m) { m->vlad.pca_projection(5, 2) = nan; }},
+      {"VLAD power", [](Map* m) { m->vlad.power = std::numeric_limits<double>::quiet_NaN(); }},
+      {"VLAD power", [](Map* m) { m->vlad.power = 0; }},
+      {"max_keypoints", [](Map* m) { m->sift.max_keypoints = 0; }},
+      {"contrast_threshold",
+       [](Map* m) { m->sift.contrast_threshold = std::numeric_limits<double>::infinity(); }},
+      {"octave_layers", [](Map* m) { m->sift.octave_layers = -1; }},
+      {"calibrated thresholds",
+       [](Map* m) { m->calibrated.gamma_low = std::numeric_limits<double>::quiet_NaN(); }},
+      {"calibrated thresholds", [](Map* m) { m->calibrated.gamma_low = 0.9; }},
+      {"global descriptors have no dimensions", [](Map* m) { m->global_descriptors.resize(3, 0); }},
+  };
+  TempDir dir;
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.what);
+    Map m = good;
+    c.damage(&m);
+    std::string error;
+    EXPECT_FALSE(m.Validate(&error));
+    EXPECT_NE(error.find(c.what), std::string::npos) << error;
+    EXPECT_FALSE(WriteMap(dir.path() + "/bad.airhloc", m, &error));
+  }
+  // Uncalibrated thresholds are not used, so not checked.
+  Map m = good;
+  m.calibrated.valid = false;
+  m.calibrated.gamma_low = 5;
+  std::string error;
+  EXPECT_TRUE(m.Validate(&error)) << error;
 }
 
 // The pipeline gives the same result on a mapped map as on a full load.

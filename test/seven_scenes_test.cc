@@ -1,8 +1,12 @@
 #include "air_hloc/dataset/seven_scenes.h"
 
+#include <dirent.h>
+#include <dlfcn.h>
 #include <gtest/gtest.h>
 #include <stdlib.h>
 
+#include <atomic>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -11,6 +15,23 @@
 #include <string>
 
 #include "support/temp_dir.h"
+
+// Test hook: readdir fails with EIO after this many more successful calls (-1: never), as
+// a failing disk does mid-listing. Interposes libc's readdir for the whole test binary.
+std::atomic<int> g_readdir_calls_before_failure{-1};
+
+extern "C" struct dirent* readdir(DIR* dir) {
+  using Readdir = struct dirent* (*)(DIR*);
+  static const Readdir real = reinterpret_cast<Readdir>(dlsym(RTLD_NEXT, "readdir"));
+  int left = g_readdir_calls_before_failure.load();
+  while (left > 0 && !g_readdir_calls_before_failure.compare_exchange_weak(left, left - 1)) {
+  }
+  if (left == 0) {
+    errno = EIO;
+    return nullptr;
+  }
+  return real(dir);
+}
 
 namespace air_hloc {
 namespace {
@@ -238,6 +259,26 @@ TEST_F(SevenScenesTest, MissingMappingPoseAndBadQueriesFileFail) {
   WriteText(root_ + "/queries.txt", "seq-03/frame-000000 night 0.25\nseq-03/frame-000001\n");
   EXPECT_FALSE(ReadSevenScenes(root_, Split::kTest, &set, &error));
   EXPECT_NE(error.find("queries.txt:2"), std::string::npos) << error;
+}
+
+TEST_F(SevenScenesTest, ReadErrorMidListingIsAnError) {
+  // Opening the listing reads up to 3 entries (".", ".." and the first file) of the 7 in
+  // seq-01: the failure hits a later step.
+  for (int calls : {3, 5}) {
+    SCOPED_TRACE(calls);
+    PosedImageSet set;
+    std::string error;
+    g_readdir_calls_before_failure = calls;
+    bool ok = true;
+    EXPECT_NO_THROW(ok = ReadSevenScenes(root_, Split::kTrain, &set, &error));
+    g_readdir_calls_before_failure = -1;
+    EXPECT_FALSE(ok);
+    EXPECT_NE(error.find("cannot list " + root_ + "/seq-01"), std::string::npos) << error;
+    EXPECT_TRUE(set.images.empty());
+  }
+  PosedImageSet set;
+  std::string error;
+  EXPECT_TRUE(ReadSevenScenes(root_, Split::kTrain, &set, &error)) << error;
 }
 
 TEST(ParseSequenceNameTest, AcceptsKnownForms) {

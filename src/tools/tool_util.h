@@ -4,6 +4,7 @@
 
 #include <iostream>
 #include <memory>
+#include <new>
 #include <stdexcept>
 #include <string>
 
@@ -15,7 +16,8 @@ namespace air_hloc {
 
 // 0 on success; otherwise the message went to stderr after `tool_error` (e.g.
 // "air_hloc_sweep: error: ") and the result is the exit code: 1 for a map that does not
-// load, 2 for options the localiser rejects. *load_ms, if given, gets the load time.
+// load (also for lack of memory), 2 for options the localiser rejects. *load_ms, if given, gets the
+// load time.
 inline int LoadMapAndLocaliser(const std::string& tool_error, const std::string& map_path,
                                const MapLoadOptions& load_options, const LocaliserOptions& options,
                                Map* map, std::unique_ptr<Localiser>* localiser,
@@ -32,6 +34,9 @@ inline int LoadMapAndLocaliser(const std::string& tool_error, const std::string&
   } catch (const std::invalid_argument& e) {
     std::cerr << tool_error << e.what() << "\n";
     return 2;
+  } catch (const std::bad_alloc&) {
+    std::cerr << tool_error << "out of memory building the localiser on " << map_path << "\n";
+    return 1;
   }
   return 0;
 }

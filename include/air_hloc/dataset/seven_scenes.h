@@ -45,6 +45,9 @@ bool ReadSevenScenes(const std::string& root, Split split, PosedImageSet* set, s
 // Parses "sequence5", "sequence05", "seq-05", "5"; false for anything else.
 bool ParseSequenceName(const std::string& token, int* sequence);
 
+// Reads intrinsics.txt: one "width height fx fy cx cy" line (PINHOLE), '#' comments.
+bool ReadSevenScenesIntrinsics(const std::string& path, Camera* camera, std::string* error);
+
 // Reads a 4x4 world_from_camera text matrix.
 bool ReadPoseFile(const std::string& path, Rigid3d* world_from_cam, std::string* error);
 

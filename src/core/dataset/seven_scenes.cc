@@ -20,56 +20,6 @@ std::string Where(const std::string& path, int line) {
   return path + ":" + std::to_string(line) + ": ";
 }
 
-bool ReadIntrinsics(const std::string& path, Camera* camera, std::string* error) {
-  std::string text;
-  if (!ReadFileToString(path, &text, error)) return false;
-  const std::vector<std::string> lines = SplitLines(text);
-  bool found = false;
-  for (size_t i = 0; i < lines.size(); ++i) {
-    if (IsBlankOrComment(lines[i])) continue;
-    const int line_no = static_cast<int>(i) + 1;
-    if (found) {
-      if (error) *error = Where(path, line_no) + "unexpected second intrinsics line";
-      return false;
-    }
-    const std::vector<std::string> tokens = SplitWhitespace(lines[i]);
-    if (tokens.size() != 6) {
-      if (error) {
-        *error = Where(path, line_no) + "expected \"width height fx fy cx cy\" (6 values), found " +
-                 std::to_string(tokens.size());
-      }
-      return false;
-    }
-    int width = 0, height = 0;
-    double values[4];
-    if (!ParseInt(tokens[0], &width) || !ParseInt(tokens[1], &height) || width <= 0 ||
-        height <= 0) {
-      if (error) *error = Where(path, line_no) + "width and height must be positive integers";
-      return false;
-    }
-    for (int k = 0; k < 4; ++k) {
-      if (!ParseDouble(tokens[2 + k], &values[k])) {
-        if (error) *error = Where(path, line_no) + "not a finite number: '" + tokens[2 + k] + "'";
-        return false;
-      }
-    }
-    if (values[0] <= 0 || values[1] <= 0) {
-      if (error) *error = Where(path, line_no) + "focal lengths must be positive";
-      return false;
-    }
-    camera->model = CameraModel::kPinhole;
-    camera->width = width;
-    camera->height = height;
-    camera->params = {values[0], values[1], values[2], values[3]};
-    found = true;
-  }
-  if (!found) {
-    if (error) *error = path + ": no intrinsics line (\"width height fx fy cx cy\")";
-    return false;
-  }
-  return true;
-}
-
 bool ReadSplit(const std::string& path, std::vector<int>* sequences, std::string* error) {
   std::string text;
   if (!FileExists(path)) {
@@ -148,6 +98,24 @@ bool EndsWith(const std::string& s, const std::string& suffix) {
          s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
+// The sequence's frame-*.color.{jpg,png} file names. Steps with increment(ec): a range-for
+// would use operator++, which throws filesystem_error on a read error mid-listing.
+bool ListFrames(const std::string& seq_dir, std::vector<std::string>* frames, std::string* error) {
+  std::error_code ec;
+  for (fs::directory_iterator it(seq_dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string file = it->path().filename().string();
+    if (file.rfind("frame-", 0) == 0 &&
+        (EndsWith(file, ".color.jpg") || EndsWith(file, ".color.png"))) {
+      frames->push_back(file);
+    }
+  }
+  if (ec) {
+    if (error) *error = "cannot list " + seq_dir + ": " + ec.message();
+    return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 Camera SevenScenesDefaultCamera() {
@@ -157,6 +125,56 @@ Camera SevenScenesDefaultCamera() {
   camera.height = 480;
   camera.params = {585.0, 585.0, 320.0, 240.0};
   return camera;
+}
+
+bool ReadSevenScenesIntrinsics(const std::string& path, Camera* camera, std::string* error) {
+  std::string text;
+  if (!ReadFileToString(path, &text, error)) return false;
+  const std::vector<std::string> lines = SplitLines(text);
+  bool found = false;
+  for (size_t i = 0; i < lines.size(); ++i) {
+    if (IsBlankOrComment(lines[i])) continue;
+    const int line_no = static_cast<int>(i) + 1;
+    if (found) {
+      if (error) *error = Where(path, line_no) + "unexpected second intrinsics line";
+      return false;
+    }
+    const std::vector<std::string> tokens = SplitWhitespace(lines[i]);
+    if (tokens.size() != 6) {
+      if (error) {
+        *error = Where(path, line_no) + "expected \"width height fx fy cx cy\" (6 values), found " +
+                 std::to_string(tokens.size());
+      }
+      return false;
+    }
+    int width = 0, height = 0;
+    double values[4];
+    if (!ParseInt(tokens[0], &width) || !ParseInt(tokens[1], &height) || width <= 0 ||
+        height <= 0) {
+      if (error) *error = Where(path, line_no) + "width and height must be positive integers";
+      return false;
+    }
+    for (int k = 0; k < 4; ++k) {
+      if (!ParseDouble(tokens[2 + k], &values[k])) {
+        if (error) *error = Where(path, line_no) + "not a finite number: '" + tokens[2 + k] + "'";
+        return false;
+      }
+    }
+    if (values[0] <= 0 || values[1] <= 0) {
+      if (error) *error = Where(path, line_no) + "focal lengths must be positive";
+      return false;
+    }
+    camera->model = CameraModel::kPinhole;
+    camera->width = width;
+    camera->height = height;
+    camera->params = {values[0], values[1], values[2], values[3]};
+    found = true;
+  }
+  if (!found) {
+    if (error) *error = path + ": no intrinsics line (\"width height fx fy cx cy\")";
+    return false;
+  }
+  return true;
 }
 
 bool ParseSequenceName(const std::string& token, int* sequence) {
@@ -243,7 +261,7 @@ bool ReadSevenScenes(const std::string& root, Split split, PosedImageSet* set, s
 
   Camera camera = SevenScenesDefaultCamera();
   const std::string intrinsics_path = JoinPath(root, "intrinsics.txt");
-  if (FileExists(intrinsics_path) && !ReadIntrinsics(intrinsics_path, &camera, error)) {
+  if (FileExists(intrinsics_path) && !ReadSevenScenesIntrinsics(intrinsics_path, &camera, error)) {
     return false;
   }
   result.cameras.push_back(camera);
@@ -266,18 +284,7 @@ bool ReadSevenScenes(const std::string& root, Split split, PosedImageSet* set, s
       return false;
     }
     std::vector<std::string> frames;
-    std::error_code ec;
-    for (const auto& entry : fs::directory_iterator(seq_dir, ec)) {
-      const std::string file = entry.path().filename().string();
-      if (file.rfind("frame-", 0) == 0 &&
-          (EndsWith(file, ".color.jpg") || EndsWith(file, ".color.png"))) {
-        frames.push_back(file);
-      }
-    }
-    if (ec) {
-      if (error) *error = "cannot list " + seq_dir + ": " + ec.message();
-      return false;
-    }
+    if (!ListFrames(seq_dir, &frames, error)) return false;
     if (frames.empty()) {
       if (error) *error = seq_dir + ": no frame-*.color.jpg images";
       return false;

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <stdexcept>
 #include <unordered_set>
 
 #include "air_hloc/map/descriptor_codec.h"
@@ -36,6 +37,76 @@ bool IdsInRange(const int64_t* ids, size_t size, int64_t num_points) {
                                  static_cast<uint64_t>(num_points));
   }
   return bad == 0;
+}
+
+// The retrieval database. Non-finite values would not fail later: an Inf or NaN row
+// ranks first (or last) for every query.
+bool ValidateRetrieval(const Map& map, int descriptor_dim, std::string* error) {
+  if (map.global_descriptors.rows() != map.NumImages()) {
+    return Fail(error, std::to_string(map.global_descriptors.rows()) + " global descriptors for " +
+                           std::to_string(map.NumImages()) + " images");
+  }
+  if (map.NumImages() > 0 && map.global_descriptors.cols() == 0) {
+    return Fail(error, "global descriptors have no dimensions");
+  }
+  if (map.vlad.pca_projection.size() > 0) {
+    if (map.vlad.pca_mean.size() != map.vlad.pca_projection.cols() ||
+        map.vlad.pca_projection.cols() != map.vlad.centers.size()) {
+      return Fail(error, "VLAD PCA sizes do not match the codebook (" +
+                             std::to_string(map.vlad.centers.rows()) + "x" +
+                             std::to_string(map.vlad.centers.cols()) + ")");
+    }
+  } else if (map.vlad.pca_mean.size() > 0) {
+    return Fail(error, "VLAD PCA mean without a projection");
+  }
+  if (map.global_model == "vlad" && map.vlad.centers.size() > 0) {
+    if (descriptor_dim > 0 && map.vlad.centers.cols() != descriptor_dim) {
+      return Fail(error, "VLAD codebook of dimension " + std::to_string(map.vlad.centers.cols()) +
+                             " for local descriptors of dimension " +
+                             std::to_string(descriptor_dim));
+    }
+    if (map.NumImages() > 0 && map.global_descriptors.cols() != map.vlad.OutputDim()) {
+      return Fail(error, "global descriptors of dimension " +
+                             std::to_string(map.global_descriptors.cols()) + ", VLAD gives " +
+                             std::to_string(map.vlad.OutputDim()));
+    }
+  }
+  if (map.vlad.centers.rows() > 0 && map.vlad.centers.cols() == 0) {
+    return Fail(error, "VLAD codebook of dimension 0");
+  }
+  const struct {
+    const char* name;
+    const float* data;
+    Eigen::Index size;
+  } arrays[] = {
+      {"global descriptors", map.global_descriptors.data(), map.global_descriptors.size()},
+      {"VLAD codebook", map.vlad.centers.data(), map.vlad.centers.size()},
+      {"VLAD PCA mean", map.vlad.pca_mean.data(), map.vlad.pca_mean.size()},
+      {"VLAD PCA projection", map.vlad.pca_projection.data(), map.vlad.pca_projection.size()}};
+  for (const auto& a : arrays) {
+    if (!AllFinite(a.data, static_cast<size_t>(a.size))) {
+      return Fail(error, std::string(a.name) + " are not finite");
+    }
+  }
+  if (!(map.vlad.power > 0 && map.vlad.power <= 1)) {
+    return Fail(error, "VLAD power " + std::to_string(map.vlad.power) + " is not in (0, 1]");
+  }
+  return true;
+}
+
+// Options stored with the map, applied to every query: the same ranges as their Check().
+bool ValidateStoredOptions(const Map& map, std::string* error) {
+  try {
+    map.sift.Check();
+  } catch (const std::invalid_argument& e) {
+    return Fail(error, std::string("stored SIFT options: ") + e.what());
+  }
+  const CalibratedThresholds& c = map.calibrated;
+  if (c.valid && !(c.gamma_low >= -1 && c.gamma_low <= c.gamma_high && c.gamma_high <= 1)) {
+    return Fail(error, "calibrated thresholds " + std::to_string(c.gamma_low) + ", " +
+                           std::to_string(c.gamma_high) + " are not ordered values in [-1, 1]");
+  }
+  return true;
 }
 
 }  // namespace
@@ -196,33 +267,7 @@ bool Map::Validate(std::string* error) const {
     }
   }
 
-  if (global_descriptors.rows() != NumImages()) {
-    return Fail(error, std::to_string(global_descriptors.rows()) + " global descriptors for " +
-                           std::to_string(NumImages()) + " images");
-  }
-  if (vlad.pca_projection.size() > 0) {
-    if (vlad.pca_mean.size() != vlad.pca_projection.cols() ||
-        vlad.pca_projection.cols() != vlad.centers.size()) {
-      return Fail(error, "VLAD PCA sizes do not match the codebook (" +
-                             std::to_string(vlad.centers.rows()) + "x" +
-                             std::to_string(vlad.centers.cols()) + ")");
-    }
-  } else if (vlad.pca_mean.size() > 0) {
-    return Fail(error, "VLAD PCA mean without a projection");
-  }
-  if (global_model == "vlad" && vlad.centers.size() > 0) {
-    if (descriptor_dim > 0 && vlad.centers.cols() != descriptor_dim) {
-      return Fail(error, "VLAD codebook of dimension " + std::to_string(vlad.centers.cols()) +
-                             " for local descriptors of dimension " +
-                             std::to_string(descriptor_dim));
-    }
-    if (NumImages() > 0 && global_descriptors.cols() != vlad.OutputDim()) {
-      return Fail(error, "global descriptors of dimension " +
-                             std::to_string(global_descriptors.cols()) + ", VLAD gives " +
-                             std::to_string(vlad.OutputDim()));
-    }
-  }
-  return true;
+  return ValidateRetrieval(*this, descriptor_dim, error) && ValidateStoredOptions(*this, error);
 }
 
 }  // namespace air_hloc

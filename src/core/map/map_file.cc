@@ -310,6 +310,22 @@ struct Span {
   size_t size = 0;
 };
 
+// Opens a map file read-only, failing for anything but a regular file. O_NONBLOCK: a
+// plain open of a FIFO would wait for a writer forever; it has no effect on a regular file.
+int OpenRegularFile(const std::string& path, struct stat* st, std::string* error) {
+  const int fd = open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK | O_NOCTTY);
+  if (fd < 0) {
+    if (error) *error = "cannot open map file " + path + ": " + std::strerror(errno);
+    return -1;
+  }
+  if (fstat(fd, st) != 0 || !S_ISREG(st->st_mode)) {
+    if (error) *error = "cannot read map file " + path + ": not a regular file";
+    close(fd);
+    return -1;
+  }
+  return fd;
+}
+
 // Read-only mapping of the whole file; unmapped on destruction.
 class MappedFile {
  public:
@@ -317,17 +333,9 @@ class MappedFile {
     if (data_ != nullptr && data_ != MAP_FAILED) munmap(data_, size_);
   }
   bool Open(const std::string& path, std::string* error) {
-    const int fd = open(path.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd < 0) {
-      if (error) *error = "cannot open map file " + path + ": " + std::strerror(errno);
-      return false;
-    }
     struct stat st;
-    if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
-      if (error) *error = "cannot read map file " + path + ": not a regular file";
-      close(fd);
-      return false;
-    }
+    const int fd = OpenRegularFile(path, &st, error);
+    if (fd < 0) return false;
     size_ = static_cast<size_t>(st.st_size);
     if (size_ > 0) {
       data_ = mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd, 0);
@@ -399,6 +407,15 @@ bool ParseArray(const Span& span, DType dtype, ArrayView* view, std::string* err
   if (stored_dtype != dtype) {
     *error = "array has element type " + std::to_string(stored_dtype) + ", expected " +
              std::to_string(dtype);
+    return false;
+  }
+  // Rows without columns hold no data, so nothing bounds their count by the section size,
+  // and their data pointer would be null: no writer makes them. Columns become int
+  // dimensions.
+  if ((view->rows > 0 && view->cols == 0) ||
+      view->cols > static_cast<uint64_t>(std::numeric_limits<int>::max())) {
+    *error = "array of " + std::to_string(view->rows) + " x " + std::to_string(view->cols) +
+             " has a bad shape";
     return false;
   }
   const uint64_t element = ElementSize(dtype);
@@ -753,11 +770,9 @@ bool WriteMap(const std::string& path, const Map& map, std::string* error) {
 }
 
 bool ReadMapHeader(const std::string& path, uint32_t* version, std::string* error) {
-  const int fd = open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) {
-    if (error) *error = "cannot open map file " + path + ": " + std::strerror(errno);
-    return false;
-  }
+  struct stat st;
+  const int fd = OpenRegularFile(path, &st, error);
+  if (fd < 0) return false;
   uint8_t head[12];
   const ssize_t n = read(fd, head, sizeof(head));
   close(fd);
@@ -770,13 +785,10 @@ bool ReadMap(const std::string& path, Map* map, std::string* error) {
   return ReadMap(path, MapLoadOptions(), map, error);
 }
 
-bool ReadMap(const std::string& path, const MapLoadOptions& options, Map* map, std::string* error) {
-  try {
-    options.Check();
-  } catch (const std::invalid_argument& e) {
-    if (error) *error = path + ": " + e.what();
-    return false;
-  }
+namespace {
+
+bool ReadMapChecked(const std::string& path, const MapLoadOptions& options, Map* map,
+                    std::string* error) {
   // Shared: a memory-mapped Map (and its copies) keep it; a full load drops it on return.
   const auto file = std::make_shared<MappedFile>();
   if (!file->Open(path, error)) return false;
@@ -965,8 +977,13 @@ bool ReadMap(const std::string& path, const MapLoadOptions& options, Map* map, s
       !ReadFloatMatrix(span, &result.vlad.pca_projection, &what)) {
     return corrupt(what.empty() ? "missing a VLAD section" : what);
   }
-  if (pca_mean.cols() > 1) return corrupt("VLAD PCA mean is not a vector");
-  result.vlad.pca_mean = Eigen::Map<const Eigen::VectorXf>(pca_mean.data(), pca_mean.rows());
+  if (pca_mean.rows() > 0 && pca_mean.cols() != 1) {
+    return corrupt("VLAD PCA mean is not a vector");
+  }
+  result.vlad.pca_mean.resize(pca_mean.rows());
+  if (pca_mean.size() > 0) {
+    result.vlad.pca_mean = Eigen::Map<const Eigen::VectorXf>(pca_mean.data(), pca_mean.rows());
+  }
   if (!find(kTagSift, &span)) return corrupt("missing section SIFT");
   if (!ParseSift(span, &result.sift, &what)) return corrupt(what);
   if (!find(kTagCalibration, &span)) return corrupt("missing section CALB");
@@ -984,6 +1001,27 @@ bool ReadMap(const std::string& path, const MapLoadOptions& options, Map* map, s
   }
   *map = std::move(result);
   return true;
+}
+
+}  // namespace
+
+bool ReadMap(const std::string& path, const MapLoadOptions& options, Map* map, std::string* error) {
+  try {
+    options.Check();
+  } catch (const std::invalid_argument& e) {
+    if (error) *error = path + ": " + e.what();
+    return false;
+  }
+  // Every count is bounded by the file size, but a large map loaded in full can still
+  // exhaust memory: that is an error for the caller, not an exception out of the loader.
+  try {
+    return ReadMapChecked(path, options, map, error);
+  } catch (const std::bad_alloc&) {
+    if (error) *error = path + ": out of memory while loading the map";
+  } catch (const std::length_error& e) {
+    if (error) *error = path + ": out of memory while loading the map (" + e.what() + ")";
+  }
+  return false;
 }
 
 }  // namespace air_hloc
