@@ -27,6 +27,7 @@ find_package(Eigen3 REQUIRED)
 find_package(Ceres REQUIRED)
 find_package(Threads REQUIRED)
 find_package(ZLIB REQUIRED)  # CRC-32 of the map file
+find_package(Boost REQUIRED)  # header-only: Boost.Math's chi-square quantile (correction gate)
 find_path(CBLAS_INCLUDE_DIR cblas.h PATHS /usr/include/x86_64-linux-gnu/openblas-pthread
           /usr/include/aarch64-linux-gnu/openblas-pthread /usr/include/openblas)
 find_library(OPENBLAS_LIBRARY NAMES openblas)
@@ -58,6 +59,7 @@ endif()
 add_library(air_hloc_core
   src/core/geometry/rigid3.cc
   src/core/geometry/camera.cc
+  src/core/geometry/pose_covariance.cc
   src/core/features/sift.cc
   src/core/features/descriptor_precision.cc
   src/core/features/matcher.cc
@@ -79,13 +81,14 @@ add_library(air_hloc_core
   src/core/eval/localise_log.cc
   src/core/eval/calibration.cc
   src/core/sim/scene_generator.cc
+  src/core/tracking/correction_gate.cc
   src/core/util/file_util.cc
   src/core/localiser.cc)
 target_include_directories(air_hloc_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> ${OpenCV_INCLUDE_DIRS}
   PRIVATE ${CBLAS_INCLUDE_DIR})
 target_link_libraries(air_hloc_core PUBLIC ${OpenCV_LIBS} Eigen3::Eigen Ceres::ceres
-  Threads::Threads PRIVATE ${OPENBLAS_LIBRARY} ZLIB::ZLIB)
+  Threads::Threads PRIVATE ${OPENBLAS_LIBRARY} ZLIB::ZLIB Boost::headers)
 set_target_properties(air_hloc_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 # ---------------------------------------------------------------------------------------
@@ -177,6 +180,8 @@ if(AIR_HLOC_TESTS)
 
   air_hloc_gtest(rigid3_test test/rigid3_test.cc)
   air_hloc_gtest(camera_test test/camera_test.cc)
+  air_hloc_gtest(pose_covariance_test test/pose_covariance_test.cc)
+  air_hloc_gtest(correction_gate_test test/correction_gate_test.cc)
   air_hloc_gtest(sift_test test/sift_test.cc)
   air_hloc_gtest(matcher_test test/matcher_test.cc)
   air_hloc_gtest(vlad_test test/vlad_test.cc)

@@ -10,7 +10,7 @@ PACKAGES=(
   python3-rosbag python3-roslaunch python3-rostest python3-rospy python3-tf2-ros
   python3-sensor-msgs python3-geometry-msgs python3-tf2-msgs python3-std-srvs python3-diagnostic-msgs
   libopencv-dev libceres-dev libeigen3-dev libopenblas-dev libcli11-dev zlib1g-dev
-  libgtest-dev libbenchmark-dev
+  libgtest-dev libbenchmark-dev libboost-dev
   python3-numpy python3-matplotlib
 )
 missing=()
