@@ -13,6 +13,18 @@ publish_tf: true            # false: only ~pose and ~result, no map->odom
 transform_tolerance: 0.1    # s, map->odom is stamped this far ahead (lookups at "now" work)
 tf_timeout: 0.1             # s, wait for odom->camera at the image stamp before giving up
 tf_republish_rate: 20.0     # Hz, republication of the last correction (0: only on updates)
+base_frame: base_link       # ~pose is map_from_base_link (base->camera from tf); "": the camera's
+
+# --- gated corrections (docs/ros.md "Gated corrections") ---------------------------------
+correction_dof: 6           # 6: full correction; 4: x, y, z, yaw (VIO roll/pitch kept; z-up map)
+gate_probability: 0.999     # chi-square mass of the Mahalanobis gate around the predicted pose
+correction_agreement_frames: 2   # consecutive agreeing out-of-gate poses that move map->odom
+first_correction_confidence: 0.98  # a first pose this confident corrects alone (>1: never)
+vio_drift_rate: 0.02        # VIO position std per metre travelled since the last correction
+vio_rotation_drift_rate: 0.002  # rad per metre travelled
+gate_min_position_sigma: 0.05   # m, floor under a pose's position std in the gate
+gate_min_rotation_sigma_deg: 0.5  # deg, floor under a pose's rotation std in the gate
+correction_blend_time: 0.0  # s, blend small accepted changes of map->odom in (0: at once)
 
 # --- scheduling -------------------------------------------------------------------------
 max_rate: 0.0               # Hz, localise at most this often by image stamp (0: no limit;
@@ -48,7 +60,7 @@ ransac_max_iterations: 10000
 min_inliers: 20             # fewer PnP inliers: not localised
 refine_loss_scale: 1.0      # px, Cauchy loss of the refinement
 refine_max_iterations: 50
-compute_covariance: true    # pose covariance on ~pose (zeros when off)
+compute_covariance: true    # pose covariance on ~pose (off: the "unknown" diagonal, never zeros)
 early_exit: true            # match in rank order, stop at the first verified pose (AIR mode)
 escalate_on_failure: true   # AIR: no pose from the k* images -> match the rest of the top k
 escalate_unverified: true   # AIR + early exit: no verified pose by k* -> the rest of the top k too

@@ -3,8 +3,16 @@ std_msgs/Header header              # stamp of the image, frame_id = map frame
 string child_frame_id               # the camera's (optical) frame, from the image header
 bool success
 string message                      # why not localised, empty on success
-bool corrected                      # a map->odom correction was computed from this pose
+bool corrected                      # map->odom now follows this pose (status accepted)
 geometry_msgs/PoseWithCovariance pose   # map_from_camera (optical frame), REP-103 covariance order
+bool covariance_valid               # false: pose.covariance is the "unknown" diagonal (docs/ros.md)
+# What the correction gate made of this frame. Only accepted poses reach ~pose and map->odom.
+uint8 STATUS_REJECTED=0             # not localised, or no VIO pose to gate against
+uint8 STATUS_CANDIDATE=1            # localised, but outside the gate (or no correction yet): held
+uint8 STATUS_ACCEPTED=2
+uint8 status
+string status_reason                # why (gate distance, candidates agreeing, ...)
+float64 gate_mahalanobis2           # squared Mahalanobis distance to the predicted pose (-1: none)
 float64 score                       # AIR score S: mean cosine similarity of the top n retrievals
 uint8 DIFFICULTY_EASY=0
 uint8 DIFFICULTY_MEDIUM=1

@@ -5,6 +5,8 @@
 
 #include <random>
 
+#include "air_hloc/geometry/pose_covariance.h"
+
 namespace air_hloc {
 namespace {
 
@@ -80,6 +82,20 @@ TEST(MsgConversion, PoseWithCovarianceIsMapFromCamera) {
   EXPECT_NEAR(p.pose.position.z, c.z(), 1e-9);
   EXPECT_DOUBLE_EQ(p.covariance[0], 4e-4);
   EXPECT_DOUBLE_EQ(p.covariance[3 * 6 + 3], 1e-4);
+}
+
+TEST(MsgConversion, ZeroCovarianceGoesOutAsUnknownNeverAsZeros) {
+  LocaliseResult result;
+  result.success = true;  // a pose whose covariance was not computed (compute_covariance off)
+  const air_hloc::LocalisationResult msg = ToResultMsg(result, std_msgs::Header(), 0);
+  EXPECT_FALSE(msg.covariance_valid);
+  const Matrix6d published = CovarianceFromRos(msg.pose.covariance);
+  EXPECT_TRUE(published.isApprox(UnknownCovariance()));
+  EXPECT_TRUE(IsUsableCovariance(published));  // positive definite, so no perfect measurement
+  EXPECT_DOUBLE_EQ(msg.pose.covariance[0], kUnknownPositionSigma * kUnknownPositionSigma);
+  EXPECT_DOUBLE_EQ(msg.pose.covariance[35], kUnknownRotationSigma * kUnknownRotationSigma);
+  result.covariance = Matrix6d::Identity() * 1e-6;
+  EXPECT_TRUE(ToResultMsg(result, std_msgs::Header(), 0).covariance_valid);
 }
 
 sensor_msgs::CameraInfo Info(int w, int h, const std::string& model, std::vector<double> d) {

@@ -73,6 +73,40 @@ TEST(NodeOptions, ReadsEveryGroup) {
   EXPECT_NO_THROW(o.Check());
 }
 
+TEST(NodeOptions, GateAndBaseFrameParameters) {
+  NodeOptions defaults;
+  EXPECT_EQ(defaults.base_frame, "base_link");
+  EXPECT_EQ(defaults.gate.dof, 6);
+  EXPECT_EQ(defaults.gate.agreement_frames, 2);
+  XmlRpc::XmlRpcValue p = Params();
+  p["base_frame"] = std::string("");
+  p["correction_dof"] = 4;
+  p["correction_agreement_frames"] = 3;
+  p["first_correction_confidence"] = 2.0;
+  p["vio_drift_rate"] = 0.05;
+  p["correction_blend_time"] = 0.5;
+  NodeOptions o;
+  std::string error;
+  ASSERT_TRUE(NodeOptionsFromXmlRpc(p, &o, nullptr, &error)) << error;
+  EXPECT_TRUE(o.base_frame.empty());
+  EXPECT_EQ(o.TfOptions().gate.dof, 4);
+  EXPECT_EQ(o.TfOptions().gate.agreement_frames, 3);
+  EXPECT_DOUBLE_EQ(o.TfOptions().gate.first_correction_confidence, 2.0);
+  EXPECT_DOUBLE_EQ(o.TfOptions().gate.vio_drift_rate, 0.05);
+  EXPECT_DOUBLE_EQ(o.TfOptions().blend_time, 0.5);
+  EXPECT_NO_THROW(o.Check());
+  o.gate.dof = 5;
+  try {
+    o.Check();
+    ADD_FAILURE() << "correction_dof 5 accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("correction_dof"), std::string::npos) << e.what();
+  }
+  o.gate.dof = 6;
+  o.base_frame = "odom";
+  EXPECT_THROW(o.Check(), std::invalid_argument);
+}
+
 TEST(NodeOptions, MapLoadingParameters) {
   NodeOptions o;
   EXPECT_TRUE(o.map_mmap);  // start-up that does not grow with the map

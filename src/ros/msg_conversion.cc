@@ -7,6 +7,8 @@
 #include <cmath>
 #include <exception>
 
+#include "air_hloc/geometry/pose_covariance.h"
+
 namespace air_hloc {
 namespace {
 
@@ -79,11 +81,16 @@ Matrix6d CovarianceFromRos(const RosCovariance& ros_covariance) {
   return out;
 }
 
-geometry_msgs::PoseWithCovariance ToPoseWithCovariance(const LocaliseResult& result) {
+geometry_msgs::PoseWithCovariance ToPoseWithCovariance(const Rigid3d& a_from_b,
+                                                       const Matrix6d& covariance) {
   geometry_msgs::PoseWithCovariance out;
-  out.pose = ToPoseMsg(result.cam_from_world.Inverse());
-  out.covariance = CovarianceToRos(result.covariance);
+  out.pose = ToPoseMsg(a_from_b);
+  out.covariance = CovarianceToRos(PublishedCovariance(covariance));
   return out;
+}
+
+geometry_msgs::PoseWithCovariance ToPoseWithCovariance(const LocaliseResult& result) {
+  return ToPoseWithCovariance(result.cam_from_world.Inverse(), result.covariance);
 }
 
 bool CameraFromCameraInfo(const sensor_msgs::CameraInfo& info, Camera* camera, std::string* error) {
@@ -244,6 +251,7 @@ air_hloc::LocalisationResult ToResultMsg(const LocaliseResult& result,
   msg.message = result.message;
   if (result.success) {
     msg.pose = ToPoseWithCovariance(result);
+    msg.covariance_valid = IsUsableCovariance(result.covariance);
   } else {
     msg.pose.pose.orientation.w = 1;  // a valid quaternion even when there is no pose
   }

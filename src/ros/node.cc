@@ -4,12 +4,13 @@
 #include <image_transport/transport_hints.h>
 
 #include <algorithm>
-#include <functional>
 #include <exception>
+#include <functional>
 #include <numeric>
 #include <utility>
 
 #include "air_hloc/LocalisationResult.h"
+#include "air_hloc/geometry/pose_covariance.h"
 #include "air_hloc/ros/msg_conversion.h"
 #include "air_hloc/util/timer.h"
 
@@ -281,30 +282,77 @@ LocaliserNode::Attempt LocaliserNode::Run(const cv::Mat& image, const Camera& ca
   return attempt;
 }
 
-bool LocaliserNode::Publish(const Attempt& attempt, const std_msgs::Header& image_header,
-                            bool apply_correction, std::string* tf_error) {
+CorrectionVerdict LocaliserNode::GateResult(const Attempt& attempt, const std_msgs::Header& header,
+                                            bool force) {
+  const LocaliseResult& r = attempt.result;
+  CorrectionVerdict verdict;
+  if (!r.success) {
+    verdict.reason = r.message.empty() ? "not localised" : r.message;
+    return verdict;
+  }
+  GateInput input;
+  input.stamp = header.stamp.toSec();
+  input.map_from_camera = r.cam_from_world.Inverse();
+  input.covariance = r.covariance;
+  input.covariance_valid = IsUsableCovariance(r.covariance);
+  input.confidence = r.confidence;
+  verdict = tf_bridge_->Gate(input, header.frame_id, header.stamp, force);
+  if (verdict.no_vio && r.confidence >= options_.gate.first_correction_confidence) {
+    // Without a VIO there is nothing to gate against and no correction to move: a pose as
+    // confident as a first correction may go out alone (~pose), like the service's.
+    verdict.status = CorrectionVerdict::kAccepted;
+    verdict.reason += "; published ungated (confidence >= first_correction_confidence)";
+  }
+  return verdict;
+}
+
+bool LocaliserNode::PublishPose(const LocaliseResult& r, const std_msgs::Header& header,
+                                const std::string& camera_frame, std::string* error) {
+  const Rigid3d map_from_camera = r.cam_from_world.Inverse();
+  geometry_msgs::PoseWithCovarianceStamped pose;
+  pose.header = header;
+  if (options_.base_frame.empty()) {
+    pose.pose = ToPoseWithCovariance(map_from_camera, r.covariance);
+  } else {
+    // The robot's pose, as estimators read it: map_from_base = map_from_camera *
+    // camera_from_base, and the covariance moved to the base origin.
+    Rigid3d camera_from_base;
+    if (!LookupRigid(tf_buffer_, camera_frame, options_.base_frame, header.stamp,
+                     ros::Duration(options_.tf_timeout), &camera_from_base, error)) {
+      return false;
+    }
+    pose.pose = ToPoseWithCovariance(
+        map_from_camera * camera_from_base,
+        ComposeCovariance(map_from_camera, PublishedCovariance(r.covariance), camera_from_base));
+  }
+  pose_pub_.publish(pose);
+  return true;
+}
+
+CorrectionVerdict LocaliserNode::Publish(const Attempt& attempt,
+                                         const std_msgs::Header& image_header, bool force) {
   const LocaliseResult& r = attempt.result;
   std_msgs::Header header;
   header.stamp = image_header.stamp;
   header.frame_id = options_.map_frame;
-  if (r.success) {
-    geometry_msgs::PoseWithCovarianceStamped pose;
-    pose.header = header;
-    pose.pose = ToPoseWithCovariance(r);
-    pose_pub_.publish(pose);
+  CorrectionVerdict verdict = GateResult(attempt, image_header, force);
+  if (verdict.status == CorrectionVerdict::kAccepted) {
+    std::string error;
+    if (!PublishPose(r, header, image_header.frame_id, &error)) {
+      verdict.reason += "; not on ~pose: " + error;
+      ROS_WARN_THROTTLE(5.0, "accepted pose not published on ~pose: %s", error.c_str());
+    }
   }
   const double delay_ms =
       image_header.stamp.isZero() ? 0.0 : (ros::Time::now() - image_header.stamp).toSec() * 1e3;
-  bool corrected = false;
-  if (r.success && apply_correction) {
-    corrected = tf_bridge_->Correct(r.cam_from_world.Inverse(), image_header.frame_id,
-                                    image_header.stamp, nullptr, tf_error);
-  }
   air_hloc::LocalisationResult msg = ToResultMsg(r, header, delay_ms);
   msg.child_frame_id = image_header.frame_id;
-  msg.corrected = corrected;
+  msg.corrected = verdict.corrected && options_.publish_tf;
+  msg.status = static_cast<uint8_t>(verdict.status);
+  msg.status_reason = verdict.reason;
+  msg.gate_mahalanobis2 = verdict.mahalanobis2;
   result_pub_.publish(msg);
-  return corrected;
+  return verdict;
 }
 
 void LocaliserNode::Process(const Frame& frame) {
@@ -322,12 +370,15 @@ void LocaliserNode::Process(const Frame& frame) {
     ROS_WARN_THROTTLE(5.0, "cannot localise the image at t=%.3f: %s", header.stamp.toSec(),
                       attempt.result.message.c_str());
   }
-  std::string tf_error;
-  const bool apply = options_.publish_tf && attempt.result.success;
-  const bool corrected = Publish(attempt, header, apply, &tf_error);
-  if (apply && !corrected) {
-    ROS_WARN_THROTTLE(5.0, "localised, but no map->odom correction (pose still published): %s",
-                      tf_error.c_str());
+  const CorrectionVerdict verdict = Publish(attempt, header, false);
+  const bool corrected = verdict.corrected;
+  const bool no_vio = verdict.no_vio;
+  if (no_vio && options_.publish_tf) {
+    ROS_WARN_THROTTLE(5.0, "localised, but %s", verdict.reason.c_str());
+  }
+  if (verdict.status == CorrectionVerdict::kCandidate) {
+    ROS_DEBUG("pose at t=%.3f held as a candidate: %s", header.stamp.toSec(),
+              verdict.reason.c_str());
   }
   if (attempt.result.success) {
     ROS_DEBUG("localised t=%.3f: %d inliers, k*=%d, %.0f ms", header.stamp.toSec(),
@@ -352,7 +403,8 @@ void LocaliserNode::Process(const Frame& frame) {
   if (attempt.result.success) {
     ++stats_.localised;
     stats_.last_success = header.stamp;
-    if (apply) stats_.last_tf_error = corrected ? "" : tf_error;
+    if (corrected) stats_.last_tf_error.clear();
+    if (no_vio && options_.publish_tf) stats_.last_tf_error = verdict.reason;
   }
 }
 
@@ -432,11 +484,11 @@ bool LocaliserNode::RelocaliseService(air_hloc::Relocalise::Request& request,
   response.pose.pose = ToPoseWithCovariance(r);
   std::string message = "localised with " + std::to_string(r.num_inliers) + " inliers";
   if (request.apply_correction) {
-    std::string tf_error;
-    if (Publish(attempt, image_header, true, &tf_error)) {
+    const CorrectionVerdict verdict = Publish(attempt, image_header, true);
+    if (verdict.corrected) {
       message += "; map->odom correction applied";
     } else {
-      message += "; no map->odom correction: " + tf_error;
+      message += "; no map->odom correction: " + verdict.reason;
     }
   }
   return finish(message);

@@ -130,6 +130,16 @@ const std::vector<std::pair<std::string, Reader>>& Readers() {
       {"transform_tolerance", Double(AIR_HLOC_FIELD(transform_tolerance))},
       {"tf_timeout", Double(AIR_HLOC_FIELD(tf_timeout))},
       {"tf_republish_rate", Double(AIR_HLOC_FIELD(tf_republish_rate))},
+      {"base_frame", String(&NodeOptions::base_frame)},
+      {"correction_dof", Int(AIR_HLOC_FIELD(gate.dof))},
+      {"gate_probability", Double(AIR_HLOC_FIELD(gate.gate_probability))},
+      {"correction_agreement_frames", Int(AIR_HLOC_FIELD(gate.agreement_frames))},
+      {"first_correction_confidence", Double(AIR_HLOC_FIELD(gate.first_correction_confidence))},
+      {"vio_drift_rate", Double(AIR_HLOC_FIELD(gate.vio_drift_rate))},
+      {"vio_rotation_drift_rate", Double(AIR_HLOC_FIELD(gate.vio_rotation_drift_rate))},
+      {"gate_min_position_sigma", Double(AIR_HLOC_FIELD(gate.min_position_sigma))},
+      {"gate_min_rotation_sigma_deg", Double(AIR_HLOC_FIELD(gate.min_rotation_sigma_deg))},
+      {"correction_blend_time", Double(AIR_HLOC_FIELD(correction_blend_time))},
       {"max_rate", Double(AIR_HLOC_FIELD(max_rate))},
       {"skip_hard_queries", Bool(&NodeOptions::skip_hard_queries)},
       {"skip_hard_max_age", Double(AIR_HLOC_FIELD(skip_hard_max_age))},
@@ -221,6 +231,14 @@ void NodeOptions::Check() const {
   Require(tf_timeout >= 0 && tf_timeout <= 10, "parameter ~tf_timeout must be in [0, 10] s");
   Require(tf_republish_rate >= 0 && tf_republish_rate <= 1000,
           "parameter ~tf_republish_rate must be in [0, 1000] Hz");
+  Require(base_frame != map_frame && base_frame != odom_frame,
+          "parameter ~base_frame must differ from ~map_frame and ~odom_frame");
+  Require(correction_blend_time >= 0, "parameter ~correction_blend_time must be >= 0 s");
+  try {
+    gate.Check();
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("bad correction gate parameter: ") + e.what());
+  }
   Require(max_rate >= 0, "parameter ~max_rate must be >= 0 Hz (0: no limit)");
   Require(skip_hard_max_age > 0, "parameter ~skip_hard_max_age must be > 0 s");
   Require(relocalise_timeout > 0, "parameter ~relocalise_timeout must be > 0 s");
@@ -239,6 +257,8 @@ TfBridgeOptions NodeOptions::TfOptions() const {
   tf.transform_tolerance = transform_tolerance;
   tf.tf_timeout = tf_timeout;
   tf.republish_rate = tf_republish_rate;
+  tf.gate = gate;
+  tf.blend_time = correction_blend_time;
   return tf;
 }
 

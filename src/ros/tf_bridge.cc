@@ -24,7 +24,7 @@ ros::Time NextCorrectionStamp(const ros::Time& now, const ros::Duration& toleran
 }
 
 TfBridge::TfBridge(ros::NodeHandle nh, const TfBridgeOptions& options, tf2_ros::Buffer* buffer)
-    : options_(options), buffer_(buffer) {
+    : options_(options), buffer_(buffer), gate_(options.gate) {
   if (options_.publish_tf && options_.republish_rate > 0) {
     timer_ = nh.createTimer(ros::Duration(1.0 / options_.republish_rate), &TfBridge::OnTimer, this);
   }
@@ -76,17 +76,59 @@ bool TfBridge::Correct(const Rigid3d& map_from_camera, const std::string& camera
   return true;
 }
 
+CorrectionVerdict TfBridge::Gate(const GateInput& pose, const std::string& camera_frame,
+                                 const ros::Time& stamp, bool force) {
+  CorrectionVerdict verdict;
+  GateInput input = pose;
+  std::string error;
+  if (!LookupOdomFromCamera(camera_frame, stamp, &input.odom_from_camera, &error)) {
+    verdict.reason = "no VIO pose to gate against: " + error;
+    verdict.no_vio = true;
+    return verdict;
+  }
+  std::lock_guard<std::mutex> lock(mutex_);
+  const GateDecision d = force ? gate_.Force(input) : gate_.Offer(input);
+  verdict.reason = d.reason;
+  verdict.mahalanobis2 = d.mahalanobis2;
+  if (d.status == GateStatus::kCandidate) {
+    verdict.status = CorrectionVerdict::kCandidate;
+    return verdict;
+  }
+  verdict.status = CorrectionVerdict::kAccepted;
+  verdict.corrected = true;
+  const ros::Time now = ros::Time::now();
+  if (d.small_change && has_correction_ && options_.blend_time > 0 && !now.isZero()) {
+    blend_from_ = BlendedCorrection(now);
+    blend_start_ = now;
+    blend_duration_ = options_.blend_time;
+  } else {
+    blend_duration_ = 0;
+  }
+  map_from_odom_ = d.map_from_odom;
+  has_correction_ = true;
+  Broadcast();
+  return verdict;
+}
+
 void TfBridge::SetCorrection(const Rigid3d& map_from_odom) {
   std::lock_guard<std::mutex> lock(mutex_);
   map_from_odom_ = map_from_odom;
   has_correction_ = true;
+  blend_duration_ = 0;
   Broadcast();
 }
 
 void TfBridge::Reset() {
   std::lock_guard<std::mutex> lock(mutex_);
   has_correction_ = false;
+  gate_.Reset();
+  blend_duration_ = 0;
   last_stamp_ = ros::Time();
+}
+
+Rigid3d TfBridge::BlendedCorrection(const ros::Time& now) const {
+  if (blend_duration_ <= 0) return map_from_odom_;
+  return BlendRigid(blend_from_, map_from_odom_, (now - blend_start_).toSec() / blend_duration_);
 }
 
 bool TfBridge::HasCorrection() const {
@@ -103,7 +145,7 @@ void TfBridge::Broadcast() {
       NextCorrectionStamp(now, ros::Duration(options_.transform_tolerance), last_stamp_);
   t.header.frame_id = options_.map_frame;
   t.child_frame_id = options_.odom_frame;
-  t.transform = ToTransformMsg(map_from_odom_);
+  t.transform = ToTransformMsg(BlendedCorrection(now));
   last_stamp_ = t.header.stamp;
   broadcaster_.sendTransform(t);
 }

@@ -33,6 +33,10 @@ Rigid3d FromTransformMsg(const geometry_msgs::Transform& transform);
 RosCovariance CovarianceToRos(const Matrix6d& core_covariance);
 Matrix6d CovarianceFromRos(const RosCovariance& ros_covariance);
 
+// A pose with its covariance (core convention) for the wire: an unusable covariance (zero,
+// not positive definite, not finite) goes out as UnknownCovariance(), never as zeros.
+geometry_msgs::PoseWithCovariance ToPoseWithCovariance(const Rigid3d& a_from_b,
+                                                       const Matrix6d& covariance);
 // map_from_camera with its covariance, from a successful result.
 geometry_msgs::PoseWithCovariance ToPoseWithCovariance(const LocaliseResult& result);
 

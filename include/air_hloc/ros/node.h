@@ -72,10 +72,16 @@ class LocaliserNode {
   Attempt Run(const cv::Mat& image, const Camera& camera, const std::string& camera_frame,
               const ros::Time& stamp, int k, bool allow_skip) const;
   bool VioHealthy(const std::string& camera_frame, const ros::Time& stamp) const;
-  // Publishes ~pose (on success) and ~result; computes and broadcasts the correction when
-  // asked. Returns whether a correction was applied; *tf_error says why not.
-  bool Publish(const Attempt& attempt, const std_msgs::Header& image_header, bool apply_correction,
-               std::string* tf_error);
+  // Gates a localised pose against the correction (force: ~relocalise apply_correction),
+  // publishes it on ~pose when accepted and ~result always. Returns the gate's verdict.
+  CorrectionVerdict Publish(const Attempt& attempt, const std_msgs::Header& image_header,
+                            bool force);
+  CorrectionVerdict GateResult(const Attempt& attempt, const std_msgs::Header& image_header,
+                               bool force);
+  // ~pose: map_from_base_frame (or map_from_camera with an empty base_frame). False when
+  // base_from_camera is not in tf at the stamp.
+  bool PublishPose(const LocaliseResult& result, const std_msgs::Header& header,
+                   const std::string& camera_frame, std::string* error);
   bool RelocaliseService(air_hloc::Relocalise::Request& request,
                          air_hloc::Relocalise::Response& response);
   void ResetForTimeJump(const ros::Time& from, const ros::Time& to);

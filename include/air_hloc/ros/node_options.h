@@ -32,6 +32,18 @@ struct NodeOptions {
   double transform_tolerance = 0.1;  // s, future-dating of map->odom
   double tf_timeout = 0.1;           // s, wait for odom->camera at the image stamp
   double tf_republish_rate = 20.0;   // Hz, republication of the last correction; 0: off
+  // ~pose is map_from_base for this frame (base_from_camera from tf at the image stamp), as
+  // robot_localization, amcl and rviz read a PoseWithCovarianceStamped; empty: the camera's
+  // own frame (~result always carries the camera pose).
+  std::string base_frame = "base_link";
+  // Gating of map->odom corrections (tracking/correction_gate.h): correction_dof,
+  // gate_probability, correction_agreement_frames, first_correction_confidence,
+  // vio_drift_rate, vio_rotation_drift_rate, gate_min_position_sigma,
+  // gate_min_rotation_sigma_deg.
+  CorrectionGateOptions gate;
+  // Small accepted changes of map->odom are blended in over this time; 0: at once. Jumps
+  // (first correction, agreeing candidates, ~relocalise) are never blended.
+  double correction_blend_time = 0.0;  // s
   // Localise at most this often, by image stamp; 0: as fast as the pipeline goes.
   double max_rate = 0.0;  // Hz
   // Skip hard queries (after retrieval, before matching) while the VIO is healthy: odom->

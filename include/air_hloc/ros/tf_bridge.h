@@ -10,6 +10,7 @@
 #include <string>
 
 #include "air_hloc/geometry/rigid3.h"
+#include "air_hloc/tracking/correction_gate.h"
 
 namespace air_hloc {
 
@@ -39,6 +40,18 @@ struct TfBridgeOptions {
   double tf_timeout = 0.1;  // s
   // Republication rate of the last correction; 0 disables the timer.
   double republish_rate = 20.0;  // Hz
+  CorrectionGateOptions gate;
+  double blend_time = 0.0;  // s, small accepted changes are blended in over this
+};
+
+// What the gate made of one localised pose, for ~result.
+struct CorrectionVerdict {
+  enum Status { kRejected, kCandidate, kAccepted };
+  Status status = kRejected;
+  std::string reason;
+  bool corrected = false;    // map->odom now follows this pose
+  bool no_vio = false;       // odom->camera was not in tf at the stamp
+  double mahalanobis2 = -1;  // against the previous correction (-1: not tested)
 };
 
 class TfBridge {
@@ -53,15 +66,23 @@ class TfBridge {
   // broadcasts it. False, keeping the previous correction, when the lookup fails.
   bool Correct(const Rigid3d& map_from_camera, const std::string& camera_frame,
                const ros::Time& stamp, Rigid3d* map_from_odom, std::string* error);
-  // Stores and broadcasts a given correction.
+  // Gates a localised pose (CorrectionGate) against the correction and the VIO at its
+  // stamp; an accepted pose moves the correction (blended when it is a small change). With
+  // force, the pose is taken whatever the gate says. No odom->camera: rejected.
+  CorrectionVerdict Gate(const GateInput& pose, const std::string& camera_frame,
+                         const ros::Time& stamp, bool force);
+  // Stores and broadcasts a given correction at once.
   void SetCorrection(const Rigid3d& map_from_odom);
-  // Forgets the correction and the last stamp (time went backwards: a looping bag).
+  // Forgets the correction, the gate's state and the last stamp (time went backwards: a
+  // looping bag).
   void Reset();
   bool HasCorrection() const;
   const TfBridgeOptions& options() const { return options_; }
 
  private:
   void Broadcast();  // with mutex_ held
+  // The correction to broadcast at `now`: the blend towards map_from_odom_ while one runs.
+  Rigid3d BlendedCorrection(const ros::Time& now) const;
   void OnTimer(const ros::TimerEvent& event);
 
   TfBridgeOptions options_;
@@ -71,6 +92,10 @@ class TfBridge {
   mutable std::mutex mutex_;
   bool has_correction_ = false;
   Rigid3d map_from_odom_;
+  CorrectionGate gate_;
+  Rigid3d blend_from_;  // the correction a blend starts from
+  ros::Time blend_start_;
+  double blend_duration_ = 0;  // s; 0: no blend running
   ros::Time last_stamp_;
 };
 
