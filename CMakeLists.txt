@@ -237,8 +237,17 @@ if(AIR_HLOC_TESTS)
         --out ${AIR_HLOC_FIXTURE_DIR}/fixture.bag --rate 4 --drift 0.01 --seed 1
       DEPENDS air_hloc_make_bag ${AIR_HLOC_FIXTURE_DIR}/scene.stamp
       COMMENT "rostest fixtures: writing the bag" VERBATIM)
+    # The same sequence with every 5th picture from elsewhere and a 2 m VIO jump at frame 12,
+    # for the correction gate (test/gate.test).
+    add_custom_command(OUTPUT ${AIR_HLOC_FIXTURE_DIR}/fixture_gate.bag
+        ${AIR_HLOC_FIXTURE_DIR}/fixture_gate.ground_truth.csv
+      COMMAND air_hloc_make_bag --dataset ${AIR_HLOC_FIXTURE_DIR}/scene
+        --out ${AIR_HLOC_FIXTURE_DIR}/fixture_gate.bag --rate 4 --drift 0.01 --seed 1
+        --inject-every 5 --vio-jump-at 12 --vio-jump 2
+      DEPENDS air_hloc_make_bag ${AIR_HLOC_FIXTURE_DIR}/scene.stamp
+      COMMENT "rostest fixtures: writing the gate bag" VERBATIM)
     add_custom_target(air_hloc_test_fixtures DEPENDS ${AIR_HLOC_FIXTURE_DIR}/fixture.map
-      ${AIR_HLOC_FIXTURE_DIR}/fixture.bag)
+      ${AIR_HLOC_FIXTURE_DIR}/fixture.bag ${AIR_HLOC_FIXTURE_DIR}/fixture_gate.bag)
     if(TARGET tests)
       add_dependencies(tests air_hloc_test_fixtures)
     endif()
@@ -246,14 +255,20 @@ if(AIR_HLOC_TESTS)
     # rostests: C++ checker nodes (gtest), so that they can use every message type and a
     # real tf2 buffer. The .test files get the fixture folder substituted.
     find_package(rostest REQUIRED)
+    # checker: the checker's source (test/NAME_check.cc unless given).
     function(air_hloc_rostest name)
+      set(checker test/${name}_check.cc)
+      if(ARGN)
+        set(checker ${ARGN})
+      endif()
       configure_file(test/${name}.test ${CMAKE_CURRENT_BINARY_DIR}/test/${name}.test @ONLY)
       add_rostest_gtest(air_hloc_${name}_check ${CMAKE_CURRENT_BINARY_DIR}/test/${name}.test
-        test/${name}_check.cc)
+        ${checker})
       target_link_libraries(air_hloc_${name}_check air_hloc_ros)
       add_dependencies(air_hloc_${name}_check air_hloc_test_fixtures air_hloc_node)
     endfunction()
     air_hloc_rostest(replay)
+    air_hloc_rostest(gate test/replay_check.cc)
     air_hloc_rostest(service)
     air_hloc_rostest(bad_input)
   endif()

@@ -6,7 +6,10 @@ Reads a bag recorded during the replay (launch/replay.launch record:=FILE record
 looks up the corrected camera pose map->odom->base_link->camera_optical through the
 recorded tf, the way a tf2 client would (interpolating between samples), and the VIO's
 own odom->camera_optical. Prints the localised fraction, corrected vs VIO error (median,
-p95) and the computation delay (median, p95); --json writes the same numbers.
+p95, max) and the computation delay (median, p95); --json writes the same numbers.
+With ~pose recorded it also reports how honest its covariance is: the fraction of
+published poses inside their own 95 % ellipsoid (NEES against chi-square, 6 DoF), against
+the ground truth of --base-frame (or the camera when ~pose is the camera's).
 
 Needs only rosbag (messages are decoded from the definitions stored in the bag).
 
@@ -139,9 +142,38 @@ def errors(estimate, truth):
 
 def stats(values):
     if not values:
-        return {'median': float('nan'), 'p95': float('nan'), 'n': 0}
+        return {'median': float('nan'), 'p95': float('nan'), 'max': float('nan'), 'n': 0}
     v = np.asarray(values, float)
-    return {'median': float(np.median(v)), 'p95': float(np.percentile(v, 95)), 'n': len(v)}
+    return {'median': float(np.median(v)), 'p95': float(np.percentile(v, 95)),
+            'max': float(np.max(v)), 'n': len(v)}
+
+
+CHI2_6DOF_95 = 12.591587  # chi-square quantile, 6 degrees of freedom, p = 0.95
+
+
+def rotation_log(r):
+    """Axis-angle vector of a rotation matrix."""
+    angle = math.acos(max(-1.0, min(1.0, (np.trace(r) - 1) / 2)))
+    if angle < 1e-12:
+        return np.zeros(3)
+    w = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    if math.pi - angle < 1e-6:  # axis from the symmetric part
+        axis = np.sqrt(np.maximum(0, (np.diag(r) + 1) / 2)) * np.sign(w + 1e-300)
+        return angle * axis
+    return angle / (2 * math.sin(angle)) * w
+
+
+def nees(pose_msg, truth):
+    """e^T C^-1 e of a PoseWithCovarianceStamped against the true pose (REP-103 order:
+    position, then rotation about the fixed axes of the map)."""
+    p, q = pose_msg.pose.pose.position, pose_msg.pose.pose.orientation
+    est = rigid((q.x, q.y, q.z, q.w), (p.x, p.y, p.z))
+    e = np.concatenate([est[:3, 3] - truth[:3, 3], rotation_log(est[:3, :3] @ truth[:3, :3].T)])
+    c = np.asarray(pose_msg.pose.covariance, float).reshape(6, 6)
+    try:
+        return float(e @ np.linalg.solve(c, e))
+    except np.linalg.LinAlgError:
+        return float('inf')
 
 
 def read_ground_truth_csv(path):
@@ -165,15 +197,20 @@ def main():
     ap.add_argument('--map-frame', default='map')
     ap.add_argument('--odom-frame', default='odom')
     ap.add_argument('--camera-frame', default='camera_optical')
+    ap.add_argument('--base-frame', default='base_link',
+                    help='frame of ~pose (the node\'s base_frame; "" for the camera)')
     ap.add_argument('--json', help='also write the numbers here')
     args = ap.parse_args()
 
     tf = TfHistory()
-    results, truth_topic = [], []
+    results, truth_topic, poses = [], [], []
     with rosbag.Bag(args.bag) as bag:
         for topic, msg, _ in bag.read_messages(
-                topics=['/tf', '/tf_static', args.node + '/result', '/ground_truth/camera_pose']):
-            if topic in ('/tf', '/tf_static'):
+                topics=['/tf', '/tf_static', args.node + '/result', args.node + '/pose',
+                        '/ground_truth/camera_pose']):
+            if topic == args.node + '/pose':
+                poses.append(msg)
+            elif topic in ('/tf', '/tf_static'):
                 for t in msg.transforms:
                     tf.add(t, topic == '/tf_static')
             elif topic == '/ground_truth/camera_pose':
@@ -200,6 +237,20 @@ def main():
             vio_p.append(dp)
             vio_r.append(dr)
 
+    truth_at = {round(s, 6): m for s, m in truth}
+    pose_nees = []
+    for msg in poses:
+        map_from_camera = truth_at.get(round(msg.header.stamp.to_sec(), 6))
+        if map_from_camera is None:
+            continue
+        camera_from_base = np.eye(4)
+        if args.base_frame:
+            camera_from_base = tf.lookup(args.camera_frame, args.base_frame,
+                                         msg.header.stamp.to_sec())
+            if camera_from_base is None:
+                continue
+        pose_nees.append(nees(msg, map_from_camera @ camera_from_base))
+
     truth_stamps = {round(s, 6) for s, _ in truth}
     frame_results = [r for r in results if round(r.header.stamp.to_sec(), 6) in truth_stamps]
     localised = [r for r in frame_results if r.success]
@@ -218,11 +269,19 @@ def main():
                              for r in frame_results]),
         'mean_k_star': float(np.mean([r.k_star for r in frame_results])) if frame_results else 0,
         'mean_k': float(np.mean([r.k for r in frame_results])) if frame_results else 0,
+        'status': {name: sum(1 for r in frame_results if getattr(r, 'status', -1) == code)
+                   for code, name in ((0, 'rejected'), (1, 'candidate'), (2, 'accepted'))},
+        'poses_published': len(pose_nees),
+        'nees_inside_95': (float(np.mean([v <= CHI2_6DOF_95 for v in pose_nees]))
+                           if pose_nees else float('nan')),
+        'nees': stats(pose_nees),
+        'covariance_valid': sum(1 for r in localised if getattr(r, 'covariance_valid', False)),
     }
 
     def row(name, s, unit, scale=1.0):
-        return '  %-28s median %8.3f %-3s  p95 %8.3f %-3s  (n=%d)' % (
-            name, s['median'] * scale, unit, s['p95'] * scale, unit, s['n'])
+        return '  %-28s median %8.3f %-3s  p95 %8.3f %-3s  max %8.3f %-3s  (n=%d)' % (
+            name, s['median'] * scale, unit, s['p95'] * scale, unit, s['max'] * scale, unit,
+            s['n'])
 
     print('replay report: %s' % args.bag)
     print('  frames %d, processed %d (the rest dropped while busy), localised %d: %.1f%% of '
@@ -236,6 +295,14 @@ def main():
     print(row('computation delay', report['delay_ms'], 'ms'))
     print(row('pipeline runtime', report['runtime_ms'], 'ms'))
     print('  mean k* %.2f of k %.2f' % (report['mean_k_star'], report['mean_k']))
+    st = report['status']
+    print('  gate: %d accepted, %d candidates, %d rejected; %d of %d localised with a valid '
+          'covariance' % (st['accepted'], st['candidate'], st['rejected'],
+                          report['covariance_valid'], report['localised']))
+    print('  ~pose: %d published, %.1f%% inside their 95%% ellipsoid (NEES <= %.2f, 6 DoF); '
+          'NEES median %.1f, p95 %.1f' % (
+              report['poses_published'], 100 * report['nees_inside_95'], CHI2_6DOF_95,
+              report['nees']['median'], report['nees']['p95']))
     if args.json:
         with open(args.json + '.tmp', 'w') as f:
             json.dump(report, f, indent=2)

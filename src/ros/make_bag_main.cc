@@ -38,6 +38,13 @@ struct Options {
   double start = 1000.0;  // s, stamp of the first frame
   int max_frames = 0;     // per sequence; 0: all
   std::string compression = "lz4";
+  // Trust tests: from frame vio_jump_at on (0: never) the VIO's pose jumps by vio_jump
+  // metres along odom x, as after a VIO reset; every inject_every-th frame (0: none) shows
+  // the picture taken half a sequence away while the VIO and the truth stay put, so that
+  // its (correctly localised) pose is a confident wrong pose for the robot.
+  int vio_jump_at = 0;
+  double vio_jump = 2.0;  // m
+  int inject_every = 0;
   std::string map_frame = "map";
   std::string odom_frame = "odom";
   std::string base_frame = "base_link";
@@ -176,7 +183,7 @@ int Run(const Options& o) {
   VioDrift vio(o.drift, o.seed);
   std::ostringstream csv;
   csv << "# stamp,sequence,image,map_from_camera (tx,ty,tz,qx,qy,qz,qw),"
-         "vio odom_from_camera (tx,ty,tz,qx,qy,qz,qw),distance_m\n";
+         "vio odom_from_camera (tx,ty,tz,qx,qy,qz,qw),distance_m,injected\n";
   int frames = 0;
   double distance = 0;
   double max_vio_error = 0;
@@ -211,16 +218,21 @@ int Run(const Options& o) {
         }
         first = false;
         previous_base = map_from_base.translation;
-        const Rigid3d odom_from_base = vio.odom_from_map() * map_from_base;
+        const Rigid3d jump(
+            Eigen::Quaterniond::Identity(),
+            Eigen::Vector3d(o.vio_jump_at > 0 && frames >= o.vio_jump_at ? o.vio_jump : 0.0, 0, 0));
+        const Rigid3d odom_from_base = jump * vio.odom_from_map() * map_from_base;
+        const bool injected = o.inject_every > 0 && frames % o.inject_every == o.inject_every - 1;
+        const PosedImage* shown = injected ? seq[(i + seq.size() / 2) % seq.size()] : image;
         const Rigid3d odom_from_camera = odom_from_base * base_from_camera;
         max_vio_error = std::max(
             max_vio_error, (odom_from_camera.translation - map_from_camera.translation).norm());
 
-        const cv::Mat mat = cv::imread(image->image_path, cv::IMREAD_COLOR);
-        if (mat.empty()) throw std::runtime_error("cannot read " + image->image_path);
+        const cv::Mat mat = cv::imread(shown->image_path, cv::IMREAD_COLOR);
+        if (mat.empty()) throw std::runtime_error("cannot read " + shown->image_path);
         const Camera& camera = set.cameras.at(image->camera_id);
         if (mat.cols != camera.width || mat.rows != camera.height) {
-          throw std::runtime_error(image->image_path + " is " + std::to_string(mat.cols) + "x" +
+          throw std::runtime_error(shown->image_path + " is " + std::to_string(mat.cols) + "x" +
                                    std::to_string(mat.rows) + ", intrinsics say " +
                                    std::to_string(camera.width) + "x" +
                                    std::to_string(camera.height));
@@ -245,7 +257,8 @@ int Run(const Options& o) {
         char stamp[32];
         snprintf(stamp, sizeof(stamp), "%.6f", t.toSec());
         csv << stamp << "," << s.first << "," << image->name << "," << PoseCsv(map_from_camera)
-            << "," << PoseCsv(odom_from_camera) << "," << distance << "\n";
+            << "," << PoseCsv(odom_from_camera) << "," << distance << "," << (injected ? 1 : 0)
+            << "\n";
         ++frames;
         t_sec += 1.0 / o.rate;
         // The VIO drifts over the motion up to the next frame.
@@ -313,6 +326,17 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--compression", o.compression, "bag chunk compression")
       ->check(CLI::IsMember({"none", "lz4", "bz2"}))
+      ->capture_default_str();
+  app.add_option("--vio-jump-at", o.vio_jump_at,
+                 "frame (counted over the bag) from which the VIO is off by --vio-jump; 0: never")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--vio-jump", o.vio_jump, "size of the VIO jump along odom x (m)")
+      ->capture_default_str();
+  app.add_option("--inject-every", o.inject_every,
+                 "every N-th frame shows the picture from half a sequence away (a confident "
+                 "wrong pose; marked in the CSV's injected column); 0: none")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   app.add_option("--camera-frame", o.camera_frame)->capture_default_str();
   app.add_option("--base-frame", o.base_frame)->capture_default_str();
