@@ -155,7 +155,7 @@ TEST_F(BadInputTest, SizeNotMatchingCameraInfo) {
   EXPECT_TRUE(NodeAnswers());
 }
 
-TEST_F(BadInputTest, MissingTfStillPublishesThePose) {
+TEST_F(BadInputTest, MissingTfIsReportedAndNotGated) {
   PublishInfo();
   const ros::Time stamp = ros::Time::now();
   image_pub_.publish(Stamped(frame_.image, stamp));
@@ -173,6 +173,10 @@ TEST_F(BadInputTest, MissingTfStillPublishesThePose) {
     const auto& r = results_.back();
     EXPECT_TRUE(r.success) << r.message;
     EXPECT_FALSE(r.corrected);  // nobody publishes odom->camera_optical here
+    // Nothing to gate against: accepted alone only when as confident as a first correction.
+    EXPECT_NE(r.status_reason.find("no VIO pose to gate against"), std::string::npos)
+        << r.status_reason;
+    EXPECT_NE(r.status, air_hloc::LocalisationResult::STATUS_CANDIDATE);
   }
   EXPECT_TRUE(Warned("no map->odom correction")) << AllWarnings();
   // The diagnostic says why, too.

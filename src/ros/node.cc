@@ -374,7 +374,7 @@ void LocaliserNode::Process(const Frame& frame) {
   const bool corrected = verdict.corrected;
   const bool no_vio = verdict.no_vio;
   if (no_vio && options_.publish_tf) {
-    ROS_WARN_THROTTLE(5.0, "localised, but %s", verdict.reason.c_str());
+    ROS_WARN_THROTTLE(5.0, "localised, but no map->odom correction: %s", verdict.reason.c_str());
   }
   if (verdict.status == CorrectionVerdict::kCandidate) {
     ROS_DEBUG("pose at t=%.3f held as a candidate: %s", header.stamp.toSec(),
