@@ -4,7 +4,10 @@ project(air_hloc CXX)
 # Builds as a catkin package (default) or, with -DAIR_HLOC_WITH_ROS=OFF, as a plain CMake
 # project with only the core library, the tools and the gtests.
 option(AIR_HLOC_WITH_ROS "Build the ROS node and messages (needs catkin)" ON)
-option(AIR_HLOC_NATIVE "Optimise for the build machine's CPU (-march=native)" ON)
+# Off by default: a -march=native binary can fault on another CPU, and it changes Eigen's
+# alignment against downstream code. Turn on only when building on the robot itself; the
+# float16 decode and the matcher scan pick F16C/AVX2 at run time anyway.
+option(AIR_HLOC_NATIVE "Optimise for the build machine's CPU (-march=native)" OFF)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -36,18 +39,24 @@ if(NOT CBLAS_INCLUDE_DIR OR NOT OPENBLAS_LIBRARY)
 endif()
 
 if(AIR_HLOC_WITH_ROS)
-  set(AIR_HLOC_ROS_PACKAGES roscpp std_msgs std_srvs sensor_msgs geometry_msgs nav_msgs tf2
-      tf2_ros tf2_eigen tf2_geometry_msgs cv_bridge image_transport diagnostic_updater rosbag
+  set(AIR_HLOC_ROS_PACKAGES roscpp std_msgs std_srvs sensor_msgs geometry_msgs
+      diagnostic_msgs tf2 tf2_ros tf2_msgs cv_bridge image_transport diagnostic_updater rosbag
       message_generation)
   find_package(catkin REQUIRED COMPONENTS ${AIR_HLOC_ROS_PACKAGES})
   add_message_files(FILES LocalisationResult.msg)
   add_service_files(FILES Relocalise.srv)
   generate_messages(DEPENDENCIES std_msgs sensor_msgs geometry_msgs)
+  # Public headers include Eigen, Ceres and OpenCV (core) and roscpp, tf2_ros,
+  # image_transport and diagnostic_updater (ros/): downstream packages get them all. Ceres
+  # and Eigen export CMake targets only, which catkin's DEPENDS cannot pass on, so the
+  # package's CMake config finds them (cmake/air_hloc-extras.cmake).
   catkin_package(
     INCLUDE_DIRS include
-    LIBRARIES air_hloc_core
-    CATKIN_DEPENDS roscpp std_msgs sensor_msgs geometry_msgs message_runtime
-    DEPENDS OpenCV)
+    LIBRARIES air_hloc_core air_hloc_ros
+    CATKIN_DEPENDS roscpp std_msgs sensor_msgs geometry_msgs tf2_ros image_transport
+      diagnostic_updater message_runtime
+    DEPENDS OpenCV
+    CFG_EXTRAS air_hloc-extras.cmake)
   set(AIR_HLOC_BIN_DIR ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION})
 else()
   set(AIR_HLOC_BIN_DIR ${CMAKE_BINARY_DIR}/bin)
@@ -90,6 +99,9 @@ target_include_directories(air_hloc_core PUBLIC
 target_link_libraries(air_hloc_core PUBLIC ${OpenCV_LIBS} Eigen3::Eigen Ceres::ceres
   Threads::Threads PRIVATE ${OPENBLAS_LIBRARY} ZLIB::ZLIB Boost::headers)
 set_target_properties(air_hloc_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# The matcher's 32-byte vector helpers are always inlined, so GCC's notes that passing them
+# without AVX has another ABI never apply.
+set_source_files_properties(src/core/features/matcher.cc PROPERTIES COMPILE_OPTIONS -Wno-psabi)
 
 # ---------------------------------------------------------------------------------------
 # Command-line tools. CLI11 is header-only (libcli11-dev).
@@ -145,10 +157,18 @@ if(AIR_HLOC_WITH_ROS)
   install(TARGETS air_hloc_core air_hloc_ros
     ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
     LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+  # Every executable but the tests: the node, the map workflow's tools and the benches.
   install(TARGETS air_hloc_node air_hloc_make_bag air_hloc_generate_scene air_hloc_build_map
-    air_hloc_localise air_hloc_evaluate RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+    air_hloc_localise air_hloc_evaluate air_hloc_sweep air_hloc_calibrate
+    air_hloc_map_load_bench RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  if(TARGET air_hloc_matcher_bench)
+    install(TARGETS air_hloc_matcher_bench RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  endif()
   install(DIRECTORY include/air_hloc/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
   install(DIRECTORY launch config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/rviz)
+    install(DIRECTORY rviz DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+  endif()
   install(PROGRAMS scripts/wait_for_service.py scripts/replay_report.py
     DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION}/scripts)
 endif()
@@ -163,6 +183,21 @@ elseif(NOT AIR_HLOC_WITH_ROS)
 endif()
 
 if(AIR_HLOC_TESTS)
+  # Tests run the CLI tools from here. Cross-compiled, with no binfmt handler for the target
+  # (containers, CI), a test cannot exec them directly: generated wrappers run each through
+  # the emulator instead.
+  set(AIR_HLOC_TEST_TOOL_DIR ${AIR_HLOC_BIN_DIR})
+  if(CMAKE_CROSSCOMPILING AND CMAKE_CROSSCOMPILING_EMULATOR)
+    set(AIR_HLOC_TEST_TOOL_DIR ${CMAKE_BINARY_DIR}/emulated_bin)
+    string(REPLACE ";" " " emulator "${CMAKE_CROSSCOMPILING_EMULATOR}")
+    foreach(tool air_hloc_generate_scene air_hloc_build_map air_hloc_localise air_hloc_evaluate
+        air_hloc_sweep air_hloc_calibrate)
+      file(GENERATE OUTPUT ${AIR_HLOC_TEST_TOOL_DIR}/${tool}
+        CONTENT "#!/bin/sh\nexec ${emulator} $<TARGET_FILE:${tool}> \"$@\"\n"
+        FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE
+          WORLD_READ WORLD_EXECUTE)
+    endforeach()
+  endif()
   function(air_hloc_gtest name)
     if(AIR_HLOC_WITH_ROS)
       catkin_add_gtest(${name} ${ARGN} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
@@ -174,7 +209,7 @@ if(AIR_HLOC_TESTS)
     endif()
     target_link_libraries(${name} air_hloc_core)
     target_compile_definitions(${name} PRIVATE
-      AIR_HLOC_BIN_DIR="${AIR_HLOC_BIN_DIR}"
+      AIR_HLOC_BIN_DIR="${AIR_HLOC_TEST_TOOL_DIR}"
       AIR_HLOC_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   endfunction()
 
@@ -188,6 +223,7 @@ if(AIR_HLOC_TESTS)
   air_hloc_gtest(air_test test/air_test.cc)
   air_hloc_gtest(index_test test/index_test.cc)
   air_hloc_gtest(map_file_test test/map_file_test.cc)
+  air_hloc_gtest(descriptor_codec_test test/descriptor_codec_test.cc)
   air_hloc_gtest(triangulation_test test/triangulation_test.cc)
   air_hloc_gtest(builder_test test/builder_test.cc)
   air_hloc_gtest(p3p_test test/p3p_test.cc)

@@ -11,4 +11,6 @@ rm -rf "$results"
 # binary / rostest and does not fail on test failures: the summary does.
 air_hloc_build tests
 air_hloc_build run_tests -j1 || true
+# The package as installed, run without the devel space (JUnit XML into the same folder).
+bash "$AIR_HLOC_ROOT/scripts/install_space_check.sh" "$results/install_space"
 /usr/bin/python3 "$AIR_HLOC_ROOT/scripts/test_summary.py" "$results"

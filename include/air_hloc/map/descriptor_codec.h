@@ -10,8 +10,9 @@
 
 namespace air_hloc {
 
-// n IEEE half values to float (exact). Uses F16C when the CPU has it (checked once at run
-// time, so builds without -march=native still get it), else Eigen::half.
+// n IEEE half values to float (exact). Uses F16C when an x86 CPU has it (checked once at
+// run time, so builds without -march=native still get it), NEON on aarch64, else
+// Eigen::half.
 void HalfToFloat(const uint16_t* in, size_t n, float* out);
 // n floats to IEEE half, rounding to nearest even (as Eigen::half does).
 void FloatToHalf(const float* in, size_t n, uint16_t* out);

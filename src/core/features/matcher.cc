@@ -26,32 +26,35 @@ struct RowBest {
 using F8 = float __attribute__((vector_size(32)));
 using I8 = int32_t __attribute__((vector_size(32)));
 constexpr int kWidth = 8;
+// Everything the scan calls is forced inline, so that the AVX2 copy below really is AVX2
+// throughout (an out-of-line helper would be the baseline version).
+#define AIR_HLOC_SCAN_INLINE inline __attribute__((always_inline))
 
-inline F8 LoadF(const float* p) {
+AIR_HLOC_SCAN_INLINE F8 LoadF(const float* p) {
   F8 v;
   std::memcpy(&v, p, sizeof(v));
   return v;
 }
-inline I8 LoadI(const int* p) {
+AIR_HLOC_SCAN_INLINE I8 LoadI(const int* p) {
   I8 v;
   std::memcpy(&v, p, sizeof(v));
   return v;
 }
-inline void Store(float* p, F8 v) { std::memcpy(p, &v, sizeof(v)); }
-inline void Store(int* p, I8 v) { std::memcpy(p, &v, sizeof(v)); }
-inline F8 Max(F8 a, F8 b) { return a > b ? a : b; }
-inline F8 Min(F8 a, F8 b) { return a < b ? a : b; }
+AIR_HLOC_SCAN_INLINE void Store(float* p, F8 v) { std::memcpy(p, &v, sizeof(v)); }
+AIR_HLOC_SCAN_INLINE void Store(int* p, I8 v) { std::memcpy(p, &v, sizeof(v)); }
+AIR_HLOC_SCAN_INLINE F8 Max(F8 a, F8 b) { return a > b ? a : b; }
+AIR_HLOC_SCAN_INLINE F8 Min(F8 a, F8 b) { return a < b ? a : b; }
 
 // Running top-2 and arg-max over lanes; merged at the end of a row.
 struct Lanes {
   F8 m1, m2;
   I8 i1, idx;
-  void Init(float low, int first) {
+  AIR_HLOC_SCAN_INLINE void Init(float low, int first) {
     m1 = m2 = F8{} + low;
     i1 = I8{};
     for (int l = 0; l < kWidth; ++l) idx[l] = first + l;
   }
-  void Push(F8 s) {
+  AIR_HLOC_SCAN_INLINE void Push(F8 s) {
     const I8 gt = s > m1;
     m2 = Max(m2, Min(m1, s));
     i1 = gt ? idx : i1;
@@ -61,7 +64,7 @@ struct Lanes {
 };
 
 // Column arg-max update for 8 columns; strict '>' keeps the lowest row index on ties.
-inline void UpdateColumns(F8 s, I8 row, float* col_best, int* col_idx) {
+AIR_HLOC_SCAN_INLINE void UpdateColumns(F8 s, I8 row, float* col_best, int* col_idx) {
   const F8 best = LoadF(col_best);
   const I8 gt = s > best;
   Store(col_best, gt ? s : best);
@@ -71,8 +74,8 @@ inline void UpdateColumns(F8 s, I8 row, float* col_best, int* col_idx) {
 // One pass over a similarity row: its top-2 and arg-max (lowest index on ties) and, if
 // kColumns, the running column arg-max.
 template <bool kColumns>
-RowBest ScanRow(const float* __restrict row, int row_idx, int n, float* __restrict col_best,
-                int* __restrict col_idx) {
+AIR_HLOC_SCAN_INLINE RowBest ScanRow(const float* __restrict row, int row_idx, int n,
+                                     float* __restrict col_best, int* __restrict col_idx) {
   constexpr float kLow = -std::numeric_limits<float>::infinity();
   Lanes a, b;  // two independent chains hide the blend latency
   a.Init(kLow, 0);
@@ -114,6 +117,25 @@ RowBest ScanRow(const float* __restrict row, int row_idx, int n, float* __restri
     }
   }
   return rb;
+}
+
+// Portable builds target baseline x86-64 (SSE2), where each 8-lane operation above is two
+// instructions; an AVX2 copy of the scan is compiled too and picked once at load time
+// (ifunc) when the CPU has AVX2. aarch64 needs none: NEON is in armv8-a.
+#if defined(__x86_64__) && !defined(__AVX2__) && (defined(__GNUC__) || defined(__clang__))
+#define AIR_HLOC_SCAN_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define AIR_HLOC_SCAN_CLONES
+#endif
+
+// Top-2 of every row of the nq x nd similarity matrix and, if mutual, the column arg-max.
+AIR_HLOC_SCAN_CLONES void ScanRows(const float* sim, int nq, int nd, bool mutual, float* col_best,
+                                   int* col_idx, RowBest* rows) {
+  for (int i = 0; i < nq; ++i) {
+    const float* row = sim + size_t(i) * nd;
+    rows[i] = mutual ? ScanRow<true>(row, i, nd, col_best, col_idx)
+                     : ScanRow<false>(row, i, nd, nullptr, nullptr);
+  }
 }
 
 struct Scratch {
@@ -196,11 +218,7 @@ void MatchDescriptors(const MatcherOptions& options, const DescriptorMatrix& que
   cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, nq, nd, dim, 1.f, query.data(), dim,
               db.data(), dim, 0.f, sim.data(), nd);
 
-  for (int i = 0; i < nq; ++i) {
-    const float* row = sim.data() + size_t(i) * nd;
-    rows[i] = options.mutual ? ScanRow<true>(row, i, nd, col_best.data(), col_idx.data())
-                             : ScanRow<false>(row, i, nd, nullptr, nullptr);
-  }
+  ScanRows(sim.data(), nq, nd, options.mutual, col_best.data(), col_idx.data(), rows.data());
 
   // Squared distances d^2 = 2 - 2 s; the ratio test d1 <= r d2 is d1^2 <= r^2 d2^2.
   const float r2 = float(options.ratio * options.ratio);

@@ -6,6 +6,9 @@
 #include <cpuid.h>
 #include <immintrin.h>
 #define AIR_HLOC_X86 1
+#elif defined(__aarch64__)
+#include <arm_neon.h>  // armv8-a has half conversions in its baseline: no dispatch needed
+#define AIR_HLOC_NEON 1
 #endif
 
 namespace air_hloc {
@@ -58,11 +61,37 @@ bool HasF16c() {
 }
 #endif
 
+#ifdef AIR_HLOC_NEON
+void HalfToFloatNeon(const uint16_t* in, size_t n, float* out) {
+  size_t i = 0;
+  for (; i + 8 <= n; i += 8) {
+    const float16x8_t h = vreinterpretq_f16_u16(vld1q_u16(in + i));
+    vst1q_f32(out + i, vcvt_f32_f16(vget_low_f16(h)));
+    vst1q_f32(out + i + 4, vcvt_high_f32_f16(h));
+  }
+  for (; i + 4 <= n; i += 4) {
+    vst1q_f32(out + i, vcvt_f32_f16(vreinterpret_f16_u16(vld1_u16(in + i))));
+  }
+  HalfToFloatScalar(in + i, n - i, out + i);
+}
+
+// vcvt rounds with the FPCR mode, round to nearest even unless a caller changed it.
+void FloatToHalfNeon(const float* in, size_t n, uint16_t* out) {
+  size_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    vst1_u16(out + i, vreinterpret_u16_f16(vcvt_f16_f32(vld1q_f32(in + i))));
+  }
+  FloatToHalfScalar(in + i, n - i, out + i);
+}
+#endif
+
 }  // namespace
 
 void HalfToFloat(const uint16_t* in, size_t n, float* out) {
 #ifdef AIR_HLOC_X86
   if (HasF16c()) return HalfToFloatF16c(in, n, out);
+#elif defined(AIR_HLOC_NEON)
+  return HalfToFloatNeon(in, n, out);
 #endif
   HalfToFloatScalar(in, n, out);
 }
@@ -70,6 +99,8 @@ void HalfToFloat(const uint16_t* in, size_t n, float* out) {
 void FloatToHalf(const float* in, size_t n, uint16_t* out) {
 #ifdef AIR_HLOC_X86
   if (HasF16c()) return FloatToHalfF16c(in, n, out);
+#elif defined(AIR_HLOC_NEON)
+  return FloatToHalfNeon(in, n, out);
 #endif
   FloatToHalfScalar(in, n, out);
 }
@@ -97,7 +128,7 @@ void DecodeDescriptorRows(DescriptorPrecision encoding, const uint8_t* data, Eig
       return;
     case DescriptorPrecision::kFloat16: {
       // The file's arrays are 64-byte aligned, but a row offset need not keep uint16_t
-      // alignment for a hand-made buffer: the F16C path loads unaligned anyway, and the
+      // alignment for a hand-made buffer: the SIMD paths load unaligned anyway, and the
       // scalar path is only a fallback.
       if (reinterpret_cast<uintptr_t>(data) % alignof(uint16_t) == 0) {
         HalfToFloat(reinterpret_cast<const uint16_t*>(data), n, dst);

@@ -1,0 +1,255 @@
+#!/usr/bin/env bash
+# aarch64 (Jetson Orin class) build and tests without a board: builds a sysroot from Debian
+# 12's arm64 packages (downloaded and unpacked, never installed next to the amd64 ones),
+# cross-compiles the core library, the CLI tools and the gtests (no ROS) with
+# crossbuild-essential-arm64 and cmake/aarch64-linux-gnu.cmake, runs the gtests and the
+# demo's generate/build/localise/evaluate steps under qemu-aarch64-static, and compares the
+# demo poses with an x86 build's.
+#
+# Usage: scripts/check_aarch64.sh [--smoke]
+#   --smoke   CI's short part: the architecture-specific kernels only (float16 codec with
+#             NEON, matcher scan, OpenBLAS GEMM) and their gtests, compiled directly against
+#             a small sysroot (build/aarch64-sysroot-smoke) and run under emulation.
+# Environment:
+#   AIR_HLOC_AARCH64_TOL_M, AIR_HLOC_AARCH64_TOL_DEG  pose agreement (default 0.01 m, 0.1 deg)
+#   AIR_HLOC_SKIP_INSTALL=1                            skip the apt-get steps
+# Works on a fresh Debian 12 machine (root or sudo); everything it makes stays in build/.
+set -euo pipefail
+ROOT="$(cd "$(dirname "$0")/.." && pwd)"
+SYSROOT="$ROOT/build/aarch64-sysroot"
+DEBS="$ROOT/build/aarch64-debs"
+XBUILD="$ROOT/build/aarch64"
+X86BUILD="$ROOT/build/x86-check"
+JOBS="${AIR_HLOC_JOBS:-$(nproc)}"
+TOL_M="${AIR_HLOC_AARCH64_TOL_M:-0.01}"
+TOL_DEG="${AIR_HLOC_AARCH64_TOL_DEG:-0.1}"
+SMOKE=0
+if [ "${1:-}" = --smoke ]; then
+  SMOKE=1
+  SYSROOT="$ROOT/build/aarch64-sysroot-smoke"
+  DEBS="$ROOT/build/aarch64-debs-smoke"
+fi
+export PATH="/usr/bin:$PATH"  # Debian's python3 and cmake, as in scripts/env.sh
+SUDO=""
+[ "$(id -u)" -ne 0 ] && SUDO="sudo"
+start=$(date +%s)
+say() { echo "== check_aarch64 [$(($(date +%s) - start)) s]: $*"; }
+
+# Shared libraries the binaries load: their whole dependency closure is unpacked.
+RUNTIME_ROOTS=(libc6 libstdc++6 libgcc-s1 zlib1g libopencv-core406 libopencv-imgproc406
+  libopencv-imgcodecs406 libopencv-features2d406 libopencv-calib3d406 libopencv-flann406
+  libceres3 libgoogle-glog0v6 libgflags2.2 libopenblas0-pthread
+  libboost-dev)  # headers only (Boost.Math), but a metapackage: its closure holds them
+# Headers, link-time files and CMake configs: these packages only, not their dependencies
+# (an arm64 libopencv-dev would otherwise pull in Qt, GTK and the codecs of every module).
+BUILD_ONLY=(libc6-dev linux-libc-dev libcrypt-dev zlib1g-dev libeigen3-dev libcli11-dev
+  libgtest-dev libopenblas-dev libopenblas-pthread-dev libceres-dev libgoogle-glog-dev
+  libgflags-dev libsuitesparse-dev libopencv-dev libopencv-core-dev libopencv-imgproc-dev
+  libopencv-imgcodecs-dev libopencv-features2d-dev libopencv-calib3d-dev libopencv-flann-dev)
+if [ "$SMOKE" = 1 ]; then
+  RUNTIME_ROOTS=(libc6 libstdc++6 libgcc-s1 libopenblas0-pthread)
+  BUILD_ONLY=(libc6-dev linux-libc-dev libcrypt-dev libeigen3-dev libgtest-dev libopenblas-dev
+    libopenblas-pthread-dev libopencv-core-dev)
+fi
+
+install_tools() {
+  [ "${AIR_HLOC_SKIP_INSTALL:-0}" = 1 ] && return
+  local need=(crossbuild-essential-arm64 qemu-user-static cmake python3)
+  local missing=() p
+  for p in "${need[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" ||
+      missing+=("$p")
+  done
+  local update=0
+  if ! dpkg --print-foreign-architectures | grep -qx arm64; then
+    $SUDO dpkg --add-architecture arm64
+    update=1
+  fi
+  # Index present for arm64? (a fresh machine after add-architecture has none yet)
+  apt-cache show libc6:arm64 >/dev/null 2>&1 || update=1
+  if [ $update = 1 ] || [ ${#missing[@]} -gt 0 ]; then $SUDO apt-get update -qq; fi
+  if [ ${#missing[@]} -gt 0 ]; then
+    say "installing ${missing[*]}"
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends \
+      "${missing[@]}"
+  fi
+}
+
+# Packages to unpack, one per line, "name:arm64" or, for architecture-independent ones
+# (headers such as Eigen's), "name": the closure of the runtime roots over Depends and
+# Pre-Depends (every alternative: apt-cache cannot tell which one is wanted), library
+# packages only, plus the build-only packages and every OpenCV module's runtime library
+# (OpenCV's CMake config checks that each module's file exists, linked or not).
+resolve_packages() {
+  {
+    apt-cache depends --recurse --no-recommends --no-suggests --no-conflicts --no-breaks \
+      --no-replaces --no-enhances "${RUNTIME_ROOTS[@]/%/:arm64}" | grep -E '^lib[^ <]*:arm64$'
+    [ "$SMOKE" = 1 ] || apt-cache depends --recurse --no-recommends --no-suggests \
+      --no-conflicts --no-breaks --no-replaces --no-enhances libopencv-dev:arm64 |
+      grep -E '^libopencv-[a-z0-9-]*406:arm64$'
+    # One query for all (apt-cache loads its whole cache per call): the host's stanza says
+    # whether a package is "Architecture: all".
+    apt-cache show --no-all-versions "${BUILD_ONLY[@]}" |
+      awk '/^Package:/ {p = $2} /^Architecture:/ {print ($2 == "all") ? p : p ":arm64"}'
+  } | sort -u
+}
+
+# Debian's alternatives (libblas.so.3 and friends) are links that postinst scripts make;
+# nothing runs them here, so point each at the OpenBLAS build, as on a robot with OpenBLAS.
+link_alternatives() {
+  local lib="$SYSROOT/usr/lib/aarch64-linux-gnu" name
+  for name in libblas.so.3 liblapack.so.3 libblas.so liblapack.so libopenblas.so.0 \
+      libopenblas.so; do
+    if [ -e "$lib/openblas-pthread/$name" ]; then
+      ln -sfn "openblas-pthread/$name" "$lib/$name"
+    fi
+  done
+}
+
+# Absolute links inside the packages (/usr/lib/...) would point at the host's amd64 files.
+fix_absolute_links() {
+  local link target
+  while IFS= read -r -d '' link; do
+    target="$(readlink "$link")"
+    case "$target" in
+      /*) ln -sfn "$(realpath -m --relative-to="$(dirname "$link")" "$SYSROOT$target")" "$link" ;;
+    esac
+  done < <(find "$SYSROOT" -type l -print0)
+}
+
+make_sysroot() {
+  local list stamp="$SYSROOT/.packages"
+  list="$(resolve_packages)"
+  if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$list" ]; then
+    say "sysroot up to date ($(wc -l <<<"$list") packages)"
+    return
+  fi
+  say "downloading $(wc -l <<<"$list") arm64 packages"
+  rm -rf "$SYSROOT"
+  mkdir -p "$DEBS" "$SYSROOT"
+  # shellcheck disable=SC2046
+  (cd "$DEBS" && apt-get download -q $list 2>&1 |
+    grep -v "^W: Download is performed unsandboxed" || true)
+  local pkg deb
+  for pkg in $list; do
+    pkg="${pkg%:arm64}"
+    deb=$(find "$DEBS" -maxdepth 1 \( -name "${pkg}_*_arm64.deb" -o -name "${pkg}_*_all.deb" \) |
+      head -1)
+    [ -n "$deb" ] || { echo "check_aarch64: download of $pkg failed" >&2; exit 1; }
+    dpkg-deb -x "$deb" "$SYSROOT"
+  done
+  # Debian 12 is merged-/usr: /lib is /usr/lib (the dynamic loader lives there).
+  for d in lib bin sbin; do
+    if [ -d "$SYSROOT/$d" ] && [ ! -L "$SYSROOT/$d" ]; then
+      cp -a "$SYSROOT/$d/." "$SYSROOT/usr/$d/" && rm -rf "${SYSROOT:?}/$d"
+    fi
+    ln -sfn "usr/$d" "$SYSROOT/$d"
+  done
+  fix_absolute_links
+  link_alternatives
+  echo "$list" >"$stamp"
+  say "sysroot ready: $(du -sh "$SYSROOT" | cut -f1)"
+}
+
+cross_build() {
+  local targets=("$@")
+  cmake -S "$ROOT" -B "$XBUILD" -DCMAKE_TOOLCHAIN_FILE="$ROOT/cmake/aarch64-linux-gnu.cmake" \
+    -DAIR_HLOC_WITH_ROS=OFF -DCMAKE_BUILD_TYPE=Release >"$XBUILD.cmake.log" 2>&1 ||
+    { cat "$XBUILD.cmake.log"; exit 1; }
+  cmake --build "$XBUILD" -j"$JOBS" --target "${targets[@]}"
+  aarch64-linux-gnu-readelf -h "$XBUILD/${targets[0]}" 2>/dev/null | grep -q AArch64 ||
+    aarch64-linux-gnu-readelf -h "$XBUILD/bin/${targets[0]}" | grep -q AArch64
+}
+
+# The smoke test binary: the kernels and their tests, straight through the cross compiler
+# with the flags of a CMake Release build (no CMake configure: that needs the whole sysroot).
+smoke_build() {
+  local inc="$SYSROOT/usr/include"
+  mkdir -p "$XBUILD-smoke"
+  aarch64-linux-gnu-g++ --sysroot="$SYSROOT" -std=gnu++17 -O3 -DNDEBUG -Wall -Wextra \
+    -Wno-unused-parameter -Wno-psabi -I"$ROOT/include" -I"$inc/eigen3" -I"$inc/opencv4" \
+    -I"$inc/aarch64-linux-gnu/openblas-pthread" \
+    "$ROOT/src/core/map/descriptor_codec.cc" "$ROOT/src/core/features/matcher.cc" \
+    "$ROOT/test/descriptor_codec_test.cc" "$ROOT/test/matcher_test.cc" \
+    -o "$XBUILD-smoke/kernels_test" -lgtest_main -lgtest -lopenblas -pthread
+  aarch64-linux-gnu-readelf -h "$XBUILD-smoke/kernels_test" | grep -q AArch64
+}
+
+# Each gtest binary through the emulator; writes JUnit XML next to the binaries.
+run_gtests() {
+  local failed=0 t
+  mkdir -p "$1/test_results"
+  local dir="$1"
+  shift
+  for t in "$@"; do
+    say "gtest $t (emulated)"
+    if ! (cd "$dir" && qemu-aarch64-static -L "$SYSROOT" "./$t" \
+        --gtest_output="xml:$dir/test_results/aarch64_$t.xml" >"$dir/$t.log" 2>&1); then
+      failed=1
+      tail -30 "$dir/$t.log"
+    fi
+    tail -1 "$dir/$t.log"
+  done
+  return $failed
+}
+
+# The demo's steps, with bin/ holding the tools and run= a launcher prefix.
+demo_steps() {
+  local bin="$1" out="$2" run=("${@:3}")
+  rm -rf "$out" && mkdir -p "$out"
+  "${run[@]}" "$bin/air_hloc_generate_scene" --out "$out/scene" --seed 1 >"$out/generate.txt"
+  "${run[@]}" "$bin/air_hloc_build_map" --dataset "$out/scene" --out "$out/demo.map" \
+    --quiet >"$out/build.txt"
+  for mode in fixed air; do
+    "${run[@]}" "$bin/air_hloc_localise" --map "$out/demo.map" --dataset "$out/scene" \
+      --mode "$mode" --k 10 --threads 1 --out "$out/results_$mode.txt" --quiet \
+      >"$out/localise_$mode.txt"
+    "${run[@]}" "$bin/air_hloc_evaluate" --results "$out/results_$mode.txt" \
+      --dataset "$out/scene" >"$out/evaluate_$mode.txt"
+  done
+}
+
+TOOLS=(air_hloc_generate_scene air_hloc_build_map air_hloc_localise air_hloc_evaluate
+  air_hloc_sweep air_hloc_calibrate air_hloc_map_load_bench)
+
+install_tools
+make_sysroot
+if [ "$SMOKE" = 1 ]; then
+  say "cross-building the kernels' gtests"
+  smoke_build
+  run_gtests "$XBUILD-smoke" kernels_test
+  say "smoke passed"
+  exit 0
+fi
+
+mapfile -t GTESTS < <(sed -n 's/^ *air_hloc_gtest(\([a-z0-9_]*\) .*/\1/p' "$ROOT/CMakeLists.txt" |
+  grep -v -e msg_conversion -e tf_bridge -e node_options)
+say "cross-building the core, ${#TOOLS[@]} tools and ${#GTESTS[@]} gtests"
+cross_build "${TOOLS[@]}" "${GTESTS[@]}"
+gtest_rc=0
+run_gtests "$XBUILD" "${GTESTS[@]}" || gtest_rc=1
+
+say "x86 reference build (no ROS)"
+cmake -S "$ROOT" -B "$X86BUILD" -DAIR_HLOC_WITH_ROS=OFF -DCMAKE_BUILD_TYPE=Release \
+  >"$X86BUILD.cmake.log" 2>&1 || { cat "$X86BUILD.cmake.log"; exit 1; }
+cmake --build "$X86BUILD" -j"$JOBS" --target air_hloc_generate_scene air_hloc_build_map \
+  air_hloc_localise air_hloc_evaluate
+
+say "demo on x86"
+demo_steps "$X86BUILD/bin" "$ROOT/build/aarch64-demo/x86"
+say "demo on aarch64 (emulated)"
+demo_steps "$XBUILD/bin" "$ROOT/build/aarch64-demo/aarch64" qemu-aarch64-static -L "$SYSROOT"
+
+compare_rc=0
+for mode in fixed air; do
+  /usr/bin/python3 "$ROOT/scripts/compare_poses.py" --tol-m "$TOL_M" --tol-deg "$TOL_DEG" \
+    "$ROOT/build/aarch64-demo/x86/results_$mode.txt" \
+    "$ROOT/build/aarch64-demo/aarch64/results_$mode.txt" || compare_rc=1
+  for arch in x86 aarch64; do
+    echo "  $mode $arch: $(grep -i -m1 -E 'recall|median' \
+      "$ROOT/build/aarch64-demo/$arch/evaluate_$mode.txt" || true)"
+  done
+done
+say "done: gtests $([ $gtest_rc = 0 ] && echo passed || echo FAILED)," \
+  "poses $([ $compare_rc = 0 ] && echo agree || echo DIFFER)"
+[ $gtest_rc = 0 ] && [ $compare_rc = 0 ]
