@@ -56,7 +56,8 @@ if step install air_hloc_build -DCMAKE_INSTALL_PREFIX="$PREFIX" install; then
       *devel*) echo "a devel space is on a path"; exit 1 ;; esac'
   step localise_from_install_space in_install_space '
     bin="$PREFIX/lib/air_hloc"; out="$(mktemp -d)"
-    ldd "$bin/air_hloc_localise" | grep -q "$PREFIX/lib/libair_hloc_core.so"
+    ldd "$bin/air_hloc_localise" >"$out/ldd.txt"
+    grep "libair_hloc_core.so => $PREFIX/lib/" "$out/ldd.txt"
     "$bin/air_hloc_localise" --map "$FIXTURES/fixture.map" --dataset "$FIXTURES/scene" \
       --mode air --k 10 --out "$out/results.txt" --quiet
     "$bin/air_hloc_evaluate" --results "$out/results.txt" --dataset "$FIXTURES/scene" |
@@ -66,9 +67,11 @@ if step install air_hloc_build -DCMAKE_INSTALL_PREFIX="$PREFIX" install; then
     rm -rf "$out"'
   # roscore, the node, rosbag and rostest's checker all come from the installed package or
   # the system; the .test file itself is read from the source tree.
+  # rostest's own XML goes to the prefix (its exit status is this case's result), so that
+  # the case counts once.
   step rostest_from_install_space in_install_space '
-    export ROS_TEST_RESULTS_DIR="$RESULTS/rostest"
-    rostest --text "$AIR_HLOC_ROOT/test/install_space.test" fixtures:="$FIXTURES"'
+    rostest --results-base-dir "$PREFIX/test_results" "$AIR_HLOC_ROOT/test/install_space.test" \
+      fixtures:="$FIXTURES"'
 fi
 
 {

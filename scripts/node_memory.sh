@@ -46,8 +46,8 @@ except Exception:
 kb() { awk -v k="$1:" '$1 == k {print $2}' "/proc/$2/status"; }
 mb() { awk '{printf "%.0f", $1 / 1024}' <<<"$1"; }
 
-echo "| map load | RSS, map loaded (MB) | RssAnon / RssFile then (MB) | RSS, end of replay (MB) | peak VmHWM (MB) | frames localised |"
-echo "|---|---|---|---|---|---|"
+echo "| map load | RSS, map loaded (MB) | RssAnon / RssFile then (MB) | RSS, end of replay (MB) | RssAnon / RssFile then (MB) | peak VmHWM (MB) | frames localised |"
+echo "|---|---|---|---|---|---|---|"
 for mmap in true false; do
   config="$OUT/memory_mmap_$mmap.yaml"
   sed "s/^map_mmap: .*/map_mmap: $mmap/" "$AIR_HLOC_ROOT/config/air_hloc.yaml" >"$config"
@@ -74,6 +74,7 @@ for mmap in true false; do
   done
   sleep 2
   last="$(kb VmRSS "$pid")" hwm="$(kb VmHWM "$pid")"
+  last_anon="$(kb RssAnon "$pid")" last_file="$(kb RssFile "$pid")"
   kill -TERM "$LAUNCH_PID"  # a background job of a script ignores SIGINT
   wait "$LAUNCH_PID" || true
   LAUNCH_PID=""
@@ -88,5 +89,5 @@ EOF
 )" || localised="?"
   label="mmap (map_mmap: true)"
   [ $mmap = false ] && label="full copy (map_mmap: false)"
-  echo "| $label | $(mb "$loaded") | $(mb "$anon") / $(mb "$file") | $(mb "$last") | $(mb "$hwm") | $localised |"
+  echo "| $label | $(mb "$loaded") | $(mb "$anon") / $(mb "$file") | $(mb "$last") | $(mb "$last_anon") / $(mb "$last_file") | $(mb "$hwm") | $localised |"
 done
