@@ -124,14 +124,20 @@ make_sysroot() {
     say "sysroot up to date ($(wc -l <<<"$list") packages)"
     return
   fi
-  say "downloading $(wc -l <<<"$list") arm64 packages"
-  rm -rf "$SYSROOT"
+  # Only packages added since the last run, unless some were dropped: then from scratch.
+  local todo="$list"
+  if [ -f "$stamp" ] && [ -z "$(comm -23 "$stamp" <(echo "$list"))" ]; then
+    todo="$(comm -13 "$stamp" <(echo "$list"))"
+  else
+    rm -rf "$SYSROOT"
+  fi
+  say "downloading $(wc -l <<<"$todo") arm64 packages"
   mkdir -p "$DEBS" "$SYSROOT"
   # shellcheck disable=SC2046
-  (cd "$DEBS" && apt-get download -q $list 2>&1 |
+  (cd "$DEBS" && apt-get download -q $todo 2>&1 |
     grep -v "^W: Download is performed unsandboxed" || true)
   local pkg deb
-  for pkg in $list; do
+  for pkg in $todo; do
     pkg="${pkg%:arm64}"
     deb=$(find "$DEBS" -maxdepth 1 \( -name "${pkg}_*_arm64.deb" -o -name "${pkg}_*_all.deb" \) |
       head -1)
