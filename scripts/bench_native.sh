@@ -5,7 +5,9 @@
 # air_hloc_map_load_bench (float16 decode on first access of a memory-mapped map) and
 # air_hloc_localise on a generated scene (per-stage medians, one thread). Prints Markdown.
 # Usage: scripts/bench_native.sh [DATASET]   (default: a generated scene, seed 1)
-# Environment: AIR_HLOC_BENCH_ROUNDS (alternations, default 3).
+# Environment: AIR_HLOC_BENCH_ROUNDS (alternations, default 3); AIR_HLOC_PORTABLE_BIN and
+# AIR_HLOC_NATIVE_BIN: folders that already hold both builds' tools, benches and
+# libair_hloc_core.so (then nothing is built).
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 export PATH="/usr/bin:$PATH"
@@ -17,6 +19,7 @@ launcher=()
 command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
 export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$(dirname "$ROOT")}"
 for flavour in portable native; do
+  [ -n "${AIR_HLOC_PORTABLE_BIN:-}" ] && [ -n "${AIR_HLOC_NATIVE_BIN:-}" ] && break
   native=OFF
   [ $flavour = native ] && native=ON
   cmake -S "$ROOT" -B "$ROOT/build/bench-$flavour" -DAIR_HLOC_WITH_ROS=OFF \
@@ -25,25 +28,34 @@ for flavour in portable native; do
     air_hloc_map_load_bench air_hloc_generate_scene air_hloc_build_map air_hloc_localise \
     >"$OUT/build_$flavour.log"
 done
-bin() { echo "$ROOT/build/bench-$1/bin/$2"; }
-grep -q -- "-march=native" "$ROOT/build/bench-native/CMakeFiles/air_hloc_core.dir/flags.make"
-! grep -q -- "-march=native" "$ROOT/build/bench-portable/CMakeFiles/air_hloc_core.dir/flags.make"
+if [ -n "${AIR_HLOC_PORTABLE_BIN:-}" ] && [ -n "${AIR_HLOC_NATIVE_BIN:-}" ]; then
+  dir_portable="$AIR_HLOC_PORTABLE_BIN" dir_native="$AIR_HLOC_NATIVE_BIN"
+else
+  dir_portable="$ROOT/build/bench-portable/bin" dir_native="$ROOT/build/bench-native/bin"
+  grep -q -- "-march=native" "$ROOT/build/bench-native/CMakeFiles/air_hloc_core.dir/flags.make"
+  ! grep -q -- "-march=native" "$ROOT/build/bench-portable/CMakeFiles/air_hloc_core.dir/flags.make"
+fi
+# Each build's tools with its own core library (first on the search path).
+run() {
+  local dir="dir_$1"
+  LD_LIBRARY_PATH="${!dir}:$ROOT/build/bench-$1" "${!dir}/$2" "${@:3}"
+}
 
 DATASET="${1:-$OUT/scene}"
 if [ $# -eq 0 ] && [ ! -f "$DATASET/TestSplit.txt" ]; then
-  "$(bin portable air_hloc_generate_scene)" --out "$DATASET" --seed 1 >/dev/null
+  run portable air_hloc_generate_scene --out "$DATASET" --seed 1 >/dev/null
 fi
 MAP="$OUT/$(basename "$DATASET").map"
-[ -f "$MAP" ] || "$(bin portable air_hloc_build_map)" --dataset "$DATASET" --out "$MAP" --quiet
+[ -f "$MAP" ] || run portable air_hloc_build_map --dataset "$DATASET" --out "$MAP" --quiet
 
 for r in $(seq "$ROUNDS"); do
   for flavour in portable native; do
-    "$(bin $flavour air_hloc_matcher_bench)" --benchmark_filter=BM_MatchDescriptors \
+    run $flavour air_hloc_matcher_bench --benchmark_filter=BM_MatchDescriptors \
       --benchmark_format=json >"$OUT/matcher_${flavour}_$r.json" 2>/dev/null
-    "$(bin $flavour air_hloc_localise)" --map "$MAP" --dataset "$DATASET" --mode air --k 10 \
+    run $flavour air_hloc_localise --map "$MAP" --dataset "$DATASET" --mode air --k 10 \
       --threads 1 --out "$OUT/results_${flavour}_$r.txt" --log "$OUT/log_${flavour}_$r.csv" \
       --quiet >/dev/null
-    "$(bin $flavour air_hloc_map_load_bench)" --repeats 5 "$MAP" >"$OUT/map_load_${flavour}_$r.txt"
+    run $flavour air_hloc_map_load_bench --repeats 5 "$MAP" >"$OUT/map_load_${flavour}_$r.txt"
   done
 done
 /usr/bin/python3 - "$OUT" "$ROUNDS" "$(nproc)" "$(cut -d' ' -f1-3 /proc/loadavg)" <<'EOF'

@@ -13,6 +13,8 @@
 # Environment:
 #   AIR_HLOC_AARCH64_TOL_M, AIR_HLOC_AARCH64_TOL_DEG  pose agreement (default 0.01 m, 0.1 deg)
 #   AIR_HLOC_SKIP_INSTALL=1                            skip the apt-get steps
+#   AIR_HLOC_X86_BIN=DIR   x86 tools to compare with (default: a plain CMake build here)
+#   AIR_HLOC_AARCH64_SCENE_ARGS                        air_hloc_generate_scene options
 # Works on a fresh Debian 12 machine (root or sudo); everything it makes stays in build/.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
@@ -23,6 +25,9 @@ X86BUILD="$ROOT/build/x86-check"
 JOBS="${AIR_HLOC_JOBS:-$(nproc)}"
 TOL_M="${AIR_HLOC_AARCH64_TOL_M:-0.01}"
 TOL_DEG="${AIR_HLOC_AARCH64_TOL_DEG:-0.1}"
+# The demo's scene, smaller than scripts/demo.sh's: emulation runs SIFT about 10x slower.
+SCENE_ARGS="${AIR_HLOC_AARCH64_SCENE_ARGS:---width 320 --height 240 --focal 262.5 \
+--db-sequences 2 --db-frames-per-seq 16 --query-sequences 1 --query-frames-per-seq 10}"
 SMOKE=0
 if [ "${1:-}" = --smoke ]; then
   SMOKE=1
@@ -203,7 +208,9 @@ run_gtests() {
 demo_steps() {
   local bin="$1" out="$2" run=("${@:3}")
   rm -rf "$out" && mkdir -p "$out"
-  "${run[@]}" "$bin/air_hloc_generate_scene" --out "$out/scene" --seed 1 >"$out/generate.txt"
+  # shellcheck disable=SC2086
+  "${run[@]}" "$bin/air_hloc_generate_scene" --out "$out/scene" --seed 1 $SCENE_ARGS \
+    >"$out/generate.txt"
   "${run[@]}" "$bin/air_hloc_build_map" --dataset "$out/scene" --out "$out/demo.map" \
     --quiet >"$out/build.txt"
   for mode in fixed air; do
@@ -230,32 +237,45 @@ fi
 
 mapfile -t GTESTS < <(sed -n 's/^ *air_hloc_gtest(\([a-z0-9_]*\) .*/\1/p' "$ROOT/CMakeLists.txt" |
   grep -v -e msg_conversion -e tf_bridge -e node_options)
-say "cross-building the core, ${#TOOLS[@]} tools and ${#GTESTS[@]} gtests"
-cross_build "${TOOLS[@]}" "${GTESTS[@]}"
-gtest_rc=0
-run_gtests "$XBUILD" "${GTESTS[@]}" || gtest_rc=1
+say "cross-building the core and ${#TOOLS[@]} tools"
+cross_build "${TOOLS[@]}"
 
-say "x86 reference build (no ROS)"
-cmake -S "$ROOT" -B "$X86BUILD" -DAIR_HLOC_WITH_ROS=OFF -DCMAKE_BUILD_TYPE=Release \
-  >"$X86BUILD.cmake.log" 2>&1 || { cat "$X86BUILD.cmake.log"; exit 1; }
-cmake --build "$X86BUILD" -j"$JOBS" --target air_hloc_generate_scene air_hloc_build_map \
-  air_hloc_localise air_hloc_evaluate
+# The x86 reference: $AIR_HLOC_X86_BIN (tools of an x86 build of the same code, e.g. the
+# catkin devel folder), else a plain CMake build here.
+X86BIN="${AIR_HLOC_X86_BIN:-}"
+if [ -z "$X86BIN" ]; then
+  say "x86 reference build (no ROS)"
+  launcher=()
+  command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+  export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$(dirname "$ROOT")}"  # hits across build folders
+  cmake -S "$ROOT" -B "$X86BUILD" -DAIR_HLOC_WITH_ROS=OFF -DCMAKE_BUILD_TYPE=Release \
+    "${launcher[@]}" >"$X86BUILD.cmake.log" 2>&1 || { cat "$X86BUILD.cmake.log"; exit 1; }
+  cmake --build "$X86BUILD" -j"$JOBS" --target air_hloc_generate_scene air_hloc_build_map \
+    air_hloc_localise air_hloc_evaluate
+  X86BIN="$X86BUILD/bin"
+fi
 
-say "demo on x86"
-demo_steps "$X86BUILD/bin" "$ROOT/build/aarch64-demo/x86"
+# The demo first (the poses are the main check), then the gtests.
+say "demo on x86 ($X86BIN)"
+# Its own libair_hloc_core.so first, whatever the tools' run path says.
+demo_steps "$X86BIN" "$ROOT/build/aarch64-demo/x86" env LD_LIBRARY_PATH="$X86BIN:$X86BIN/../lib"
 say "demo on aarch64 (emulated)"
 demo_steps "$XBUILD/bin" "$ROOT/build/aarch64-demo/aarch64" qemu-aarch64-static -L "$SYSROOT"
-
 compare_rc=0
 for mode in fixed air; do
   /usr/bin/python3 "$ROOT/scripts/compare_poses.py" --tol-m "$TOL_M" --tol-deg "$TOL_DEG" \
     "$ROOT/build/aarch64-demo/x86/results_$mode.txt" \
     "$ROOT/build/aarch64-demo/aarch64/results_$mode.txt" || compare_rc=1
   for arch in x86 aarch64; do
-    echo "  $mode $arch: $(grep -i -m1 -E 'recall|median' \
-      "$ROOT/build/aarch64-demo/$arch/evaluate_$mode.txt" || true)"
+    echo "  $mode $arch: $(grep -m1 '^all ' "$ROOT/build/aarch64-demo/$arch/evaluate_$mode.txt" || true)"
   done
 done
+say "poses $([ $compare_rc = 0 ] && echo agree || echo DIFFER)"
+
+say "cross-building ${#GTESTS[@]} gtests"
+cross_build "${GTESTS[@]}"
+gtest_rc=0
+run_gtests "$XBUILD" "${GTESTS[@]}" || gtest_rc=1
 say "done: gtests $([ $gtest_rc = 0 ] && echo passed || echo FAILED)," \
   "poses $([ $compare_rc = 0 ] && echo agree || echo DIFFER)"
 [ $gtest_rc = 0 ] && [ $compare_rc = 0 ]

@@ -11,6 +11,7 @@ PACKAGES=(
   python3-sensor-msgs python3-geometry-msgs python3-tf2-msgs python3-std-srvs python3-diagnostic-msgs
   libopencv-dev libceres-dev libeigen3-dev libopenblas-dev libcli11-dev zlib1g-dev
   libgtest-dev libbenchmark-dev libboost-dev
+  crossbuild-essential-arm64 qemu-user-static  # scripts/check_aarch64.sh (CI runs --smoke)
   python3-numpy python3-matplotlib
 )
 missing=()

@@ -13,4 +13,16 @@ air_hloc_build tests
 air_hloc_build run_tests -j1 || true
 # The package as installed, run without the devel space (JUnit XML into the same folder).
 bash "$AIR_HLOC_ROOT/scripts/install_space_check.sh" "$results/install_space"
+# aarch64 smoke: the SIMD kernels (float16 codec, matcher) and their gtests cross-compiled
+# and run under qemu; its gtest XML, or one failed case if it did not get that far.
+mkdir -p "$results/aarch64"
+if bash "$AIR_HLOC_ROOT/scripts/check_aarch64.sh" --smoke >"$results/aarch64/smoke.log" 2>&1; then
+  cp "$AIR_HLOC_ROOT"/build/aarch64-smoke/test_results/*.xml "$results/aarch64/"
+else
+  tail -20 "$results/aarch64/smoke.log"
+  printf '%s\n' '<?xml version="1.0" encoding="utf-8"?>' \
+    '<testsuite name="aarch64_smoke" tests="1" failures="1"><testcase classname="aarch64"' \
+    ' name="smoke"><failure message="scripts/check_aarch64.sh --smoke failed"/></testcase></testsuite>' \
+    >"$results/aarch64/smoke.xml"
+fi
 /usr/bin/python3 "$AIR_HLOC_ROOT/scripts/test_summary.py" "$results"
