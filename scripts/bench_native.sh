@@ -69,7 +69,8 @@ print("|---|---|---|---|---|---|")
 best = {}
 for f in flavours:
     for path in glob.glob(f"{out}/matcher_{f}_*.json"):
-        for b in json.load(open(path))["benchmarks"]:
+        text = open(path).read()  # the bench prints its OpenBLAS line before the JSON
+        for b in json.loads(text[text.index("{"):])["benchmarks"]:
             key = (f, b["name"].split("/")[1])
             s, m = best.get(key, (1e30, 1e30))
             best[key] = (min(s, b["sgemm_ms"]), min(m, b["match_ms"]))
