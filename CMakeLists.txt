@@ -8,6 +8,12 @@ option(AIR_HLOC_WITH_ROS "Build the ROS node and messages (needs catkin)" ON)
 # alignment against downstream code. Turn on only when building on the robot itself; the
 # float16 decode and the matcher scan pick F16C/AVX2 at run time anyway.
 option(AIR_HLOC_NATIVE "Optimise for the build machine's CPU (-march=native)" OFF)
+# AddressSanitizer + UndefinedBehaviorSanitizer over everything built (scripts/sanitize.sh).
+option(AIR_HLOC_SANITIZE "Build with ASan and UBSan (any finding aborts)" OFF)
+# libFuzzer targets in fuzz/ (clang, plain CMake build; scripts/fuzz.sh). Implies
+# AIR_HLOC_SANITIZE, and instruments the core for coverage, so that one build serves the
+# fuzzers and the sanitizer gtests.
+option(AIR_HLOC_FUZZ "Build the libFuzzer targets (clang)" OFF)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -16,7 +22,18 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 # GCC 12 reports false "may be used uninitialized" inside Eigen's vectorised kernels.
-add_compile_options(-Wno-maybe-uninitialized)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  add_compile_options(-Wno-maybe-uninitialized)
+endif()
+if(AIR_HLOC_FUZZ)
+  set(AIR_HLOC_SANITIZE ON)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+if(AIR_HLOC_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+    -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 if(AIR_HLOC_NATIVE)
   include(CheckCXXCompilerFlag)
   check_cxx_compiler_flag(-march=native AIR_HLOC_HAS_MARCH_NATIVE)
@@ -308,4 +325,11 @@ if(AIR_HLOC_TESTS)
     air_hloc_rostest(service)
     air_hloc_rostest(bad_input)
   endif()
+endif()
+
+if(AIR_HLOC_FUZZ)
+  if(AIR_HLOC_WITH_ROS)
+    message(FATAL_ERROR "AIR_HLOC_FUZZ builds without catkin: add -DAIR_HLOC_WITH_ROS=OFF")
+  endif()
+  add_subdirectory(fuzz)
 endif()

@@ -46,3 +46,29 @@ air_hloc_source() {
   source "$AIR_HLOC_WS/devel/setup.bash"
   set -u
 }
+
+# Starts a private roscore on a free port (so that a running ROS system is not disturbed),
+# exports ROS_MASTER_URI and sets ROSCORE_PID; waits until the master answers. The caller
+# stops it (kill -INT "$ROSCORE_PID").
+air_hloc_start_roscore() {  # LOG_FILE
+  local port
+  port="$(/usr/bin/python3 -c 'import socket; s=socket.socket(); s.bind(("", 0)); print(s.getsockname()[1])')"
+  export ROS_MASTER_URI="http://localhost:$port"
+  roscore -p "$port" >"$1" 2>&1 &
+  ROSCORE_PID=$!
+  local _
+  for _ in $(seq 100); do air_hloc_master_up && return 0; sleep 0.2; done
+  echo "roscore did not start (see $1)" >&2
+  return 1
+}
+air_hloc_master_up() {
+  /usr/bin/python3 -c 'import rosgraph, sys; sys.exit(0 if rosgraph.is_master_online() else 1)'
+}
+# Stops what a script started, as an EXIT trap: its roslaunch ($LAUNCH_PID), then its
+# roscore ($ROSCORE_PID).
+air_hloc_stop_ros() {
+  [ -n "${LAUNCH_PID:-}" ] && kill -INT "$LAUNCH_PID" 2>/dev/null && wait "$LAUNCH_PID" 2>/dev/null
+  [ -n "${ROSCORE_PID:-}" ] && kill -INT "$ROSCORE_PID" 2>/dev/null &&
+    wait "$ROSCORE_PID" 2>/dev/null
+  return 0
+}

@@ -12,6 +12,7 @@ PACKAGES=(
   libopencv-dev libceres-dev libeigen3-dev libopenblas-dev libcli11-dev zlib1g-dev
   libgtest-dev libbenchmark-dev libboost-dev
   crossbuild-essential-arm64 qemu-user-static  # scripts/check_aarch64.sh (CI runs --smoke)
+  clang-14 libclang-rt-14-dev python3-gencpp libroscpp-core-dev libxmlrpcpp-dev
   python3-numpy python3-matplotlib
 )
 missing=()

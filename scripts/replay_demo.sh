@@ -29,23 +29,11 @@ echo "-- writing the bag: query sequences of $DATASET at $HZ Hz, VIO drift ${AIR
 "$BIN/air_hloc_make_bag" --dataset "$DATASET" --out "$OUT/replay.bag" --rate "$HZ" \
     --drift "${AIR_HLOC_DRIFT:-0.01}" --seed 1
 
-PORT="$(/usr/bin/python3 -c 'import socket; s=socket.socket(); s.bind(("", 0)); print(s.getsockname()[1])')"
-export ROS_MASTER_URI="http://localhost:$PORT"
-rm -f "$OUT/replay_record.bag" "$OUT/replay_record.bag.active"
-roscore -p "$PORT" > "$OUT/replay_roscore.log" 2>&1 &
-ROSCORE_PID=$!
 LAUNCH_PID=""
-cleanup() {
-  [ -n "$LAUNCH_PID" ] && kill -INT "$LAUNCH_PID" 2>/dev/null && wait "$LAUNCH_PID" 2>/dev/null
-  kill -INT "$ROSCORE_PID" 2>/dev/null && wait "$ROSCORE_PID" 2>/dev/null
-  return 0
-}
-trap cleanup EXIT
-master_up() {
-  /usr/bin/python3 -c 'import rosgraph, sys; sys.exit(0 if rosgraph.is_master_online() else 1)'
-}
-for _ in $(seq 100); do master_up && break; sleep 0.2; done
-master_up || { echo "roscore did not start (see $OUT/replay_roscore.log)" >&2; exit 1; }
+ROSCORE_PID=""
+trap air_hloc_stop_ros EXIT
+rm -f "$OUT/replay_record.bag" "$OUT/replay_record.bag.active"
+air_hloc_start_roscore "$OUT/replay_roscore.log"
 
 echo "-- replaying at ${RATE}x through air_hloc_node (log: $OUT/replay_launch.log)"
 roslaunch air_hloc replay.launch bag:="$OUT/replay.bag" map:="$MAP" config:="$CONFIG" \

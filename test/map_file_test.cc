@@ -473,8 +473,9 @@ Map Materialise(const Map& mapped) {
 }
 
 bool SameBytes(const DescriptorMatrix& a, const DescriptorMatrix& b) {
+  // memcmp must not see the null data of an empty matrix.
   return a.rows() == b.rows() && a.cols() == b.cols() &&
-         std::memcmp(a.data(), b.data(), sizeof(float) * a.size()) == 0;
+         (a.size() == 0 || std::memcmp(a.data(), b.data(), sizeof(float) * a.size()) == 0);
 }
 
 // Whether this process maps path (/proc/self/maps lists mapped files by path, with
@@ -513,8 +514,10 @@ TEST_F(MapFileTest, MappedAccessorsMatchAFullLoadForEveryPrecision) {
         const ImageFeatureView a = mapped.Features(i);
         const ImageFeatureView b = full.Features(i);
         ASSERT_EQ(a.size, b.size);
-        EXPECT_EQ(std::memcmp(a.keypoints, b.keypoints, sizeof(float) * 2 * a.size), 0);
-        EXPECT_EQ(std::memcmp(a.point3d_ids, b.point3d_ids, sizeof(int64_t) * a.size), 0);
+        if (a.size > 0) {  // an empty image's views may be null
+          EXPECT_EQ(std::memcmp(a.keypoints, b.keypoints, sizeof(float) * 2 * a.size), 0);
+          EXPECT_EQ(std::memcmp(a.point3d_ids, b.point3d_ids, sizeof(int64_t) * a.size), 0);
+        }
         const DescriptorMatrix& d = mapped.Descriptors(i, &scratch);
         EXPECT_EQ(&d, &scratch);
         EXPECT_TRUE(SameBytes(d, full.Descriptors(i, nullptr))) << "image " << i;
