@@ -299,8 +299,27 @@ if(AIR_HLOC_TESTS)
         --inject-every 5 --vio-jump-at 12 --vio-jump 2
       DEPENDS air_hloc_make_bag ${AIR_HLOC_FIXTURE_DIR}/scene.stamp
       COMMENT "rostest fixtures: writing the gate bag" VERBATIM)
+    # An out-of-map place hung with the same pictures (test/foreign.test): its frames match
+    # the fixture map well but are not in it; every 4th frame of the bag shows one.
+    add_custom_command(OUTPUT ${AIR_HLOC_FIXTURE_DIR}/foreign.stamp
+      COMMAND ${CMAKE_COMMAND} -E rm -rf ${AIR_HLOC_FIXTURE_DIR}/foreign
+      COMMAND air_hloc_generate_scene --out ${AIR_HLOC_FIXTURE_DIR}/foreign --seed 3
+        --foreign-layout-seed 11 --width 320 --height 240 --focal 262.5 --db-sequences 1
+        --db-frames-per-seq 1 --query-sequences 1 --query-frames-per-seq 8
+      COMMAND ${CMAKE_COMMAND} -E touch ${AIR_HLOC_FIXTURE_DIR}/foreign.stamp
+      DEPENDS air_hloc_generate_scene
+      COMMENT "rostest fixtures: generating a foreign scene with shared pictures" VERBATIM)
+    add_custom_command(OUTPUT ${AIR_HLOC_FIXTURE_DIR}/fixture_foreign.bag
+        ${AIR_HLOC_FIXTURE_DIR}/fixture_foreign.ground_truth.csv
+      COMMAND air_hloc_make_bag --dataset ${AIR_HLOC_FIXTURE_DIR}/scene
+        --out ${AIR_HLOC_FIXTURE_DIR}/fixture_foreign.bag --rate 4 --drift 0.01 --seed 1
+        --inject-every 4 --inject-dataset ${AIR_HLOC_FIXTURE_DIR}/foreign
+      DEPENDS air_hloc_make_bag ${AIR_HLOC_FIXTURE_DIR}/scene.stamp
+        ${AIR_HLOC_FIXTURE_DIR}/foreign.stamp
+      COMMENT "rostest fixtures: writing the foreign-frames bag" VERBATIM)
     add_custom_target(air_hloc_test_fixtures DEPENDS ${AIR_HLOC_FIXTURE_DIR}/fixture.map
-      ${AIR_HLOC_FIXTURE_DIR}/fixture.bag ${AIR_HLOC_FIXTURE_DIR}/fixture_gate.bag)
+      ${AIR_HLOC_FIXTURE_DIR}/fixture.bag ${AIR_HLOC_FIXTURE_DIR}/fixture_gate.bag
+      ${AIR_HLOC_FIXTURE_DIR}/fixture_foreign.bag)
     if(TARGET tests)
       add_dependencies(tests air_hloc_test_fixtures)
     endif()
@@ -322,6 +341,7 @@ if(AIR_HLOC_TESTS)
     endfunction()
     air_hloc_rostest(replay)
     air_hloc_rostest(gate test/replay_check.cc)
+    air_hloc_rostest(foreign test/replay_check.cc)
     air_hloc_rostest(service)
     air_hloc_rostest(bad_input)
   endif()

@@ -63,7 +63,7 @@ TEST(CorrectionGate, ThresholdIsTheChiSquareQuantile) {
 TEST(CorrectionGate, ConfidentFirstPoseCorrectsAtOnce) {
   Scenario s;
   CorrectionGate gate{CorrectionGateOptions()};
-  const GateDecision d = gate.Offer(s.Frame(0, 0.99));
+  const GateDecision d = gate.Offer(s.Frame(0, 0.999));
   EXPECT_EQ(d.status, GateStatus::kAccepted);
   EXPECT_TRUE(gate.HasCorrection());
   EXPECT_LT(Distance(d.map_from_odom, s.map_from_odom), 1e-9);
@@ -97,7 +97,7 @@ TEST(CorrectionGate, TwoDisagreeingFirstPosesDoNotCorrect) {
 TEST(CorrectionGate, OneWrongPoseDoesNotMoveTheCorrection) {
   Scenario s;
   CorrectionGate gate{CorrectionGateOptions()};
-  gate.Offer(s.Frame(0, 0.99));
+  gate.Offer(s.Frame(0, 0.999));
   for (int i = 1; i < 20; ++i) {
     GateInput in = s.Frame(i);
     const bool wrong = i % 4 == 0;
@@ -111,7 +111,7 @@ TEST(CorrectionGate, OneWrongPoseDoesNotMoveTheCorrection) {
 TEST(CorrectionGate, FollowsAVioJumpOnceTwoFramesAgree) {
   Scenario s;
   CorrectionGate gate{CorrectionGateOptions()};
-  gate.Offer(s.Frame(0, 0.99));
+  gate.Offer(s.Frame(0, 0.999));
   gate.Offer(s.Frame(1));
   // The VIO jumps 2 m: the same map poses now come with odom shifted, i.e. a new correction.
   Scenario jumped = s;
@@ -136,8 +136,8 @@ TEST(CorrectionGate, DriftWidensTheGateWithDistance) {
   CorrectionGateOptions o;
   o.vio_drift_rate = 0.05;
   CorrectionGate near_gate(o), far_gate(o);
-  near_gate.Offer(s.Frame(0, 0.99));
-  far_gate.Offer(s.Frame(0, 0.99));
+  near_gate.Offer(s.Frame(0, 0.999));
+  far_gate.Offer(s.Frame(0, 0.999));
   // 0.5 m off after 1 m of travel is outside; after 40 m it is inside.
   GateInput near_in = s.Frame(4);
   near_in.map_from_camera = Shifted(near_in.map_from_camera, Eigen::Vector3d(0, 0.5, 0));
@@ -156,7 +156,7 @@ TEST(CorrectionGate, DriftWidensTheGateWithDistance) {
 TEST(CorrectionGate, ForceJumpsWhateverTheGateSays) {
   Scenario s;
   CorrectionGate gate{CorrectionGateOptions()};
-  gate.Offer(s.Frame(0, 0.99));
+  gate.Offer(s.Frame(0, 0.999));
   GateInput in = s.Frame(1);
   in.map_from_camera = Shifted(in.map_from_camera, Eigen::Vector3d(4, 0, 0));
   const GateDecision d = gate.Force(in);
@@ -169,7 +169,7 @@ TEST(CorrectionGate, FourDofKeepsTheVioRollAndPitch) {
   CorrectionGateOptions o;
   o.dof = 4;
   CorrectionGate gate(o);
-  GateInput in = s.Frame(0, 0.99);
+  GateInput in = s.Frame(0, 0.999);
   // The localised pose is tilted against the VIO's by 3 deg of roll.
   in.map_from_camera.rotation =
       Eigen::Quaterniond(Eigen::AngleAxisd(0.05, Eigen::Vector3d::UnitX())) *
@@ -190,14 +190,14 @@ TEST(CorrectionGate, FourDofKeepsTheVioRollAndPitch) {
   EXPECT_EQ(gate.Offer(next).status, GateStatus::kAccepted);
   // ... but a 6-DoF gate sees the 6 deg roll change.
   CorrectionGate six{CorrectionGateOptions()};
-  six.Offer(s.Frame(0, 0.99));
+  six.Offer(s.Frame(0, 0.999));
   EXPECT_EQ(six.Offer(next).status, GateStatus::kCandidate);
 }
 
 TEST(CorrectionGate, InvalidCovarianceFallsBackToTheFloor) {
   Scenario s;
   CorrectionGate gate{CorrectionGateOptions()};
-  gate.Offer(s.Frame(0, 0.99));
+  gate.Offer(s.Frame(0, 0.999));
   GateInput in = s.Frame(1);
   in.covariance = Matrix6d::Identity() * 1e6;  // huge but flagged invalid: not trusted
   in.covariance_valid = false;
@@ -208,7 +208,7 @@ TEST(CorrectionGate, InvalidCovarianceFallsBackToTheFloor) {
 TEST(CorrectionGate, ResetForgetsTheCorrection) {
   Scenario s;
   CorrectionGate gate{CorrectionGateOptions()};
-  gate.Offer(s.Frame(0, 0.99));
+  gate.Offer(s.Frame(0, 0.999));
   gate.Reset();
   EXPECT_FALSE(gate.HasCorrection());
   EXPECT_EQ(gate.Offer(s.Frame(1)).status, GateStatus::kCandidate);

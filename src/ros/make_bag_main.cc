@@ -45,6 +45,9 @@ struct Options {
   int vio_jump_at = 0;
   double vio_jump = 2.0;  // m
   int inject_every = 0;
+  // With inject_every: the injected pictures are this dataset's query frames in turn (an
+  // out-of-map place, e.g. air_hloc_generate_scene --foreign-layout-seed) instead.
+  std::string inject_dataset;
   std::string map_frame = "map";
   std::string odom_frame = "odom";
   std::string base_frame = "base_link";
@@ -146,6 +149,13 @@ int Run(const Options& o) {
     std::cerr << "air_hloc_make_bag: " << error << "\n";
     return 1;
   }
+  PosedImageSet foreign;
+  if (!o.inject_dataset.empty() &&
+      !ReadSevenScenes(o.inject_dataset, Split::kTest, &foreign, &error)) {
+    std::cerr << "air_hloc_make_bag: " << error << "\n";
+    return 1;
+  }
+  int injected_count = 0;
   // Sequences in order, frames in name order.
   std::map<int, std::vector<const PosedImage*>> sequences;
   for (const PosedImage& image : set.images) {
@@ -223,7 +233,12 @@ int Run(const Options& o) {
             Eigen::Vector3d(o.vio_jump_at > 0 && frames >= o.vio_jump_at ? o.vio_jump : 0.0, 0, 0));
         const Rigid3d odom_from_base = jump * vio.odom_from_map() * map_from_base;
         const bool injected = o.inject_every > 0 && frames % o.inject_every == o.inject_every - 1;
-        const PosedImage* shown = injected ? seq[(i + seq.size() / 2) % seq.size()] : image;
+        const PosedImage* shown = image;
+        if (injected && !foreign.images.empty()) {
+          shown = &foreign.images[injected_count++ % foreign.images.size()];
+        } else if (injected) {
+          shown = seq[(i + seq.size() / 2) % seq.size()];
+        }
         const Rigid3d odom_from_camera = odom_from_base * base_from_camera;
         max_vio_error = std::max(
             max_vio_error, (odom_from_camera.translation - map_from_camera.translation).norm());
@@ -338,6 +353,9 @@ int main(int argc, char** argv) {
                  "wrong pose; marked in the CSV's injected column); 0: none")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  app.add_option("--inject-dataset", o.inject_dataset,
+                 "with --inject-every: show this dataset's query frames (another place) instead")
+      ->check(CLI::ExistingDirectory);
   app.add_option("--camera-frame", o.camera_frame)->capture_default_str();
   app.add_option("--base-frame", o.base_frame)->capture_default_str();
   app.add_option("--odom-frame", o.odom_frame)->capture_default_str();

@@ -28,6 +28,10 @@ int main(int argc, char** argv) {
   app.add_option("--query-frames-per-seq", options.query_frames_per_sequence,
                  "Frames per query sequence")
       ->capture_default_str();
+  app.add_option("--foreign-layout-seed", options.foreign_layout_seed,
+                 "Non-zero: another place hung with the same pictures as --seed's scene (walls "
+                 "swapped), laid out from this seed; 0: off")
+      ->capture_default_str();
   app.add_option("--room-x", options.room_x, "Room length (m)")->capture_default_str();
   app.add_option("--room-y", options.room_y, "Room width (m)")->capture_default_str();
   app.add_option("--room-z", options.room_z, "Room height (m)")->capture_default_str();

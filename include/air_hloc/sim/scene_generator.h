@@ -45,6 +45,10 @@ struct SceneGeneratorOptions {
   bool half_resolution_depth = true;
   // Fraction of query frames made dark (night) or motion-blurred (blur), exactly rounded.
   double hard_query_fraction = 0.2;
+  // Non-zero: a foreign place that shares the pictures of scene `seed` (same textures, each
+  // wall showing its opposite's picture) with boxes, light and paths from this seed. Its
+  // frames are out of the map built from scene `seed`, yet match it well: for trust tests.
+  uint64_t foreign_layout_seed = 0;
 
   void Check() const;  // Throws std::invalid_argument.
 };

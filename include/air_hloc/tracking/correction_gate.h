@@ -31,7 +31,9 @@ struct CorrectionGateOptions {
   int agreement_frames = 2;
   // A first correction is taken from one pose this confident (pose_confidence.h); below it
   // the first correction needs agreement_frames agreeing poses. Above 1: always agreement.
-  double first_correction_confidence = 0.98;
+  // High, because out-of-map frames of a place hung with the same pictures reach 0.98
+  // (the foreign scene of test/foreign.test).
+  double first_correction_confidence = 0.995;
   // VIO drift since the last accepted correction, as standard deviations per metre
   // travelled (odom frame): position (m/m) and rotation (rad/m).
   double vio_drift_rate = 0.02;

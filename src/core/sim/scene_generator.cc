@@ -556,6 +556,10 @@ double BoxBand(const SceneGeneratorOptions& o) {
 constexpr double kQueryOffsetMax = 0.5;
 double PathMargin(const SceneGeneratorOptions& o) { return BoxBand(o) + kQueryOffsetMax + 0.3; }
 
+uint64_t LayoutSeed(const SceneGeneratorOptions& o) {
+  return o.foreign_layout_seed != 0 ? o.foreign_layout_seed : o.seed;
+}
+
 Scene MakeScene(const SceneGeneratorOptions& options) {
   Scene scene;
   scene.size[0] = options.room_x;
@@ -574,8 +578,13 @@ Scene MakeScene(const SceneGeneratorOptions& options) {
   scene.room_texture[3] = add_texture(X, Z, SurfaceKind::kWall);
   scene.room_texture[4] = add_texture(X, Y, SurfaceKind::kFloor);
   scene.room_texture[5] = add_texture(X, Y, SurfaceKind::kCeiling);
+  if (options.foreign_layout_seed != 0) {
+    // Another place hung with the same pictures: each wall shows its opposite's.
+    std::swap(scene.room_texture[0], scene.room_texture[1]);
+    std::swap(scene.room_texture[2], scene.room_texture[3]);
+  }
 
-  Rng rng(options.seed, kStreamLayout);
+  Rng rng(LayoutSeed(options), kStreamLayout);
   scene.light = Eigen::Vector3d(X * rng.Uniform(0.35, 0.65), Y * rng.Uniform(0.35, 0.65), Z - 0.25);
   const double band = BoxBand(options);
   for (int b = 0; b < options.num_boxes; ++b) {
@@ -938,7 +947,7 @@ bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_
   const Scene scene = MakeScene(options);
 
   // Paths.
-  Rng path_rng(options.seed, kStreamPaths);
+  Rng path_rng(LayoutSeed(options), kStreamPaths);
   const double margin = PathMargin(options);
   const double inner_x = options.room_x / 2 - margin, inner_y = options.room_y / 2 - margin;
   std::vector<LoopPath> loops(options.num_db_sequences);
