@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <random>
 
 #include "air_hloc/pose/absolute_pose.h"
@@ -268,6 +270,46 @@ TEST(PoseConfidenceTest, BadInputFailsWithAMessage) {
   bad = options;
   bad.min_distinct_support = -1;
   EXPECT_THROW(bad.Check(), std::invalid_argument);
+}
+
+TEST(PoseConfidenceTest, NoSupportIsNeverConfidentEvenWithTheFloorsOff) {
+  // min_distinct_support = 0 and no inliers made the confidence 0 / 0 = NaN, which passed
+  // the "confidence < min_confidence" test.
+  const Query q = MakeQuery(7);
+  Correspondences c;
+  for (int k = 0; k < Query::kPicture; ++k) c.Add(q, k, Eigen::Vector3d::Zero());
+  const RansacOptions ransac;
+  for (double min_confidence : {0.5, 0.0}) {
+    PoseConfidenceOptions options;
+    options.min_distinct_support = 0;
+    options.ambiguity_ratio = 0;
+    options.min_confidence = min_confidence;
+    PoseConfidence out;
+    std::string error;
+    ASSERT_TRUE(AssessPoseConfidence(options, ransac, q.features, c.points2d, c.points3d,
+                                     c.query_idx, TestCamera(), q.cam_from_world, {}, &out, &error))
+        << error;
+    EXPECT_FALSE(out.confident) << "min_confidence " << min_confidence;
+    EXPECT_TRUE(std::isfinite(out.confidence));
+    EXPECT_EQ(out.confidence, 0.0);
+    EXPECT_FALSE(out.reason.empty());
+  }
+}
+
+TEST(PoseConfidenceTest, CheckRejectsNonFiniteOptions) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  for (double PoseConfidenceOptions::*field :
+       {&PoseConfidenceOptions::distinct_similarity, &PoseConfidenceOptions::min_separation_px,
+        &PoseConfidenceOptions::min_distinct_support, &PoseConfidenceOptions::ambiguity_ratio,
+        &PoseConfidenceOptions::ambiguity_min_distance, &PoseConfidenceOptions::ambiguity_min_angle,
+        &PoseConfidenceOptions::min_confidence}) {
+    for (double bad : {nan, inf}) {
+      PoseConfidenceOptions options;
+      options.*field = bad;
+      EXPECT_THROW(options.Check(), std::invalid_argument) << bad;
+    }
+  }
 }
 
 }  // namespace

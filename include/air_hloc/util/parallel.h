@@ -3,7 +3,9 @@
 
 #include <algorithm>
 #include <atomic>
+#include <exception>
 #include <functional>
+#include <mutex>
 #include <thread>
 #include <vector>
 
@@ -15,6 +17,10 @@ inline int ResolveNumThreads(int requested) {
 }
 
 // Calls fn(i) for every i in [0, n) on up to num_threads threads (0: hardware concurrency).
+// An exception thrown by fn on any thread stops the hand-out of further indices and is
+// rethrown here once every thread has finished (the first one thrown, if several), so that
+// a bad_alloc or a dimension error on a pool thread is the caller's to handle rather than
+// a std::terminate.
 inline void ParallelFor(int n, int num_threads, const std::function<void(int)>& fn) {
   const int threads = std::max(1, std::min(ResolveNumThreads(num_threads), n));
   if (threads == 1) {
@@ -22,13 +28,27 @@ inline void ParallelFor(int n, int num_threads, const std::function<void(int)>& 
     return;
   }
   std::atomic<int> next(0);
+  std::mutex error_mutex;
+  std::exception_ptr error;
   auto worker = [&]() {
-    for (int i = next++; i < n; i = next++) fn(i);
+    try {
+      for (int i = next++; i < n; i = next++) fn(i);
+    } catch (...) {
+      next = n;  // the others finish their current index and stop
+      std::lock_guard<std::mutex> lock(error_mutex);
+      if (!error) error = std::current_exception();
+    }
   };
   std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  try {
+    for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  } catch (...) {
+    // Cannot start another thread (std::system_error): the ones running and this one
+    // share the work.
+  }
   worker();
   for (auto& th : pool) th.join();
+  if (error) std::rethrow_exception(error);
 }
 
 }  // namespace air_hloc

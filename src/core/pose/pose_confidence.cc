@@ -1,6 +1,7 @@
 #include "air_hloc/pose/pose_confidence.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <stdexcept>
 
@@ -9,6 +10,12 @@
 namespace air_hloc {
 
 void PoseConfidenceOptions::Check() const {
+  // Written so that NaN fails every test; infinities are nonsense for all of them too.
+  for (double v : {distinct_similarity, min_separation_px, min_distinct_support, ambiguity_ratio,
+                   ambiguity_min_distance, ambiguity_min_angle, min_confidence}) {
+    if (!std::isfinite(v))
+      throw std::invalid_argument("PoseConfidenceOptions: every threshold must be finite");
+  }
   if (!(distinct_similarity > -1 && distinct_similarity <= 1))
     throw std::invalid_argument("PoseConfidenceOptions: distinct_similarity must be in (-1, 1]");
   if (!(min_separation_px >= 0))
@@ -170,7 +177,8 @@ bool AssessPoseConfidence(const PoseConfidenceOptions& options, const RansacOpti
   }
 
   char buf[200];
-  if (out->distinct_support < options.min_distinct_support) {
+  // The comparisons below are written so that a NaN fails them (not confident).
+  if (!(out->distinct_support >= options.min_distinct_support)) {
     std::snprintf(buf, sizeof(buf),
                   "too little distinctive support (%.1f < %.1f): the pose rests on repeated "
                   "texture",
@@ -178,10 +186,15 @@ bool AssessPoseConfidence(const PoseConfidenceOptions& options, const RansacOpti
     out->reason = buf;
     return true;
   }
+  if (!(out->distinct_support > 0)) {
+    // With min_distinct_support = 0 the confidence would be 0 / 0.
+    out->reason = "no distinctive support (no inliers)";
+    return true;
+  }
   out->confidence = out->distinct_support /
                     (out->distinct_support + out->runner_up_support + options.min_distinct_support);
   if (out->has_runner_up &&
-      out->runner_up_support >= options.ambiguity_ratio * out->distinct_support) {
+      !(out->runner_up_support < options.ambiguity_ratio * out->distinct_support)) {
     std::snprintf(buf, sizeof(buf),
                   "ambiguous: a second pose %.2f m / %.1f deg away has distinctive support "
                   "%.1f against %.1f",
@@ -189,7 +202,7 @@ bool AssessPoseConfidence(const PoseConfidenceOptions& options, const RansacOpti
     out->reason = buf;
     return true;
   }
-  if (out->confidence < options.min_confidence) {
+  if (!(out->confidence >= options.min_confidence)) {
     std::snprintf(
         buf, sizeof(buf), "low confidence %.2f < %.2f (distinctive support %.1f, runner-up %.1f)",
         out->confidence, options.min_confidence, out->distinct_support, out->runner_up_support);
