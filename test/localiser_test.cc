@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <limits>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
 
@@ -201,6 +202,82 @@ TEST_F(LocaliserTest, PolishLeavesAnUnlocalisedResultAlone) {
   EXPECT_EQ(r.cam_from_world.translation, Eigen::Vector3d(1, 2, 3));
 }
 
+TEST_F(LocaliserTest, PolishSurvivesATinyRadiusAndANonFinitePose) {
+  // A radius of 1e-7 px made the grid width overflow int (undefined), and projections of a
+  // NaN pose were cast to int unchecked.
+  LocaliserOptions options = AirOptionsFor(true, true);
+  options.guided.radius_px = 1e-7;
+  Localiser localiser(*map_, options);
+  const PosedImage& q = queries_->images.front();
+  const Camera& camera = queries_->cameras[q.camera_id];
+  const cv::Mat image = cv::imread(q.image_path);
+  LocaliseResult r;
+  ASSERT_TRUE(localiser.Localise(image, camera, &r));
+  EXPECT_TRUE(r.success) << r.message;
+
+  LocalFeatures features;
+  Eigen::VectorXf global;
+  std::string error;
+  ASSERT_TRUE(localiser.ExtractQuery(image, &features, &global, &error));
+  for (double bad : {std::numeric_limits<double>::quiet_NaN(), 1e300}) {
+    LocaliseResult nan_pose;
+    nan_pose.success = true;
+    nan_pose.num_inliers = 1000000;  // nothing to gain: refinement is not tried
+    nan_pose.cam_from_world.translation = Eigen::Vector3d(bad, 0, 1);
+    localiser.PolishPose(features, camera, {0, 1, 2}, {}, &nan_pose);
+    EXPECT_EQ(nan_pose.num_guided, 0);
+  }
+}
+
+TEST_F(LocaliserTest, PerCallKOverrideLeavesTheLocaliserAlone) {
+  LocaliserOptions options = AirOptionsFor(false, false);
+  Localiser localiser(*map_, options);
+  const PosedImage& q = queries_->images.front();
+  const Camera& camera = queries_->cameras[q.camera_id];
+  const cv::Mat image = cv::imread(q.image_path);
+  LocaliseResult base, three, huge, again;
+  ASSERT_TRUE(localiser.Localise(image, camera, &base));
+  EXPECT_EQ(base.k, std::min(10, map_->NumImages()));
+  LocaliseOverrides k3;
+  k3.k = 3;
+  ASSERT_TRUE(localiser.Localise(image, camera, k3, &three));
+  EXPECT_EQ(three.k, 3);
+  EXPECT_EQ(three.retrieved.size(), 3u);
+  EXPECT_LE(three.pairs_matched, 3);
+  // A k beyond the map is clamped to it, as the configured k is.
+  LocaliseOverrides big;
+  big.k = std::numeric_limits<int>::max();
+  ASSERT_TRUE(localiser.Localise(image, camera, big, &huge));
+  EXPECT_EQ(huge.k, map_->NumImages());
+  // The localiser's own options are untouched.
+  EXPECT_EQ(localiser.effective_air().k, 10);
+  ASSERT_TRUE(localiser.Localise(image, camera, &again));
+  EXPECT_EQ(again.k, base.k);
+  EXPECT_EQ(again.retrieved, base.retrieved);
+  LocaliseOverrides negative;
+  negative.k = -1;
+  EXPECT_FALSE(localiser.Localise(image, camera, negative, &again));
+  EXPECT_NE(again.message.find("k override"), std::string::npos) << again.message;
+}
+
+TEST_F(LocaliserTest, OutOfRange3DIdsAreSkippedNotRead) {
+  // The ids are validated at load, but a mapped file can change under the map later: every
+  // read is checked. Here an in-memory map with ids far out of range (never validated).
+  ASSERT_FALSE(map_->IsMemoryMapped());
+  Map broken = *map_;
+  for (MapImage& image : broken.images) {
+    for (int64_t& id : image.point3d_ids) {
+      if (id != kNoPoint3D) id += int64_t{1} << 40;
+    }
+  }
+  Localiser localiser(broken, AirOptionsFor(true, true));
+  const PosedImage& q = queries_->images.front();
+  LocaliseResult r;
+  ASSERT_TRUE(localiser.Localise(cv::imread(q.image_path), queries_->cameras[q.camera_id], &r));
+  EXPECT_FALSE(r.success);
+  EXPECT_EQ(r.num_correspondences, 0);
+}
+
 TEST(GuidedMatchingOptions, CheckRejectsBadValues) {
   GuidedMatchingOptions o;
   EXPECT_NO_THROW(o.Check());
@@ -208,6 +285,9 @@ TEST(GuidedMatchingOptions, CheckRejectsBadValues) {
   EXPECT_THROW(o.Check(), std::invalid_argument);
   o = GuidedMatchingOptions();
   o.ratio = 1.5;
+  EXPECT_THROW(o.Check(), std::invalid_argument);
+  o = GuidedMatchingOptions();
+  o.radius_px = std::numeric_limits<double>::infinity();
   EXPECT_THROW(o.Check(), std::invalid_argument);
 }
 

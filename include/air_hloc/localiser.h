@@ -133,6 +133,14 @@ struct LocaliseResult {
   StageTimes times;
 };
 
+// Per-query changes to the localiser's options, applied to one Localise call without
+// touching the localiser (so that one localiser serves concurrent calls).
+struct LocaliseOverrides {
+  // > 0: retrieve this many images instead of options.air.k (clamped to the map's images,
+  // as k is); AIR then picks k* of them as usual.
+  int k = 0;
+};
+
 // Matches of the query against one mapping image, kept for reuse (evaluation sweeps).
 struct PairMatches {
   int image_idx = -1;
@@ -160,6 +168,10 @@ class Localiser {
   // (score, difficulty, k, k*, retrieved); returning false stops the query there, unlocalised
   // (e.g. the ROS node skips hard queries while the VIO is healthy).
   bool Localise(const cv::Mat& image, const Camera& camera, LocaliseResult* result,
+                const std::function<bool(const LocaliseResult&)>& after_retrieval = nullptr) const;
+  // The same with per-call overrides. False also for a negative override.
+  bool Localise(const cv::Mat& image, const Camera& camera, const LocaliseOverrides& overrides,
+                LocaliseResult* result,
                 const std::function<bool(const LocaliseResult&)>& after_retrieval = nullptr) const;
 
   // Stages, public so that evaluation can reuse intermediate results.

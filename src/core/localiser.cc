@@ -27,7 +27,8 @@ void EarlyExitOptions::Check() const {
 }
 
 void GuidedMatchingOptions::Check() const {
-  if (!(radius_px > 0)) throw std::invalid_argument("GuidedMatchingOptions: radius_px must be > 0");
+  if (!(radius_px > 0 && std::isfinite(radius_px)))
+    throw std::invalid_argument("GuidedMatchingOptions: radius_px must be finite and > 0");
   if (!(ratio > 0 && ratio <= 1))
     throw std::invalid_argument("GuidedMatchingOptions: ratio must be in (0, 1]");
   if (!(min_similarity >= -1 && min_similarity <= 1))
@@ -44,12 +45,13 @@ void LocaliserOptions::Check() const {
   if (min_inliers < 4) throw std::invalid_argument("LocaliserOptions: min_inliers must be >= 4");
   if (!(ambiguity_ratio >= 0 && ambiguity_ratio <= 1))
     throw std::invalid_argument("LocaliserOptions: ambiguity_ratio must be in [0, 1]");
-  if (!(ambiguity_min_distance >= 0 && ambiguity_min_angle >= 0))
-    throw std::invalid_argument("LocaliserOptions: ambiguity thresholds must be >= 0");
+  if (!(ambiguity_min_distance >= 0 && ambiguity_min_angle >= 0 &&
+        std::isfinite(ambiguity_min_distance) && std::isfinite(ambiguity_min_angle)))
+    throw std::invalid_argument("LocaliserOptions: ambiguity thresholds must be finite and >= 0");
   if (!(distinct_similarity > -1 && distinct_similarity <= 1))
     throw std::invalid_argument("LocaliserOptions: distinct_similarity must be in (-1, 1]");
-  if (!(min_distinct_support >= 0))
-    throw std::invalid_argument("LocaliserOptions: min_distinct_support must be >= 0");
+  if (!(min_distinct_support >= 0 && std::isfinite(min_distinct_support)))
+    throw std::invalid_argument("LocaliserOptions: min_distinct_support must be finite and >= 0");
   if (!(min_confidence >= 0 && min_confidence < 1))
     throw std::invalid_argument("LocaliserOptions: min_confidence must be in [0, 1)");
   if (num_threads < 0) throw std::invalid_argument("LocaliserOptions: num_threads must be >= 0");
@@ -125,9 +127,12 @@ struct Correspondences {
 void AddCorrespondences(const Map& map, const LocalFeatures& query, const PairMatches& pair,
                         Correspondences* corr) {
   const ImageFeatureView image = map.Features(pair.image_idx);
+  const int64_t num_points = static_cast<int64_t>(map.points3d.size());
   for (const FeatureMatch& m : pair.matches) {
     const int64_t pid = image.point3d_ids[m.db_idx];
-    if (pid == kNoPoint3D) continue;
+    // Checked on every read: a mapped map's ids are validated at load, but the file
+    // under a mapping can change afterwards (util/mapping_guard.h).
+    if (pid < 0 || pid >= num_points) continue;
     const uint64_t key = (static_cast<uint64_t>(m.query_idx) << 40) ^ static_cast<uint64_t>(pid);
     if (!corr->seen.insert(key).second) continue;
     corr->points2d.emplace_back(query.keypoints(m.query_idx, 0), query.keypoints(m.query_idx, 1));
@@ -135,6 +140,50 @@ void AddCorrespondences(const Map& map, const LocalFeatures& query, const PairMa
     corr->query_idx.push_back(m.query_idx);
   }
 }
+
+// Query keypoints bucketed on a grid (CSR layout) whose cells are at least the search
+// radius, so that a radius search visits the 3x3 cells around a point.
+struct KeypointGrid {
+  // Bounds the grid's memory whatever the radius and the image size.
+  static constexpr double kMaxCells = 1 << 20;
+
+  KeypointGrid(const LocalFeatures& query, const Camera& camera, double radius) {
+    const double w = camera.width, h = camera.height;
+    cell = std::max(radius, std::sqrt(w * h / kMaxCells));
+    width = static_cast<int>(std::ceil(w / cell)) + 1;
+    height = static_cast<int>(std::ceil(h / cell)) + 1;
+    start.assign(static_cast<size_t>(width) * height + 1, 0);
+    order.resize(query.size());
+    std::vector<int> cell_idx(query.size(), -1);
+    for (int i = 0; i < query.size(); ++i) {
+      int cx, cy;
+      if (CellOf(query.keypoints(i, 0), query.keypoints(i, 1), &cx, &cy)) {
+        cell_idx[i] = cy * width + cx;
+        ++start[cell_idx[i] + 1];
+      }
+    }
+    for (size_t c = 1; c < start.size(); ++c) start[c] += start[c - 1];
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (int i = 0; i < query.size(); ++i) {
+      if (cell_idx[i] >= 0) order[fill[cell_idx[i]]++] = i;
+    }
+  }
+
+  // False for points off the grid, NaN included: the range is checked before the cast to
+  // int, which is undefined for values an int cannot hold.
+  bool CellOf(double x, double y, int* cx, int* cy) const {
+    const double fx = std::floor(x / cell), fy = std::floor(y / cell);
+    if (!(fx >= 0 && fx < width && fy >= 0 && fy < height)) return false;
+    *cx = static_cast<int>(fx);
+    *cy = static_cast<int>(fy);
+    return true;
+  }
+
+  double cell = 1;
+  int width = 0, height = 0;
+  std::vector<int> start;  // keypoints of cell c: order[start[c]] .. order[start[c + 1] - 1]
+  std::vector<int> order;
+};
 
 // The pose fields of a result, which EstimatePose fills.
 void AssignPose(const LocaliseResult& from, LocaliseResult* to) {
@@ -176,30 +225,7 @@ void Localiser::PolishPose(const LocalFeatures& query, const Camera& camera,
   for (const PairMatches& pair : pairs) AddCorrespondences(map_, query, pair, &corr);
   const size_t from_pairs = corr.points2d.size();
 
-  // Query keypoints bucketed on a grid of radius-sized cells (CSR layout).
-  const double cell = g.radius_px;
-  const int gw = static_cast<int>(std::ceil(camera.width / cell)) + 1;
-  const int gh = static_cast<int>(std::ceil(camera.height / cell)) + 1;
-  auto cell_of = [&](double x, double y, int* cx, int* cy) {
-    *cx = static_cast<int>(std::floor(x / cell));
-    *cy = static_cast<int>(std::floor(y / cell));
-    return *cx >= 0 && *cy >= 0 && *cx < gw && *cy < gh;
-  };
-  std::vector<int> start(static_cast<size_t>(gw) * gh + 1, 0), order(query.size());
-  std::vector<int> cell_idx(query.size(), -1);
-  for (int i = 0; i < query.size(); ++i) {
-    int cx, cy;
-    if (cell_of(query.keypoints(i, 0), query.keypoints(i, 1), &cx, &cy)) {
-      cell_idx[i] = cy * gw + cx;
-      ++start[cell_idx[i] + 1];
-    }
-  }
-  for (size_t c = 1; c < start.size(); ++c) start[c] += start[c - 1];
-  std::vector<int> fill(start.begin(), start.end() - 1);
-  for (int i = 0; i < query.size(); ++i) {
-    if (cell_idx[i] >= 0) order[fill[cell_idx[i]]++] = i;
-  }
-
+  const KeypointGrid grid(query, camera, g.radius_px);
   const Rigid3d& pose = result->cam_from_world;
   const double r2 = g.radius_px * g.radius_px;
   const float ratio2 = static_cast<float>(g.ratio * g.ratio);
@@ -212,20 +238,20 @@ void Localiser::PolishPose(const LocalFeatures& query, const Camera& camera,
     const DescriptorMatrix& desc = map_.Descriptors(image_idx, &scratch);
     for (int j = 0; j < view.size; ++j) {
       const int64_t pid = view.point3d_ids[j];
-      if (pid == kNoPoint3D || tried[pid]) continue;
+      if (pid < 0 || pid >= static_cast<int64_t>(tried.size()) || tried[pid]) continue;
       tried[pid] = 1;
       const Eigen::Vector3d pc = pose * map_.points3d[pid].xyz;
       if (pc.z() <= 0) continue;
       const Eigen::Vector2d uv = camera.NormalizedToImage(pc.hnormalized());
       int cx, cy;
-      if (!cell_of(uv.x(), uv.y(), &cx, &cy)) continue;
+      if (!grid.CellOf(uv.x(), uv.y(), &cx, &cy)) continue;
       int best = -1;
       float best_sim = -2, second_sim = -2;
-      for (int y = std::max(0, cy - 1); y <= std::min(gh - 1, cy + 1); ++y) {
-        for (int x = std::max(0, cx - 1); x <= std::min(gw - 1, cx + 1); ++x) {
-          const int c = y * gw + x;
-          for (int t = start[c]; t < start[c + 1]; ++t) {
-            const int q = order[t];
+      for (int y = std::max(0, cy - 1); y <= std::min(grid.height - 1, cy + 1); ++y) {
+        for (int x = std::max(0, cx - 1); x <= std::min(grid.width - 1, cx + 1); ++x) {
+          const int c = y * grid.width + x;
+          for (int t = grid.start[c]; t < grid.start[c + 1]; ++t) {
+            const int q = grid.order[t];
             const double dx = query.keypoints(q, 0) - uv.x(), dy = query.keypoints(q, 1) - uv.y();
             if (dx * dx + dy * dy > r2) continue;
             const float sim = query.descriptors.row(q).dot(desc.row(j));
@@ -415,7 +441,21 @@ void Localiser::EstimatePose(const LocalFeatures& query, const Camera& camera,
 
 bool Localiser::Localise(const cv::Mat& image, const Camera& camera, LocaliseResult* result,
                          const std::function<bool(const LocaliseResult&)>& after_retrieval) const {
+  return Localise(image, camera, LocaliseOverrides(), result, after_retrieval);
+}
+
+bool Localiser::Localise(const cv::Mat& image, const Camera& camera,
+                         const LocaliseOverrides& overrides, LocaliseResult* result,
+                         const std::function<bool(const LocaliseResult&)>& after_retrieval) const {
   *result = LocaliseResult();
+  if (overrides.k < 0) {
+    result->message =
+        "k override must be >= 0 (0: the configured k), got " + std::to_string(overrides.k);
+    return false;
+  }
+  // A copy of the few AIR numbers, not of the localiser: DecideK clamps k to the map.
+  AirOptions air = air_;
+  if (overrides.k > 0) air.k = overrides.k;
   try {
     camera.Check();
   } catch (const std::invalid_argument& e) {
@@ -445,7 +485,7 @@ bool Localiser::Localise(const cv::Mat& image, const Camera& camera, LocaliseRes
 
   timer.Restart();
   const std::vector<RetrievalHit> hits = Retrieve(global);
-  const AirDecision decision = Decide(hits);
+  const AirDecision decision = Decide(hits, air);
   result->score = decision.score;
   result->difficulty = decision.difficulty;
   result->k = decision.k;
