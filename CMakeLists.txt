@@ -109,6 +109,7 @@ add_library(air_hloc_core
   src/core/sim/scene_generator.cc
   src/core/tracking/correction_gate.cc
   src/core/util/file_util.cc
+  src/core/util/mapping_guard.cc
   src/core/localiser.cc)
 target_include_directories(air_hloc_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> ${OpenCV_INCLUDE_DIRS}
@@ -230,6 +231,7 @@ if(AIR_HLOC_TESTS)
       AIR_HLOC_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   endfunction()
 
+  air_hloc_gtest(parallel_test test/parallel_test.cc)
   air_hloc_gtest(rigid3_test test/rigid3_test.cc)
   air_hloc_gtest(camera_test test/camera_test.cc)
   air_hloc_gtest(pose_covariance_test test/pose_covariance_test.cc)
@@ -241,6 +243,7 @@ if(AIR_HLOC_TESTS)
   air_hloc_gtest(index_test test/index_test.cc)
   air_hloc_gtest(map_file_test test/map_file_test.cc)
   air_hloc_gtest(descriptor_codec_test test/descriptor_codec_test.cc)
+  air_hloc_gtest(map_overwrite_test test/map_overwrite_test.cc)
   air_hloc_gtest(triangulation_test test/triangulation_test.cc)
   air_hloc_gtest(builder_test test/builder_test.cc)
   air_hloc_gtest(p3p_test test/p3p_test.cc)
@@ -263,6 +266,8 @@ if(AIR_HLOC_TESTS)
     target_link_libraries(msg_conversion_test air_hloc_ros)
     air_hloc_gtest(tf_bridge_test test/tf_bridge_test.cc)
     target_link_libraries(tf_bridge_test air_hloc_ros)
+    air_hloc_gtest(time_util_test test/time_util_test.cc)
+    target_link_libraries(time_util_test air_hloc_ros)
     air_hloc_gtest(node_options_test test/node_options_test.cc)
     target_link_libraries(node_options_test air_hloc_ros)
 

@@ -39,6 +39,12 @@ int main(int argc, char** argv) {
     return 1;
   }
   const double load_ms = timer.ElapsedMs();
+  if (map->IsMemoryMapped() && !map->mapped_features->unguarded_reason.empty()) {
+    ROS_WARN(
+        "air_hloc: the mapped map %s is not protected against an in-place overwrite (%s): "
+        "replace it by rename only, or set ~map_mmap false",
+        options.map_path.c_str(), map->mapped_features->unguarded_reason.c_str());
+  }
 
   std::unique_ptr<air_hloc::LocaliserNode> node;
   try {

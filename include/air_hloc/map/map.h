@@ -60,7 +60,10 @@ struct MappedFeatures {
   const uint8_t* descriptors = nullptr;  // rows x descriptor_dim in descriptor_encoding
   DescriptorPrecision descriptor_encoding = DescriptorPrecision::kFloat32;
   int descriptor_dim = 0;
-  int64_t num_rows = 0;            // rows the arrays hold
+  int64_t num_rows = 0;  // rows the arrays hold
+  // Empty when a read lease keeps the mapping intact if the file is overwritten in place
+  // (util/mapping_guard.h); otherwise why not (e.g. a file system without leases).
+  std::string unguarded_reason;
   std::vector<int64_t> first_row;  // NumImages() + 1 entries, non-decreasing, last num_rows
 
   int64_t NumRows(int image) const { return first_row[image + 1] - first_row[image]; }

@@ -17,6 +17,7 @@
 
 #include "air_hloc/map/descriptor_codec.h"
 #include "air_hloc/util/file_util.h"
+#include "air_hloc/util/mapping_guard.h"
 
 #if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
 #error "map_file.cc writes and reads the little-endian layout by memcpy: add byte swapping"
@@ -330,6 +331,7 @@ int OpenRegularFile(const std::string& path, struct stat* st, std::string* error
 class MappedFile {
  public:
   ~MappedFile() {
+    guard_.reset();  // first: a lease break must not find the range unmapped
     if (data_ != nullptr && data_ != MAP_FAILED) munmap(data_, size_);
   }
   bool Open(const std::string& path, std::string* error) {
@@ -345,16 +347,25 @@ class MappedFile {
         close(fd);
         return false;
       }
+      // At once, before any page is read: an in-place overwrite from now on is safe.
+      guard_ = MappingGuard::Create(fd, data_, size_, &guard_error_);
     }
     close(fd);
     return true;
   }
+  // Why the mapping is not protected against an in-place overwrite; empty when it is.
+  const std::string& guard_error() const { return guard_error_; }
   const uint8_t* data() const { return static_cast<const uint8_t*>(data_); }
   size_t size() const { return size_; }
   // Paging hints; failures only cost speed or resident memory, so they are ignored.
   void Advise(int advice) const { Advise(0, size_, advice); }
   void Advise(size_t offset, size_t length, int advice) const {  // offset: page multiple
-    if (data_ != nullptr && length > 0) madvise(static_cast<char*>(data_) + offset, length, advice);
+    if (data_ == nullptr || length == 0) return;
+    if (guard_) {
+      guard_->Advise(offset, length, advice);
+    } else {
+      madvise(static_cast<char*>(data_) + offset, length, advice);
+    }
   }
   // CRC-32 of the first `length` bytes, read through the mapping in windows that are
   // released after use, so that verifying a mapped file never holds all of it.
@@ -374,6 +385,8 @@ class MappedFile {
  private:
   void* data_ = nullptr;
   size_t size_ = 0;
+  std::unique_ptr<MappingGuard> guard_;
+  std::string guard_error_;
 };
 
 struct ArrayView {
@@ -916,6 +929,7 @@ bool ReadMapChecked(const std::string& path, const MapLoadOptions& options, Map*
     mapped->descriptor_encoding = DescriptorEncoding(descriptors.dtype);
     mapped->descriptor_dim = static_cast<int>(descriptors.cols);
     mapped->num_rows = static_cast<int64_t>(total_keypoints);
+    mapped->unguarded_reason = file->guard_error();
     mapped->first_row.reserve(records.size() + 1);
     mapped->first_row.push_back(0);
     for (size_t i = 0; i < records.size(); ++i) {
