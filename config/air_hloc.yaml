@@ -33,6 +33,9 @@ skip_hard_queries: false    # skip queries AIR rates hard while the VIO is healt
                             # other queries then match all k* images: no early exit)
 skip_hard_max_age: 5.0      # s, VIO counts as healthy this long after a correction
 relocalise_timeout: 5.0     # s, ~relocalise with no image waits this long for a frame
+relocalise_max_k: 100       # largest k a ~relocalise call may ask for (larger: refused)
+time_jump_threshold: 1.0    # s, a stamp this far before the newest is a clock jump back
+                            # (looping bag): tf buffer and correction cleared; less: jitter
 
 # --- retrieval and AIR (adaptive k) -----------------------------------------------------
 mode: air                   # air: match the top k* <= k; fixed: match all k (HLoc)

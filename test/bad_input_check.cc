@@ -6,12 +6,17 @@
 #include <ros/ros.h>
 #include <rosgraph_msgs/Log.h>
 #include <sensor_msgs/image_encodings.h>
+#include <sys/wait.h>
+#include <tf2_ros/buffer.h>
 
+#include <cstdio>
 #include <mutex>
+#include <thread>
 #include <vector>
 
 #include "air_hloc/LocalisationResult.h"
 #include "air_hloc/Relocalise.h"
+#include "air_hloc/ros/tf_bridge.h"
 #include "ros_test_util.h"
 
 namespace air_hloc {
@@ -190,6 +195,17 @@ TEST_F(BadInputTest, MissingTfIsReportedAndNotGated) {
       10));
 }
 
+TEST_F(BadInputTest, StampJitterBackDoesNotReset) {
+  // Two publishers or a jittery driver: 1 ms back is not a looping bag, and cleared the
+  // tf buffer and the correction.
+  PublishInfo();
+  const ros::Time t = ros::Time::now();
+  image_pub_.publish(Stamped(frame_.image, t));
+  ros::WallDuration(0.3).sleep();
+  image_pub_.publish(Stamped(frame_.image, t - ros::Duration(0.001)));
+  EXPECT_FALSE(Warned("went backwards", 2.0)) << AllWarnings();
+}
+
 TEST_F(BadInputTest, StampsGoingBackwards) {
   PublishInfo();
   image_pub_.publish(Stamped(frame_.image, ros::Time::now() - ros::Duration(100)));
@@ -207,6 +223,85 @@ TEST_F(BadInputTest, StampsGoingBackwards) {
         return false;
       },
       20));
+}
+
+TEST_F(BadInputTest, StampsMoreThan2To31SecondsApart) {
+  // ros::Time differences beyond 2^31 s throw: in the max_rate check (max_rate is set by
+  // the launch file), the delay and the diagnostics they ended the node.
+  PublishInfo();
+  image_pub_.publish(Stamped(frame_.image, ros::Time::now()));
+  ros::WallDuration(0.3).sleep();
+  const ros::Time far(4000000000u, 0);
+  image_pub_.publish(Stamped(frame_.image, far));
+  EXPECT_TRUE(test::WaitFor(
+      [&] {
+        std::lock_guard<std::mutex> lock(mutex_);
+        for (const auto& r : results_) {
+          if (r.header.stamp == far) return true;
+        }
+        return false;
+      },
+      20));
+  ros::WallDuration(1.0).sleep();  // a diagnostics update with the far success
+  image_pub_.publish(Stamped(frame_.image, ros::Time::now()));  // and back
+  EXPECT_TRUE(Warned("went backwards from 4000000000")) << AllWarnings();
+  EXPECT_TRUE(NodeAnswers());
+}
+
+TEST_F(BadInputTest, CorrectionFromBeforeAResetIsDropped) {
+  // An in-flight Correct must not reinstall an old-timeline correction after a Reset. A
+  // bridge of our own (publishing nothing), its lookup waiting for tf while Reset comes.
+  ros::NodeHandle nh;
+  tf2_ros::Buffer buffer(ros::Duration(10));
+  TfBridgeOptions options;
+  options.publish_tf = false;
+  options.tf_timeout = 5.0;
+  TfBridge bridge(nh, options, &buffer);
+  const uint64_t before = bridge.Timeline();
+  bool corrected = true;
+  std::string error;
+  std::thread in_flight([&] {
+    corrected = bridge.Correct(Rigid3d(), "probe_camera", ros::Time(10), before, nullptr, &error);
+  });
+  ros::WallDuration(0.3).sleep();
+  bridge.Reset();
+  geometry_msgs::TransformStamped odom_from_camera;
+  odom_from_camera.header.frame_id = "odom";
+  odom_from_camera.child_frame_id = "probe_camera";
+  odom_from_camera.transform.rotation.w = 1;
+  ASSERT_TRUE(buffer.setTransform(odom_from_camera, "test", true));
+  in_flight.join();
+  EXPECT_FALSE(corrected);
+  EXPECT_NE(error.find("jumped back"), std::string::npos) << error;
+  EXPECT_FALSE(bridge.HasCorrection());
+  // On the current timeline the same correction is installed.
+  EXPECT_TRUE(
+      bridge.Correct(Rigid3d(), "probe_camera", ros::Time(10), bridge.Timeline(), nullptr, &error))
+      << error;
+  EXPECT_TRUE(bridge.HasCorrection());
+}
+
+TEST_F(BadInputTest, MissingTransportPluginEndsTheNodeCleanly) {
+  // A node started with a transport whose plugin is not installed: image_transport throws
+  // in the constructor, which ended in std::terminate while the worker thread ran.
+  ros::NodeHandle pnh("~");
+  std::string map;
+  pnh.param<std::string>("map", map, "");
+  ASSERT_FALSE(map.empty());
+  const std::string command =
+      "timeout 60 rosrun air_hloc air_hloc_node __name:=air_hloc_probe "
+      "_map_path:=" +
+      map + " _image_transport:=no_such_transport 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string output;
+  char buf[512];
+  while (fgets(buf, sizeof(buf), pipe) != nullptr) output += buf;
+  const int status = pclose(pipe);
+  ASSERT_TRUE(WIFEXITED(status)) << output;
+  EXPECT_EQ(WEXITSTATUS(status), 1) << output;
+  EXPECT_NE(output.find("cannot start"), std::string::npos) << output;
+  EXPECT_EQ(output.find("terminate"), std::string::npos) << output;
 }
 
 TEST_F(BadInputTest, NodeStillAliveAndAnswering) {

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <sensor_msgs/image_encodings.h>
 
+#include <limits>
 #include <random>
 
 #include "air_hloc/geometry/pose_covariance.h"
@@ -232,6 +233,97 @@ TEST(MsgConversion, ImageToMatChecksAndConverts) {
   depth.data.assign(32, 0);
   EXPECT_FALSE(ImageToMat(depth, camera, &mat, &error));
   EXPECT_NE(error.find("32FC1"), std::string::npos) << error;
+}
+
+TEST(MsgConversion, ImageToMatSizeArithmeticDoesNotWrap) {
+  // width * 4 channels = 2^32 + 4 wrapped to 4 in 32 bits, so a 4-byte buffer passed the
+  // checks; only OpenCV's own assertion on the step (active in release builds of OpenCV
+  // 4.6, not promised) kept the conversion from reading 4 GiB past it. The check is ours.
+  const uint32_t width = (1u << 30) + 1;
+  const Camera camera = Camera::Pinhole(static_cast<int>(width), 1, 10, 10, 2, 0.5);
+  sensor_msgs::Image image;
+  image.width = width;
+  image.height = 1;
+  image.encoding = sensor_msgs::image_encodings::BGRA8;
+  image.step = 4;
+  image.data.assign(4, 0);
+  cv::Mat mat;
+  std::string error;
+  EXPECT_FALSE(ImageToMat(image, camera, &mat, &error));
+  // Rejected by the node's own checks (the side limit here), not by OpenCV's.
+  EXPECT_NE(error.find("exceeds"), std::string::npos) << error;
+  EXPECT_EQ(error.find("conversion failed"), std::string::npos) << error;
+  EXPECT_TRUE(mat.empty());
+}
+
+TEST(MsgConversion, ImageToMatNamesTheBadField) {
+  const Camera camera = Camera::Pinhole(4, 2, 10, 10, 2, 1);
+  sensor_msgs::Image image;
+  image.width = 4;
+  image.height = 2;
+  image.encoding = sensor_msgs::image_encodings::BGRA8;
+  image.step = 16;
+  image.data.assign(32, 0);
+  cv::Mat mat;
+  std::string error;
+  ASSERT_TRUE(ImageToMat(image, camera, &mat, &error)) << error;
+
+  sensor_msgs::Image short_step = image;
+  short_step.step = 15;
+  EXPECT_FALSE(ImageToMat(short_step, camera, &mat, &error));
+  EXPECT_NE(error.find("step 15 is below width x channels"), std::string::npos) << error;
+
+  sensor_msgs::Image short_data = image;
+  short_data.data.resize(31);
+  EXPECT_FALSE(ImageToMat(short_data, camera, &mat, &error));
+  EXPECT_NE(error.find("data"), std::string::npos) << error;
+
+  // step * height above 2^32: the product must not wrap either.
+  sensor_msgs::Image huge_step = image;
+  huge_step.step = 1u << 31;
+  EXPECT_FALSE(ImageToMat(huge_step, camera, &mat, &error));
+  EXPECT_NE(error.find("step"), std::string::npos) << error;
+}
+
+TEST(MsgConversion, AbsurdImageSizesAreRejected) {
+  const int side = kMaxImageSide + 1;
+  const Camera camera = Camera::Pinhole(side, 2, 10, 10, 2, 1);
+  sensor_msgs::Image image;
+  image.width = side;
+  image.height = 2;
+  image.encoding = sensor_msgs::image_encodings::MONO8;
+  image.step = side;
+  image.data.assign(static_cast<size_t>(side) * 2, 0);
+  cv::Mat mat;
+  std::string error;
+  EXPECT_FALSE(ImageToMat(image, camera, &mat, &error));
+  EXPECT_NE(error.find("width"), std::string::npos) << error;
+}
+
+TEST(MsgConversion, CameraInfoWithHugeOrBinnedSizesFailsClearly) {
+  // 2^32 - 1 pixels does not fit an int: the cast was undefined.
+  for (uint32_t w :
+       {std::numeric_limits<uint32_t>::max(), static_cast<uint32_t>(kMaxImageSide) + 1}) {
+    sensor_msgs::CameraInfo info = Info(640, 480, "plumb_bob", {0, 0, 0, 0, 0});
+    info.width = w;
+    Camera camera;
+    std::string error;
+    EXPECT_FALSE(CameraFromCameraInfo(info, &camera, &error)) << w;
+    EXPECT_NE(error.find("width"), std::string::npos) << error;
+  }
+  sensor_msgs::CameraInfo roi = Info(640, 480, "plumb_bob", {0, 0, 0, 0, 0});
+  roi.roi.width = std::numeric_limits<uint32_t>::max();
+  roi.roi.height = 10;
+  Camera camera;
+  std::string error;
+  EXPECT_FALSE(CameraFromCameraInfo(roi, &camera, &error));
+  EXPECT_NE(error.find("roi"), std::string::npos) << error;
+
+  // Binning larger than the image leaves no pixel.
+  sensor_msgs::CameraInfo binned = Info(640, 480, "plumb_bob", {0, 0, 0, 0, 0});
+  binned.binning_x = std::numeric_limits<uint32_t>::max();
+  EXPECT_FALSE(CameraFromCameraInfo(binned, &camera, &error));
+  EXPECT_NE(error.find("binning"), std::string::npos) << error;
 }
 
 TEST(MsgConversion, ResultMessage) {

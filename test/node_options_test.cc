@@ -161,6 +161,15 @@ TEST(NodeOptions, BadValuesFailCheckWithOneLine) {
   check_fails("max_rate", -1.0, "~max_rate");
   check_fails("tf_timeout", -0.1, "~tf_timeout");
   check_fails("odom_frame", std::string("map"), "must differ");
+  // Huge durations overflowed ros::Time in the tf timer and std::chrono in the service wait.
+  check_fails("transform_tolerance", 1e12, "~transform_tolerance");
+  check_fails("relocalise_timeout", 1e300, "~relocalise_timeout");
+  check_fails("skip_hard_max_age", 1e15, "~skip_hard_max_age");
+  check_fails("max_rate", 1e9, "~max_rate");
+  check_fails("relocalise_max_k", 0, "~relocalise_max_k");
+  check_fails("relocalise_max_k", 2000000000, "~relocalise_max_k");
+  check_fails("time_jump_threshold", 0.0, "~time_jump_threshold");
+  check_fails("time_jump_threshold", 1e10, "~time_jump_threshold");
 }
 
 TEST(NodeOptions, UnknownKeysAreReported) {

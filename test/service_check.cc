@@ -3,6 +3,7 @@
 #include <ros/ros.h>
 
 #include <atomic>
+#include <limits>
 #include <random>
 #include <thread>
 
@@ -60,6 +61,22 @@ TEST_F(ServiceTest, InMapImageSucceeds) {
 TEST_F(ServiceTest, KOverrideIsHonoured) {
   const air_hloc::Relocalise srv = Call(frame_.image, true, 2);
   EXPECT_LE(srv.response.k_star, 2u);
+}
+
+TEST_F(ServiceTest, KOverrideIsBounded) {
+  // 2^32 - 1 was -1 as an int and silently ignored; k up to relocalise_max_k is clamped to
+  // the map's images and localises.
+  air_hloc::Relocalise srv;
+  srv.request.image = frame_.image;
+  srv.request.camera_info = frame_.camera_info;
+  srv.request.k = std::numeric_limits<uint32_t>::max();
+  ASSERT_TRUE(client_.call(srv));
+  EXPECT_FALSE(srv.response.success);
+  EXPECT_NE(srv.response.message.find("relocalise_max_k"), std::string::npos)
+      << srv.response.message;
+  srv.request.k = 100;  // the default relocalise_max_k, above the fixture map's images
+  ASSERT_TRUE(client_.call(srv));
+  EXPECT_TRUE(srv.response.success) << srv.response.message;
 }
 
 TEST_F(ServiceTest, BlankImageFailsWithMessage) {

@@ -114,5 +114,16 @@ TEST(TfBridge, CorrectionStampsAreFutureDatedAndIncreasing) {
   EXPECT_EQ(NextCorrectionStamp(ros::Time(50), tolerance, ros::Time(101.1)), ros::Time(50.1));
 }
 
+TEST(TfBridge, CorrectionStampsNearTheEndOfTimeDoNotThrow) {
+  // now + tolerance past 2^32 s threw from ros::Time inside the republication timer.
+  const ros::Time late(4294967290u, 0);
+  ros::Time stamp;
+  EXPECT_NO_THROW(stamp = NextCorrectionStamp(late, ros::Duration(10), ros::Time()));
+  EXPECT_GE(stamp, late);
+  EXPECT_NO_THROW(NextCorrectionStamp(late, ros::Duration(10), stamp));
+  // A previous stamp at the very end and a clock far before it: a jump back.
+  EXPECT_EQ(NextCorrectionStamp(ros::Time(10), ros::Duration(0.1), stamp), ros::Time(10.1));
+}
+
 }  // namespace
 }  // namespace air_hloc

@@ -23,7 +23,7 @@ Eigen::Quaterniond NormalizedOrIdentity(double w, double x, double y, double z) 
   return q;
 }
 
-std::string Size(int width, int height) {
+std::string Size64(uint64_t width, uint64_t height) {
   return std::to_string(width) + "x" + std::to_string(height);
 }
 
@@ -105,14 +105,29 @@ bool CameraFromCameraInfo(const sensor_msgs::CameraInfo& info, Camera* camera, s
   }
   if (info.K[1] != 0) return fail("K has a non-zero skew, which the camera models do not take");
 
+  if (info.width > kMaxImageSide || info.height > kMaxImageSide) {
+    return fail("width or height " + Size64(info.width, info.height) + " exceeds " +
+                std::to_string(kMaxImageSide));
+  }
+
   // Binning and ROI change the pixel grid; image_geometry's conventions.
   const double bx = info.binning_x > 1 ? info.binning_x : 1;
   const double by = info.binning_y > 1 ? info.binning_y : 1;
   const bool has_roi = info.roi.width > 0 && info.roi.height > 0;
+  if (has_roi && (info.roi.width > kMaxImageSide || info.roi.height > kMaxImageSide)) {
+    return fail("roi " + Size64(info.roi.width, info.roi.height) + " exceeds " +
+                std::to_string(kMaxImageSide));
+  }
   const double x0 = has_roi ? info.roi.x_offset : 0;
   const double y0 = has_roi ? info.roi.y_offset : 0;
+  // Both sides are at most kMaxImageSide here, so the casts are defined.
   const int width = static_cast<int>((has_roi ? info.roi.width : info.width) / bx);
   const int height = static_cast<int>((has_roi ? info.roi.height : info.height) / by);
+  if (width == 0 || height == 0) {
+    return fail(
+        "binning " + Size64(info.binning_x, info.binning_y) + " leaves no pixel of " +
+        Size64(has_roi ? info.roi.width : info.width, has_roi ? info.roi.height : info.height));
+  }
 
   const std::string& model = info.distortion_model;
   const std::vector<double>& d = info.D;
@@ -203,21 +218,37 @@ bool ImageToMat(const sensor_msgs::Image& image, const Camera& camera, cv::Mat* 
     return false;
   };
   if (image.width == 0 || image.height == 0) return fail("empty image (0 pixels)");
+  if (image.width > kMaxImageSide || image.height > kMaxImageSide) {
+    return fail("image width or height " + Size64(image.width, image.height) + " exceeds " +
+                std::to_string(kMaxImageSide));
+  }
   if (static_cast<int>(image.width) != camera.width ||
       static_cast<int>(image.height) != camera.height) {
-    return fail("image size " + Size(image.width, image.height) + " does not match camera_info's " +
-                Size(camera.width, camera.height));
+    return fail("image size " + Size64(image.width, image.height) +
+                " does not match camera_info's " + Size64(camera.width, camera.height));
   }
-  int channels = 1;
+  uint64_t channels = 1;
   if (image.encoding == enc::TYPE_8UC3) {
     channels = 3;
   } else if (image.encoding != enc::TYPE_8UC1) {
     channels = enc::numChannels(image.encoding);
   }
-  if (image.step < image.width * channels ||
-      image.data.size() < static_cast<size_t>(image.step) * image.height) {
+  // 64-bit products: 32-bit ones wrap for widths the fields can hold.
+  const uint64_t row_bytes = uint64_t{image.width} * channels;
+  if (image.step < row_bytes) {
+    return fail("image step " + std::to_string(image.step) +
+                " is below width x channels = " + std::to_string(row_bytes) + " bytes");
+  }
+  if (image.step > row_bytes + 4096) {
+    // Padding beyond a page per row is no driver's alignment: a corrupt header.
+    return fail("image step " + std::to_string(image.step) +
+                " is far above width x channels = " + std::to_string(row_bytes) + " bytes");
+  }
+  const uint64_t needed = uint64_t{image.step} * image.height;
+  if (image.data.size() < needed) {
     return fail("image data too short: " + std::to_string(image.data.size()) + " bytes for " +
-                Size(image.width, image.height) + " with step " + std::to_string(image.step));
+                Size64(image.width, image.height) + " with step " + std::to_string(image.step) +
+                " (need " + std::to_string(needed) + ")");
   }
   try {
     cv_bridge::CvImageConstPtr cv;

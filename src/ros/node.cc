@@ -12,6 +12,7 @@
 #include "air_hloc/LocalisationResult.h"
 #include "air_hloc/geometry/pose_covariance.h"
 #include "air_hloc/ros/msg_conversion.h"
+#include "air_hloc/ros/time_util.h"
 #include "air_hloc/util/timer.h"
 
 namespace air_hloc {
@@ -48,12 +49,15 @@ LocaliserNode::LocaliserNode(ros::NodeHandle nh, ros::NodeHandle private_nh,
   pose_pub_ = private_nh_.advertise<geometry_msgs::PoseWithCovarianceStamped>("pose", 10);
   result_pub_ = private_nh_.advertise<air_hloc::LocalisationResult>("result", 10);
 
-  ros::NodeHandle service_nh(private_nh_);
-  service_nh.setCallbackQueue(&service_queue_);
-  relocalise_srv_ =
-      service_nh.advertiseService("relocalise", &LocaliserNode::RelocaliseService, this);
-  service_spinner_ = std::make_unique<ros::AsyncSpinner>(1, &service_queue_);
-  service_spinner_->start();
+  // Everything that can throw (a missing image_transport plugin throws here) comes before
+  // the threads: a constructor that throws with a thread running ends in std::terminate.
+  // The callbacks only queue frames until the worker starts. Queue size 1 on both: an old
+  // frame is worth nothing to a live localiser. The transport (raw, compressed, ...) is
+  // chosen by ~image_transport.
+  camera_info_sub_ = nh_.subscribe("camera_info", 1, &LocaliserNode::CameraInfoCallback, this);
+  image_sub_ = image_transport_.subscribe(
+      "image", 1, &LocaliserNode::ImageCallback, this,
+      image_transport::TransportHints("raw", ros::TransportHints().tcpNoDelay(), private_nh_));
 
   diagnostics_.setHardwareID("air_hloc");
   diagnostics_.add("localisation", this, &LocaliserNode::Diagnose);
@@ -62,12 +66,13 @@ LocaliserNode::LocaliserNode(ros::NodeHandle nh, ros::NodeHandle private_nh,
 
   worker_ = std::thread(&LocaliserNode::WorkerLoop, this);
 
-  // Queue size 1 on both: an old frame is worth nothing to a live localiser. The transport
-  // (raw, compressed, ...) is chosen by ~image_transport.
-  camera_info_sub_ = nh_.subscribe("camera_info", 1, &LocaliserNode::CameraInfoCallback, this);
-  image_sub_ = image_transport_.subscribe(
-      "image", 1, &LocaliserNode::ImageCallback, this,
-      image_transport::TransportHints("raw", ros::TransportHints().tcpNoDelay(), private_nh_));
+  // Last: the service reads the subscribers, so it must not be called before they exist.
+  ros::NodeHandle service_nh(private_nh_);
+  service_nh.setCallbackQueue(&service_queue_);
+  relocalise_srv_ =
+      service_nh.advertiseService("relocalise", &LocaliserNode::RelocaliseService, this);
+  service_spinner_ = std::make_unique<ros::AsyncSpinner>(1, &service_queue_);
+  service_spinner_->start();
 }
 
 LocaliserNode::~LocaliserNode() {
@@ -131,7 +136,7 @@ LocaliserNode::Rejection LocaliserNode::Offer(sensor_msgs::ImageConstPtr image, 
   }
   const ros::Time stamp = image->header.stamp;
   if (options_.max_rate > 0 && !last_accepted_stamp_.isZero() &&
-      (stamp - last_accepted_stamp_).toSec() < 0.999 / options_.max_rate) {
+      SecondsBetween(stamp, last_accepted_stamp_) < 0.999 / options_.max_rate) {
     ++stats_.throttled;
     return Rejection::kNone;
   }
@@ -141,6 +146,7 @@ LocaliserNode::Rejection LocaliserNode::Offer(sensor_msgs::ImageConstPtr image, 
   frame->image = std::move(image);
   frame->camera = camera_;
   frame->sequence = ++frame_sequence_;
+  frame->timeline = tf_bridge_->Timeline();
   latest_ = std::make_shared<const Frame>(*frame);
   pending_ = std::move(frame);
   return Rejection::kNone;
@@ -175,14 +181,19 @@ void LocaliserNode::ImageCallback(const sensor_msgs::ImageConstPtr& image) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     ++stats_.received;
-    if (!last_stamp_.isZero() && stamp < last_stamp_) {
+    if (IsClockJumpBack(last_stamp_, stamp, options_.time_jump_threshold)) {
       jumped = true;
       jumped_from = last_stamp_;
+      // Under mutex_, so that no frame accepted after this carries the old timeline.
+      tf_bridge_->Reset();
     }
-    last_stamp_ = stamp;
+    // The newest stamp: jitter back does not lower it, so small steps back that add up to
+    // a real jump are caught.
+    if (jumped || stamp > last_stamp_) last_stamp_ = stamp;
     if (!stats_.arrivals.empty() && now < stats_.arrivals.back()) stats_.arrivals.clear();
     stats_.arrivals.push_back(now);
-    while (!stats_.arrivals.empty() && (now - stats_.arrivals.front()).toSec() > kRateWindowSec) {
+    while (!stats_.arrivals.empty() &&
+           SecondsBetween(now, stats_.arrivals.front()) > kRateWindowSec) {
       stats_.arrivals.pop_front();
     }
     if (jumped) {
@@ -212,13 +223,12 @@ void LocaliserNode::ImageCallback(const sensor_msgs::ImageConstPtr& image) {
 
 void LocaliserNode::ResetForTimeJump(const ros::Time& from, const ros::Time& to) {
   // A looping bag or a restarted camera: the buffered tf and the correction belong to the
-  // old timeline.
+  // old timeline (the bridge was reset under mutex_ already).
   tf_buffer_.clear();
-  tf_bridge_->Reset();
   ROS_WARN(
-      "image stamps went backwards from %.3f to %.3f (looping bag?): cleared the tf "
-      "buffer and the map->odom correction",
-      from.toSec(), to.toSec());
+      "image stamps went backwards from %.3f to %.3f (more than ~time_jump_threshold = %.3f "
+      "s; looping bag?): cleared the tf buffer and the map->odom correction",
+      from.toSec(), to.toSec(), options_.time_jump_threshold);
 }
 
 void LocaliserNode::WorkerLoop() {
@@ -245,7 +255,7 @@ bool LocaliserNode::VioHealthy(const std::string& camera_frame, const ros::Time&
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stats_.last_success.isZero() ||
-        (stamp - stats_.last_success).toSec() > options_.skip_hard_max_age) {
+        SecondsBetween(stamp, stats_.last_success) > options_.skip_hard_max_age) {
       return false;
     }
   }
@@ -258,14 +268,8 @@ LocaliserNode::Attempt LocaliserNode::Run(const cv::Mat& image, const Camera& ca
                                           int k, bool allow_skip) const {
   Attempt attempt;
   Timer total;
-  const Localiser* localiser = localiser_.get();
-  std::unique_ptr<Localiser> override_k;
-  if (k > 0 && k != options_.localiser.air.k) {
-    LocaliserOptions options = options_.localiser;
-    options.air.k = k;
-    override_k = std::make_unique<Localiser>(*map_, options);  // shares the map
-    localiser = override_k.get();
-  }
+  LocaliseOverrides overrides;
+  overrides.k = k;
   LocaliseResult& r = attempt.result;
   std::function<bool(const LocaliseResult&)> after_retrieval;
   if (allow_skip && options_.skip_hard_queries) {
@@ -275,7 +279,7 @@ LocaliserNode::Attempt LocaliserNode::Run(const cv::Mat& image, const Camera& ca
       return !attempt.skipped;
     };
   }
-  attempt.ran = localiser->Localise(image, camera, &r, after_retrieval);
+  attempt.ran = localiser_->Localise(image, camera, overrides, &r, after_retrieval);
   if (attempt.skipped)
     r.message = "hard query skipped while the VIO is healthy (skip_hard_queries)";
   attempt.runtime_ms = total.ElapsedMs();
@@ -283,7 +287,7 @@ LocaliserNode::Attempt LocaliserNode::Run(const cv::Mat& image, const Camera& ca
 }
 
 CorrectionVerdict LocaliserNode::GateResult(const Attempt& attempt, const std_msgs::Header& header,
-                                            bool force) {
+                                            uint64_t timeline, bool force) {
   const LocaliseResult& r = attempt.result;
   CorrectionVerdict verdict;
   if (!r.success) {
@@ -296,7 +300,7 @@ CorrectionVerdict LocaliserNode::GateResult(const Attempt& attempt, const std_ms
   input.covariance = r.covariance;
   input.covariance_valid = IsUsableCovariance(r.covariance);
   input.confidence = r.confidence;
-  verdict = tf_bridge_->Gate(input, header.frame_id, header.stamp, force);
+  verdict = tf_bridge_->Gate(input, header.frame_id, header.stamp, timeline, force);
   if (verdict.no_vio && r.confidence >= options_.gate.first_correction_confidence) {
     // Without a VIO there is nothing to gate against and no correction to move: a pose as
     // confident as a first correction may go out alone (~pose), like the service's.
@@ -330,12 +334,13 @@ bool LocaliserNode::PublishPose(const LocaliseResult& r, const std_msgs::Header&
 }
 
 CorrectionVerdict LocaliserNode::Publish(const Attempt& attempt,
-                                         const std_msgs::Header& image_header, bool force) {
+                                         const std_msgs::Header& image_header, uint64_t timeline,
+                                         bool force) {
   const LocaliseResult& r = attempt.result;
   std_msgs::Header header;
   header.stamp = image_header.stamp;
   header.frame_id = options_.map_frame;
-  CorrectionVerdict verdict = GateResult(attempt, image_header, force);
+  CorrectionVerdict verdict = GateResult(attempt, image_header, timeline, force);
   if (verdict.status == CorrectionVerdict::kAccepted) {
     std::string error;
     if (!PublishPose(r, header, image_header.frame_id, &error)) {
@@ -343,8 +348,9 @@ CorrectionVerdict LocaliserNode::Publish(const Attempt& attempt,
       ROS_WARN_THROTTLE(5.0, "accepted pose not published on ~pose: %s", error.c_str());
     }
   }
-  const double delay_ms =
-      image_header.stamp.isZero() ? 0.0 : (ros::Time::now() - image_header.stamp).toSec() * 1e3;
+  const double delay_ms = image_header.stamp.isZero()
+                              ? 0.0
+                              : SecondsBetween(ros::Time::now(), image_header.stamp) * 1e3;
   air_hloc::LocalisationResult msg = ToResultMsg(r, header, delay_ms);
   msg.child_frame_id = image_header.frame_id;
   msg.corrected = verdict.corrected && options_.publish_tf;
@@ -370,7 +376,7 @@ void LocaliserNode::Process(const Frame& frame) {
     ROS_WARN_THROTTLE(5.0, "cannot localise the image at t=%.3f: %s", header.stamp.toSec(),
                       attempt.result.message.c_str());
   }
-  const CorrectionVerdict verdict = Publish(attempt, header, false);
+  const CorrectionVerdict verdict = Publish(attempt, header, frame.timeline, false);
   const bool corrected = verdict.corrected;
   const bool no_vio = verdict.no_vio;
   if (no_vio && options_.publish_tf) {
@@ -392,7 +398,7 @@ void LocaliserNode::Process(const Frame& frame) {
   ++stats_.processed;
   stats_.last_runtime_ms = attempt.runtime_ms;
   stats_.last_delay_ms =
-      header.stamp.isZero() ? 0.0 : (ros::Time::now() - header.stamp).toSec() * 1e3;
+      header.stamp.isZero() ? 0.0 : SecondsBetween(ros::Time::now(), header.stamp) * 1e3;
   if (attempt.skipped) {
     ++stats_.skipped;
     return;
@@ -420,10 +426,17 @@ bool LocaliserNode::RelocaliseService(air_hloc::Relocalise::Request& request,
     return true;  // the call itself worked; success says whether it localised
   };
 
+  // request.k is unsigned: 2^32 - 1 would be -1 as an int, and each retrieved image may be
+  // matched, so the override is bounded.
+  if (request.k > static_cast<uint32_t>(options_.relocalise_max_k)) {
+    return finish("k = " + std::to_string(request.k) +
+                  " exceeds ~relocalise_max_k = " + std::to_string(options_.relocalise_max_k));
+  }
   std_msgs::Header image_header;
   cv::Mat image;
   Camera camera;
   std::string error;
+  uint64_t timeline = tf_bridge_->Timeline();
   if (request.image.data.empty()) {
     // Use the next frame that passes the input checks.
     std::shared_ptr<const Frame> frame;
@@ -442,6 +455,7 @@ bool LocaliserNode::RelocaliseService(air_hloc::Relocalise::Request& request,
     }
     image_header = frame->image->header;
     camera = frame->camera;
+    timeline = frame->timeline;
     if (!ImageToMat(*frame->image, camera, &image, &error)) return finish("bad image: " + error);
   } else {
     image_header = request.image.header;
@@ -484,7 +498,7 @@ bool LocaliserNode::RelocaliseService(air_hloc::Relocalise::Request& request,
   response.pose.pose = ToPoseWithCovariance(r);
   std::string message = "localised with " + std::to_string(r.num_inliers) + " inliers";
   if (request.apply_correction) {
-    const CorrectionVerdict verdict = Publish(attempt, image_header, true);
+    const CorrectionVerdict verdict = Publish(attempt, image_header, timeline, true);
     if (verdict.corrected) {
       message += "; map->odom correction applied";
     } else {
@@ -500,10 +514,10 @@ void LocaliserNode::Diagnose(diagnostic_updater::DiagnosticStatusWrapper& status
   std::lock_guard<std::mutex> lock(mutex_);
   const ros::Time now = ros::Time::now();
   const bool receiving =
-      !stats_.arrivals.empty() && (now - stats_.arrivals.back()).toSec() <= kRateWindowSec;
+      !stats_.arrivals.empty() && SecondsBetween(now, stats_.arrivals.back()) <= kRateWindowSec;
   double rate = 0;
   if (receiving && stats_.arrivals.size() >= 2) {
-    const double span = (stats_.arrivals.back() - stats_.arrivals.front()).toSec();
+    const double span = SecondsBetween(stats_.arrivals.back(), stats_.arrivals.front());
     if (span > 0) rate = (stats_.arrivals.size() - 1) / span;
   }
   const double mean_k_star =
@@ -512,7 +526,7 @@ void LocaliserNode::Diagnose(diagnostic_updater::DiagnosticStatusWrapper& status
           : std::accumulate(stats_.recent_k_star.begin(), stats_.recent_k_star.end(), 0.0) /
                 stats_.recent_k_star.size();
   const double since_success =
-      stats_.last_success.isZero() ? -1.0 : (now - stats_.last_success).toSec();
+      stats_.last_success.isZero() ? -1.0 : SecondsBetween(now, stats_.last_success);
 
   status.add("input rate (Hz)", rate);
   status.add("images received", stats_.received);

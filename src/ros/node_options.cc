@@ -144,6 +144,8 @@ const std::vector<std::pair<std::string, Reader>>& Readers() {
       {"skip_hard_queries", Bool(&NodeOptions::skip_hard_queries)},
       {"skip_hard_max_age", Double(AIR_HLOC_FIELD(skip_hard_max_age))},
       {"relocalise_timeout", Double(AIR_HLOC_FIELD(relocalise_timeout))},
+      {"relocalise_max_k", Int(AIR_HLOC_FIELD(relocalise_max_k))},
+      {"time_jump_threshold", Double(AIR_HLOC_FIELD(time_jump_threshold))},
       {"preset",
        [](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
          if (!ToString(v, &o->preset, e)) return false;
@@ -227,21 +229,32 @@ void NodeOptions::Check() const {
   Require(!odom_frame.empty(), "parameter ~odom_frame must not be empty");
   Require(map_frame != odom_frame,
           "parameters ~map_frame and ~odom_frame must differ (both '" + map_frame + "')");
-  Require(transform_tolerance >= 0, "parameter ~transform_tolerance must be >= 0 s");
+  // Durations are bounded, not only signed: stamp arithmetic and condition-variable waits
+  // on them must stay far inside ros::Time's and std::chrono's ranges.
+  Require(transform_tolerance >= 0 && transform_tolerance <= 60,
+          "parameter ~transform_tolerance must be in [0, 60] s");
   Require(tf_timeout >= 0 && tf_timeout <= 10, "parameter ~tf_timeout must be in [0, 10] s");
   Require(tf_republish_rate >= 0 && tf_republish_rate <= 1000,
           "parameter ~tf_republish_rate must be in [0, 1000] Hz");
   Require(base_frame != map_frame && base_frame != odom_frame,
           "parameter ~base_frame must differ from ~map_frame and ~odom_frame");
-  Require(correction_blend_time >= 0, "parameter ~correction_blend_time must be >= 0 s");
+  Require(correction_blend_time >= 0 && correction_blend_time <= 3600,
+          "parameter ~correction_blend_time must be in [0, 3600] s");
   try {
     gate.Check();
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(std::string("bad correction gate parameter: ") + e.what());
   }
-  Require(max_rate >= 0, "parameter ~max_rate must be >= 0 Hz (0: no limit)");
-  Require(skip_hard_max_age > 0, "parameter ~skip_hard_max_age must be > 0 s");
-  Require(relocalise_timeout > 0, "parameter ~relocalise_timeout must be > 0 s");
+  Require(max_rate >= 0 && max_rate <= 1000,
+          "parameter ~max_rate must be in [0, 1000] Hz (0: no limit)");
+  Require(skip_hard_max_age > 0 && skip_hard_max_age <= 3600,
+          "parameter ~skip_hard_max_age must be in (0, 3600] s");
+  Require(relocalise_timeout > 0 && relocalise_timeout <= 3600,
+          "parameter ~relocalise_timeout must be in (0, 3600] s");
+  Require(relocalise_max_k >= 1 && relocalise_max_k <= 10000,
+          "parameter ~relocalise_max_k must be in [1, 10000]");
+  Require(time_jump_threshold > 0 && time_jump_threshold <= 3600,
+          "parameter ~time_jump_threshold must be in (0, 3600] s");
   try {
     localiser.Check();
   } catch (const std::invalid_argument& e) {

@@ -6,6 +6,7 @@
 #include <cstdio>
 
 #include "air_hloc/ros/msg_conversion.h"
+#include "air_hloc/ros/time_util.h"
 
 namespace air_hloc {
 
@@ -15,12 +16,13 @@ Rigid3d MapFromOdom(const Rigid3d& map_from_camera, const Rigid3d& odom_from_cam
 
 ros::Time NextCorrectionStamp(const ros::Time& now, const ros::Duration& tolerance,
                               const ros::Time& previous) {
-  const ros::Time candidate = now + tolerance;
+  // Saturating: now + tolerance near the end of ros::Time's range must not throw in a timer.
+  const ros::Time candidate = AddSeconds(now, tolerance.toSec());
   if (previous.isZero() || candidate > previous) return candidate;
   // A clock that jumped back by more than a second is a restarted bag, not jitter: start
   // again from the new time instead of stamping into the old future.
-  if ((previous - candidate).toSec() > 1.0) return candidate;
-  return previous + ros::Duration(0, 1000);
+  if (SecondsBetween(previous, candidate) > 1.0) return candidate;
+  return AddSeconds(previous, 1e-6);
 }
 
 TfBridge::TfBridge(ros::NodeHandle nh, const TfBridgeOptions& options, tf2_ros::Buffer* buffer)
@@ -67,17 +69,28 @@ bool TfBridge::LookupOdomFromCamera(const std::string& camera_frame, const ros::
 }
 
 bool TfBridge::Correct(const Rigid3d& map_from_camera, const std::string& camera_frame,
-                       const ros::Time& stamp, Rigid3d* map_from_odom, std::string* error) {
+                       const ros::Time& stamp, uint64_t timeline, Rigid3d* map_from_odom,
+                       std::string* error) {
   Rigid3d odom_from_camera;
   if (!LookupOdomFromCamera(camera_frame, stamp, &odom_from_camera, error)) return false;
   const Rigid3d correction = MapFromOdom(map_from_camera, odom_from_camera);
+  std::lock_guard<std::mutex> lock(mutex_);
+  // Checked under the lock that Reset takes, so that a correction computed on the old
+  // timeline can never be installed after the reset.
+  if (timeline != timeline_) {
+    if (error) *error = "the clock jumped back since the image was taken; correction dropped";
+    return false;
+  }
   if (map_from_odom) *map_from_odom = correction;
-  SetCorrection(correction);
+  map_from_odom_ = correction;
+  has_correction_ = true;
+  blend_duration_ = 0;
+  Broadcast();
   return true;
 }
 
 CorrectionVerdict TfBridge::Gate(const GateInput& pose, const std::string& camera_frame,
-                                 const ros::Time& stamp, bool force) {
+                                 const ros::Time& stamp, uint64_t timeline, bool force) {
   CorrectionVerdict verdict;
   GateInput input = pose;
   std::string error;
@@ -87,6 +100,12 @@ CorrectionVerdict TfBridge::Gate(const GateInput& pose, const std::string& camer
     return verdict;
   }
   std::lock_guard<std::mutex> lock(mutex_);
+  // Checked under the lock that Reset takes: a pose from before a clock jump back must
+  // neither move the new timeline's correction nor feed its gate.
+  if (timeline != timeline_) {
+    verdict.reason = "the clock jumped back since the image was taken; pose not used for map->odom";
+    return verdict;
+  }
   const GateDecision d = force ? gate_.Force(input) : gate_.Offer(input);
   verdict.reason = d.reason;
   verdict.mahalanobis2 = d.mahalanobis2;
@@ -110,6 +129,12 @@ CorrectionVerdict TfBridge::Gate(const GateInput& pose, const std::string& camer
   return verdict;
 }
 
+uint64_t TfBridge::Timeline() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return timeline_;
+}
+}
+
 void TfBridge::SetCorrection(const Rigid3d& map_from_odom) {
   std::lock_guard<std::mutex> lock(mutex_);
   map_from_odom_ = map_from_odom;
@@ -124,11 +149,13 @@ void TfBridge::Reset() {
   gate_.Reset();
   blend_duration_ = 0;
   last_stamp_ = ros::Time();
+  ++timeline_;
 }
 
 Rigid3d TfBridge::BlendedCorrection(const ros::Time& now) const {
   if (blend_duration_ <= 0) return map_from_odom_;
-  return BlendRigid(blend_from_, map_from_odom_, (now - blend_start_).toSec() / blend_duration_);
+  return BlendRigid(blend_from_, map_from_odom_,
+                    SecondsBetween(now, blend_start_) / blend_duration_);
 }
 
 bool TfBridge::HasCorrection() const {

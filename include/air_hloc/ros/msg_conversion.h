@@ -40,6 +40,11 @@ geometry_msgs::PoseWithCovariance ToPoseWithCovariance(const Rigid3d& a_from_b,
 // map_from_camera with its covariance, from a successful result.
 geometry_msgs::PoseWithCovariance ToPoseWithCovariance(const LocaliseResult& result);
 
+// Largest image width or height the node takes (camera_info and images): no camera a robot
+// carries comes near it, and it keeps every size product well inside 64 bits and cv::Mat's
+// int dimensions.
+constexpr int kMaxImageSide = 1 << 15;
+
 // sensor_msgs/CameraInfo -> Camera. K (not P) gives the intrinsics, since the node is fed
 // the unrectified image; binning and ROI are applied. Distortion: none or all-zero ->
 // PINHOLE; plumb_bob (or rational_polynomial) whose only non-zero terms are k1, k2, p1, p2
@@ -51,7 +56,9 @@ sensor_msgs::CameraInfo CameraInfoFromCamera(const Camera& camera);
 // Encodings the node can localise on: 8-bit mono, colour and Bayer. False with a message
 // naming the encoding otherwise (32FC1 depth, 16UC1, ...).
 bool CheckImageEncoding(const std::string& encoding, std::string* error);
-// Checks the encoding, the data size and the size against the camera, then converts to
+// Checks the encoding, the size (at most kMaxImageSide a side, equal to the camera's), the
+// step (at least width * channels) and the data (at least step * height bytes; all in 64
+// bits), then converts to
 // an 8-bit cv::Mat (mono8 stays mono8, the rest becomes bgr8). Never throws.
 bool ImageToMat(const sensor_msgs::Image& image, const Camera& camera, cv::Mat* mat,
                 std::string* error);

@@ -48,6 +48,7 @@ class LocaliserNode {
     sensor_msgs::ImageConstPtr image;
     Camera camera;
     uint64_t sequence = 0;  // counts accepted frames, for the service's "next frame"
+    uint64_t timeline = 0;  // TfBridge::Timeline() when accepted
   };
 
   // Outcome of one attempt, for publishing and diagnostics.
@@ -74,10 +75,11 @@ class LocaliserNode {
   bool VioHealthy(const std::string& camera_frame, const ros::Time& stamp) const;
   // Gates a localised pose against the correction (force: ~relocalise apply_correction),
   // publishes it on ~pose when accepted and ~result always. Returns the gate's verdict.
+  // timeline: TfBridge::Timeline() when the image was accepted.
   CorrectionVerdict Publish(const Attempt& attempt, const std_msgs::Header& image_header,
-                            bool force);
+                            uint64_t timeline, bool force);
   CorrectionVerdict GateResult(const Attempt& attempt, const std_msgs::Header& image_header,
-                               bool force);
+                               uint64_t timeline, bool force);
   // ~pose: map_from_base_frame (or map_from_camera with an empty base_frame). False when
   // base_from_camera is not in tf at the stamp.
   bool PublishPose(const LocaliseResult& result, const std_msgs::Header& header,

@@ -53,6 +53,13 @@ struct NodeOptions {
   double skip_hard_max_age = 5.0;  // s
   // ~relocalise with an empty image waits this long for the next frame.
   double relocalise_timeout = 5.0;  // s
+  // Largest k a ~relocalise call may ask for (a larger one is refused; k above the map's
+  // images is clamped to them): each retrieved image may be matched.
+  int relocalise_max_k = 100;
+  // An image stamp more than this before the newest one is a jump of the clock back (a
+  // looping bag, a restarted camera): the tf buffer and the correction are cleared. Smaller
+  // steps back (jitter, two publishers) are only not localised out of order.
+  double time_jump_threshold = 1.0;  // s
   // AIR threshold preset applied before gamma_low/gamma_high ("", "netvlad",
   // "netvlad_aachen", "eigenplaces").
   std::string preset;

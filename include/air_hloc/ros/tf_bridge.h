@@ -6,6 +6,7 @@
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_broadcaster.h>
 
+#include <cstdint>
 #include <mutex>
 #include <string>
 
@@ -63,19 +64,25 @@ class TfBridge {
   bool LookupOdomFromCamera(const std::string& camera_frame, const ros::Time& stamp,
                             Rigid3d* odom_from_camera, std::string* error) const;
   // Computes map_from_odom from a localised map_from_camera, stores it and (publish_tf)
-  // broadcasts it. False, keeping the previous correction, when the lookup fails.
+  // broadcasts it. timeline: Timeline() when the image was accepted. False, keeping the
+  // previous correction, when the lookup fails or a Reset came since (the correction
+  // belongs to the old timeline).
   bool Correct(const Rigid3d& map_from_camera, const std::string& camera_frame,
-               const ros::Time& stamp, Rigid3d* map_from_odom, std::string* error);
+               const ros::Time& stamp, uint64_t timeline, Rigid3d* map_from_odom,
+               std::string* error);
   // Gates a localised pose (CorrectionGate) against the correction and the VIO at its
   // stamp; an accepted pose moves the correction (blended when it is a small change). With
-  // force, the pose is taken whatever the gate says. No odom->camera: rejected.
+  // force, the pose is taken whatever the gate says. No odom->camera: rejected. timeline:
+  // Timeline() when the image was accepted; after a Reset since, rejected.
   CorrectionVerdict Gate(const GateInput& pose, const std::string& camera_frame,
-                         const ros::Time& stamp, bool force);
+                         const ros::Time& stamp, uint64_t timeline, bool force);
   // Stores and broadcasts a given correction at once.
   void SetCorrection(const Rigid3d& map_from_odom);
-  // Forgets the correction, the gate's state and the last stamp (time went backwards: a
-  // looping bag).
+  // Forgets the correction, the gate's state and the last stamp, and starts a new timeline
+  // (the clock jumped back: a looping bag, a restarted camera).
   void Reset();
+  // Counts the resets.
+  uint64_t Timeline() const;
   bool HasCorrection() const;
   const TfBridgeOptions& options() const { return options_; }
 
@@ -97,6 +104,7 @@ class TfBridge {
   ros::Time blend_start_;
   double blend_duration_ = 0;  // s; 0: no blend running
   ros::Time last_stamp_;
+  uint64_t timeline_ = 0;
 };
 
 }  // namespace air_hloc
