@@ -97,6 +97,18 @@ class BadInputTest : public ::testing::Test {
     image.header.stamp = t;
     return image;
   }
+  // Waits for a ~result of the image stamped `stamp` (a successful one if need_success).
+  static bool GotResult(const ros::Time& stamp, bool need_success = false) {
+    return test::WaitFor(
+        [&] {
+          std::lock_guard<std::mutex> lock(mutex_);
+          for (const auto& r : results_) {
+            if (r.header.stamp == stamp && (r.success || !need_success)) return true;
+          }
+          return false;
+        },
+        20);
+  }
   static bool NodeAnswers() {
     air_hloc::Relocalise srv;
     srv.request.image = frame_.image;
@@ -164,15 +176,7 @@ TEST_F(BadInputTest, MissingTfIsReportedAndNotGated) {
   PublishInfo();
   const ros::Time stamp = ros::Time::now();
   image_pub_.publish(Stamped(frame_.image, stamp));
-  ASSERT_TRUE(test::WaitFor(
-      [&] {
-        std::lock_guard<std::mutex> lock(mutex_);
-        for (const auto& r : results_) {
-          if (r.header.stamp == stamp) return true;
-        }
-        return false;
-      },
-      20));
+  ASSERT_TRUE(GotResult(stamp));
   {
     std::lock_guard<std::mutex> lock(mutex_);
     const auto& r = results_.back();
@@ -214,15 +218,7 @@ TEST_F(BadInputTest, StampsGoingBackwards) {
   PublishInfo();
   const ros::Time stamp = ros::Time::now();
   image_pub_.publish(Stamped(frame_.image, stamp));
-  EXPECT_TRUE(test::WaitFor(
-      [&] {
-        std::lock_guard<std::mutex> lock(mutex_);
-        for (const auto& r : results_) {
-          if (r.header.stamp == stamp && r.success) return true;
-        }
-        return false;
-      },
-      20));
+  EXPECT_TRUE(GotResult(stamp, true));
 }
 
 TEST_F(BadInputTest, StampsMoreThan2To31SecondsApart) {
@@ -233,15 +229,7 @@ TEST_F(BadInputTest, StampsMoreThan2To31SecondsApart) {
   ros::WallDuration(0.3).sleep();
   const ros::Time far(4000000000u, 0);
   image_pub_.publish(Stamped(frame_.image, far));
-  EXPECT_TRUE(test::WaitFor(
-      [&] {
-        std::lock_guard<std::mutex> lock(mutex_);
-        for (const auto& r : results_) {
-          if (r.header.stamp == far) return true;
-        }
-        return false;
-      },
-      20));
+  EXPECT_TRUE(GotResult(far));
   ros::WallDuration(1.0).sleep();  // a diagnostics update with the far success
   image_pub_.publish(Stamped(frame_.image, ros::Time::now()));  // and back
   EXPECT_TRUE(Warned("went backwards from 4000000000")) << AllWarnings();

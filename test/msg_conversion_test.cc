@@ -235,18 +235,23 @@ TEST(MsgConversion, ImageToMatChecksAndConverts) {
   EXPECT_NE(error.find("32FC1"), std::string::npos) << error;
 }
 
+sensor_msgs::Image Bgra(uint32_t width, uint32_t height, uint32_t step, size_t bytes) {
+  sensor_msgs::Image image;
+  image.width = width;
+  image.height = height;
+  image.encoding = sensor_msgs::image_encodings::BGRA8;
+  image.step = step;
+  image.data.assign(bytes, 0);
+  return image;
+}
+
 TEST(MsgConversion, ImageToMatSizeArithmeticDoesNotWrap) {
   // width * 4 channels = 2^32 + 4 wrapped to 4 in 32 bits, so a 4-byte buffer passed the
   // checks; only OpenCV's own assertion on the step (active in release builds of OpenCV
   // 4.6, not promised) kept the conversion from reading 4 GiB past it. The check is ours.
   const uint32_t width = (1u << 30) + 1;
   const Camera camera = Camera::Pinhole(static_cast<int>(width), 1, 10, 10, 2, 0.5);
-  sensor_msgs::Image image;
-  image.width = width;
-  image.height = 1;
-  image.encoding = sensor_msgs::image_encodings::BGRA8;
-  image.step = 4;
-  image.data.assign(4, 0);
+  const sensor_msgs::Image image = Bgra(width, 1, 4, 4);
   cv::Mat mat;
   std::string error;
   EXPECT_FALSE(ImageToMat(image, camera, &mat, &error));
@@ -258,12 +263,7 @@ TEST(MsgConversion, ImageToMatSizeArithmeticDoesNotWrap) {
 
 TEST(MsgConversion, ImageToMatNamesTheBadField) {
   const Camera camera = Camera::Pinhole(4, 2, 10, 10, 2, 1);
-  sensor_msgs::Image image;
-  image.width = 4;
-  image.height = 2;
-  image.encoding = sensor_msgs::image_encodings::BGRA8;
-  image.step = 16;
-  image.data.assign(32, 0);
+  const sensor_msgs::Image image = Bgra(4, 2, 16, 32);
   cv::Mat mat;
   std::string error;
   ASSERT_TRUE(ImageToMat(image, camera, &mat, &error)) << error;
