@@ -8,8 +8,10 @@
 #include <sensor_msgs/image_encodings.h>
 #include <sys/wait.h>
 #include <tf2_ros/buffer.h>
+#include <unistd.h>
 
 #include <cstdio>
+#include <filesystem>
 #include <mutex>
 #include <thread>
 #include <vector>
@@ -276,10 +278,12 @@ TEST_F(BadInputTest, MissingTransportPluginEndsTheNodeCleanly) {
   std::string map;
   pnh.param<std::string>("map", map, "");
   ASSERT_FALSE(map.empty());
-  const std::string command =
-      "timeout 60 rosrun air_hloc air_hloc_node __name:=air_hloc_probe "
-      "_map_path:=" +
-      map + " _image_transport:=no_such_transport 2>&1";
+  // The node's binary lies next to this checker's (catkin's devel/lib/air_hloc).
+  char self[4096] = {0};
+  ASSERT_GT(readlink("/proc/self/exe", self, sizeof(self) - 1), 0);
+  const std::string node = std::filesystem::path(self).parent_path().string() + "/air_hloc_node";
+  const std::string command = "timeout 60 " + node + " __name:=air_hloc_probe _map_path:=" + map +
+                              " _image_transport:=no_such_transport 2>&1";
   FILE* pipe = popen(command.c_str(), "r");
   ASSERT_NE(pipe, nullptr);
   std::string output;
