@@ -264,6 +264,13 @@ TEST_F(BadInputTest, CorrectionFromBeforeAResetIsDropped) {
   EXPECT_FALSE(corrected);
   EXPECT_NE(error.find("jumped back"), std::string::npos) << error;
   EXPECT_FALSE(bridge.HasCorrection());
+  // The gated path the node takes is held to the same rule.
+  GateInput pose;
+  pose.confidence = 1;
+  const CorrectionVerdict stale = bridge.Gate(pose, "probe_camera", ros::Time(10), before, true);
+  EXPECT_EQ(stale.status, CorrectionVerdict::kRejected);
+  EXPECT_NE(stale.reason.find("jumped back"), std::string::npos) << stale.reason;
+  EXPECT_FALSE(bridge.HasCorrection());
   // On the current timeline the same correction is installed.
   EXPECT_TRUE(
       bridge.Correct(Rigid3d(), "probe_camera", ros::Time(10), bridge.Timeline(), nullptr, &error))
