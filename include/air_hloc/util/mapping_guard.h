@@ -23,6 +23,8 @@
 
 namespace air_hloc {
 
+class MappingGuardWatcher;
+
 class MappingGuard {
  public:
   // Guards the mapping [addr, addr + size) of the file open (read-only) as fd; the guard
@@ -43,6 +45,7 @@ class MappingGuard {
   MappingGuard() = default;
   friend class MappingGuardWatcher;
 
+  MappingGuardWatcher* watcher_ = nullptr;  // the process's, never freed
   int fd_ = -1;
   void* addr_ = nullptr;
   size_t size_ = 0;

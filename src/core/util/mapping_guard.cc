@@ -21,9 +21,22 @@ namespace air_hloc {
 // handlers are untouched.
 class MappingGuardWatcher {
  public:
-  static MappingGuardWatcher& Get() {
-    static MappingGuardWatcher* watcher = new MappingGuardWatcher();  // lives to the exit
-    return *watcher;
+  // The process's watcher, started on first use; null with *error when no thread can be
+  // started (e.g. under a tight RLIMIT_AS). A child after fork() has none of its parent's
+  // threads, so it starts its own.
+  static MappingGuardWatcher* Get(std::string* error) {
+    static std::mutex mutex;
+    static MappingGuardWatcher* watcher = nullptr;  // lives to the exit
+    std::lock_guard<std::mutex> lock(mutex);
+    if (watcher == nullptr || watcher->pid_ != getpid()) {
+      try {
+        watcher = new MappingGuardWatcher();
+      } catch (const std::exception& e) {
+        if (error) *error = std::string("cannot start the lease watcher thread: ") + e.what();
+        watcher = nullptr;
+      }
+    }
+    return watcher;
   }
 
   int signal() const { return signal_; }
@@ -48,7 +61,7 @@ class MappingGuardWatcher {
   }
 
  private:
-  MappingGuardWatcher() : signal_(SIGRTMIN + 7) {
+  MappingGuardWatcher() : signal_(SIGRTMIN + 7), pid_(getpid()) {
     std::mutex started_mutex;
     std::condition_variable started;
     bool ready = false;
@@ -102,6 +115,7 @@ class MappingGuardWatcher {
   }
 
   const int signal_;
+  const pid_t pid_;
   pid_t tid_ = 0;
   std::mutex mutex_;
   std::map<int, MappingGuard*> guards_;  // by the guard's fd
@@ -113,26 +127,28 @@ std::unique_ptr<MappingGuard> MappingGuard::Create(int fd, void* addr, size_t si
     if (error) *error = std::string(what) + ": " + std::strerror(errno);
     return nullptr;
   };
-  MappingGuardWatcher& watcher = MappingGuardWatcher::Get();
+  MappingGuardWatcher* watcher = MappingGuardWatcher::Get(error);
+  if (watcher == nullptr) return nullptr;
   std::unique_ptr<MappingGuard> guard(new MappingGuard());
+  guard->watcher_ = watcher;
   guard->fd_ = fcntl(fd, F_DUPFD_CLOEXEC, 0);
   if (guard->fd_ < 0) return fail("cannot duplicate the file descriptor");
   guard->addr_ = addr;
   guard->size_ = size;
   f_owner_ex owner;
   owner.type = F_OWNER_TID;
-  owner.pid = watcher.tid();
-  if (fcntl(guard->fd_, F_SETSIG, watcher.signal()) != 0 ||
+  owner.pid = watcher->tid();
+  if (fcntl(guard->fd_, F_SETSIG, watcher->signal()) != 0 ||
       fcntl(guard->fd_, F_SETOWN_EX, &owner) != 0) {
     auto result = fail("cannot direct lease signals to the watcher");
     close(guard->fd_);
     guard->fd_ = -1;
     return result;
   }
-  watcher.Add(guard.get());
+  watcher->Add(guard.get());
   if (fcntl(guard->fd_, F_SETLEASE, F_RDLCK) != 0) {
     auto result = fail("cannot take a read lease on the file");
-    watcher.Remove(guard.get());
+    watcher->Remove(guard.get());
     close(guard->fd_);
     guard->fd_ = -1;
     return result;
@@ -142,15 +158,15 @@ std::unique_ptr<MappingGuard> MappingGuard::Create(int fd, void* addr, size_t si
 
 MappingGuard::~MappingGuard() {
   if (fd_ < 0) return;
-  MappingGuardWatcher::Get().Remove(this);  // after this the watcher cannot touch us
+  watcher_->Remove(this);  // after this the watcher cannot touch us
   fcntl(fd_, F_SETLEASE, F_UNLCK);
   close(fd_);
 }
 
-bool MappingGuard::detached() const { return MappingGuardWatcher::Get().Detached(this); }
+bool MappingGuard::detached() const { return watcher_->Detached(this); }
 
 void MappingGuard::Advise(size_t offset, size_t length, int advice) const {
-  MappingGuardWatcher::Get().Advise(this, offset, length, advice);
+  watcher_->Advise(this, offset, length, advice);
 }
 
 }  // namespace air_hloc
