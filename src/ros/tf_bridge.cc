@@ -133,7 +133,6 @@ uint64_t TfBridge::Timeline() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return timeline_;
 }
-}
 
 void TfBridge::SetCorrection(const Rigid3d& map_from_odom) {
   std::lock_guard<std::mutex> lock(mutex_);
