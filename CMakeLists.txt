@@ -45,6 +45,23 @@ endif()
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
 find_package(Eigen3 REQUIRED)
 find_package(Ceres REQUIRED)
+# Debian's Ceres config names BLAS/LAPACK by absolute path (/usr/lib/<triplet>/...). In a
+# cross build those are the sysroot's: re-root them there, or drop them when absent (the
+# shared libceres records its own dependencies).
+if(CMAKE_CROSSCOMPILING AND CMAKE_SYSROOT AND TARGET Ceres::ceres)
+  get_target_property(ceres_libs Ceres::ceres INTERFACE_LINK_LIBRARIES)
+  set(ceres_fixed)
+  foreach(lib IN LISTS ceres_libs)
+    if(IS_ABSOLUTE "${lib}" AND NOT EXISTS "${lib}")
+      if(EXISTS "${CMAKE_SYSROOT}${lib}")
+        list(APPEND ceres_fixed "${CMAKE_SYSROOT}${lib}")
+      endif()
+    else()
+      list(APPEND ceres_fixed "${lib}")
+    endif()
+  endforeach()
+  set_property(TARGET Ceres::ceres PROPERTY INTERFACE_LINK_LIBRARIES "${ceres_fixed}")
+endif()
 find_package(Threads REQUIRED)
 find_package(ZLIB REQUIRED)  # CRC-32 of the map file
 find_package(Boost REQUIRED)  # header-only: Boost.Math's chi-square quantile (correction gate)

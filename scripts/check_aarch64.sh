@@ -83,12 +83,13 @@ install_tools() {
 # Packages to unpack, one per line, "name:arm64" or, for architecture-independent ones
 # (headers such as Eigen's), "name": the closure of the runtime roots over Depends and
 # Pre-Depends (every alternative: apt-cache cannot tell which one is wanted), library
-# packages only, plus the build-only packages and every OpenCV module's runtime library
+# packages only (no programs such as dpkg or tar), plus the build-only packages and every OpenCV module's runtime library
 # (OpenCV's CMake config checks that each module's file exists, linked or not).
 resolve_packages() {
   {
     apt-cache depends --recurse --no-recommends --no-suggests --no-conflicts --no-breaks \
-      --no-replaces --no-enhances "${RUNTIME_ROOTS[@]/%/:arm64}" | grep -E '^lib[^ <]*:arm64$'
+      --no-replaces --no-enhances "${RUNTIME_ROOTS[@]/%/:arm64}" |
+      grep -E '^(lib[^ <]*|zlib1g):arm64$'  # zlib1g: the one library not named lib*
     [ "$SMOKE" = 1 ] || apt-cache depends --recurse --no-recommends --no-suggests \
       --no-conflicts --no-breaks --no-replaces --no-enhances libopencv-dev:arm64 |
       grep -E '^libopencv-[a-z0-9-]*406:arm64$'
