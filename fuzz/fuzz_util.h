@@ -6,15 +6,25 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <string>
+#include <vector>
 
 namespace air_hloc {
 namespace fuzz {
 
+// Removed when the fuzzer exits (libFuzzer ends a timed run with exit()).
 inline std::string ScratchPath(const std::string& name) {
+  static std::vector<std::string> paths;
+  static const bool registered = std::atexit([] {
+                                   for (const std::string& path : paths) std::remove(path.c_str());
+                                 }) == 0;
+  (void)registered;
   const std::string dir = access("/dev/shm", W_OK) == 0 ? "/dev/shm" : "/tmp";
-  return dir + "/air_hloc_fuzz_" + std::to_string(getpid()) + "_" + name;
+  paths.push_back(dir + "/air_hloc_fuzz_" + std::to_string(getpid()) + "_" + name);
+  return paths.back();
 }
 
 inline void WriteScratch(const std::string& path, const uint8_t* data, size_t size) {
