@@ -169,6 +169,8 @@ if(benchmark_FOUND)
 endif()
 # Map load time and resident memory, full load against memory mapping (docs/benchmarks.md).
 air_hloc_tool(air_hloc_map_load_bench bench/map_load_bench.cc)
+# Camera models: the core's undistortion and projection against OpenCV's (docs/benchmarks.md).
+air_hloc_tool(air_hloc_camera_bench bench/camera_bench.cc)
 
 # ---------------------------------------------------------------------------------------
 # ROS layer: conversion and scheduling only.
@@ -281,6 +283,8 @@ if(AIR_HLOC_TESTS)
   if(AIR_HLOC_WITH_ROS)
     air_hloc_gtest(msg_conversion_test test/msg_conversion_test.cc)
     target_link_libraries(msg_conversion_test air_hloc_ros)
+    air_hloc_gtest(camera_info_localise_test test/camera_info_localise_test.cc)
+    target_link_libraries(camera_info_localise_test air_hloc_ros)
     air_hloc_gtest(tf_bridge_test test/tf_bridge_test.cc)
     target_link_libraries(tf_bridge_test air_hloc_ros)
     air_hloc_gtest(time_util_test test/time_util_test.cc)

@@ -92,6 +92,33 @@ TEST(AbsolutePoseTest, DistortedCamera) {
   EXPECT_GT(PositionErrorMeters(s.cam_from_world, est), 1e-3);
 }
 
+TEST(AbsolutePoseTest, FisheyeCameraAndPixelsWithoutRays) {
+  Camera camera;
+  camera.model = CameraModel::kOpenCVFisheye;
+  camera.width = 640;
+  camera.height = 480;
+  camera.params = {290, 291, 321, 239, -0.01, 0.04, -0.04, 0.008};  // ~160 deg diagonal
+  Scene s = MakeScene(camera, 600, 0.5, 0.0, 8);
+  ExpectRecovers(s, camera, 1e-7, 1e-6);
+  // Keypoints that no ray reaches (beyond the image circle, at theta_d > pi / 2 f) are left
+  // out, and the inlier indices still refer to the caller's points.
+  s = MakeScene(camera, 400, 0.0, 0.0, 9);
+  std::vector<Eigen::Vector2d> points2d = s.points2d;
+  std::vector<Eigen::Vector3d> points3d = s.points3d;
+  for (int i = 0; i < 50; ++i) {
+    points2d.insert(points2d.begin() + 3 * i, Eigen::Vector2d(-2000 - i, 3));
+    points3d.insert(points3d.begin() + 3 * i, Eigen::Vector3d(i, 1, 2));
+  }
+  ASSERT_FALSE(camera.ImageToNormalized(points2d[0]).allFinite());
+  RansacOptions options;
+  Rigid3d est;
+  std::vector<int> inliers;
+  ASSERT_TRUE(EstimateAbsolutePose(options, points2d, points3d, camera, &est, &inliers, nullptr));
+  EXPECT_LT(PositionErrorMeters(s.cam_from_world, est), 1e-6);
+  EXPECT_EQ(inliers.size(), s.points2d.size());
+  for (int i : inliers) EXPECT_TRUE(camera.ImageToNormalized(points2d[i]).allFinite()) << i;
+}
+
 TEST(AbsolutePoseTest, DeterministicForSeed) {
   const Camera camera = Camera::Pinhole(640, 480, 500, 500, 320, 240);
   const Scene s = MakeScene(camera, 300, 0.5, 1.0, 6);

@@ -1,12 +1,12 @@
 #include "air_hloc/geometry/camera.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <limits>
+#include <opencv2/calib3d.hpp>
 #include <random>
 #include <stdexcept>
-
-#include <gtest/gtest.h>
-#include <opencv2/calib3d.hpp>
 
 namespace air_hloc {
 namespace {
@@ -32,13 +32,22 @@ Camera MakeCamera(CameraModel model) {
     case CameraModel::kOpenCV:
       c.params = {510, 490, 322, 238, -0.2, 0.05, 0.001, -0.002};
       break;
+    case CameraModel::kOpenCVFisheye:
+      // About 160 degrees across the diagonal, as wide-angle VIO cameras have.
+      c.params = {290, 291, 321, 239, -0.01, 0.04, -0.04, 0.008};
+      break;
+    case CameraModel::kFullOpenCV:
+      // A rational_polynomial calibration of a wide lens (OAK-D style coefficients).
+      c.params = {505, 500, 318, 242, 8.53, 3.96, -0.00017, 0.00029, 0.156, 8.89, 6.26, 0.84};
+      break;
   }
   return c;
 }
 
 const CameraModel kAllModels[] = {CameraModel::kSimplePinhole, CameraModel::kPinhole,
-                                  CameraModel::kSimpleRadial, CameraModel::kRadial,
-                                  CameraModel::kOpenCV};
+                                  CameraModel::kSimpleRadial,  CameraModel::kRadial,
+                                  CameraModel::kOpenCV,        CameraModel::kOpenCVFisheye,
+                                  CameraModel::kFullOpenCV};
 
 TEST(CameraTest, ModelNamesRoundTrip) {
   for (CameraModel m : kAllModels) {
@@ -76,6 +85,18 @@ TEST(CameraTest, Accessors) {
   Camera zero_radial = MakeCamera(CameraModel::kRadial);
   zero_radial.params[3] = zero_radial.params[4] = 0;
   EXPECT_FALSE(zero_radial.HasDistortion());
+  Camera zero_fisheye = MakeCamera(CameraModel::kOpenCVFisheye);
+  std::fill(zero_fisheye.params.begin() + 4, zero_fisheye.params.end(), 0.0);
+  EXPECT_TRUE(zero_fisheye.HasDistortion());  // equidistant is not perspective
+  Camera zero_full = MakeCamera(CameraModel::kFullOpenCV);
+  std::fill(zero_full.params.begin() + 4, zero_full.params.end(), 0.0);
+  EXPECT_FALSE(zero_full.HasDistortion());
+  zero_full.params[11] = 0.01;  // k6 alone distorts
+  EXPECT_TRUE(zero_full.HasDistortion());
+  EXPECT_EQ(MakeCamera(CameraModel::kFullOpenCV).OpenCvDistortion(),
+            (std::vector<double>{8.53, 3.96, -0.00017, 0.00029, 0.156, 8.89, 6.26, 0.84}));
+  EXPECT_EQ(MakeCamera(CameraModel::kOpenCVFisheye).OpenCvDistortion(),
+            (std::vector<double>{-0.01, 0.04, -0.04, 0.008}));
 }
 
 TEST(CameraTest, RoundTripsAllModels) {
@@ -134,6 +155,92 @@ TEST(CameraTest, DistortionMatchesFormulaAndOpenCv) {
     EXPECT_NEAR(n.x(), undistorted[i].x, 1e-4);  // OpenCV's fixed point is less precise
     EXPECT_NEAR(n.y(), undistorted[i].y, 1e-4);
   }
+}
+
+cv::Matx33d CvK(const Camera& c) {
+  return cv::Matx33d(c.FocalX(), 0, c.PrincipalX(), 0, c.FocalY(), c.PrincipalY(), 0, 0, 1);
+}
+
+// Rays over the camera's whole image: the normalised points of a pixel grid (and the
+// corners), found through our undistortion, whose accuracy the round trip test shows.
+std::vector<cv::Point3d> RaysOverImage(const Camera& c) {
+  std::vector<cv::Point3d> rays;
+  for (double v = 0; v <= c.height; v += c.height / 8.0) {
+    for (double u = 0; u <= c.width; u += c.width / 8.0) {
+      const Eigen::Vector2d n = c.ImageToNormalized(Eigen::Vector2d(u, v));
+      EXPECT_TRUE(n.allFinite()) << u << " " << v;
+      rays.emplace_back(n.x(), n.y(), 1.0);
+    }
+  }
+  return rays;
+}
+
+TEST(CameraTest, FullOpenCvMatchesOpenCvRationalModel) {
+  const Camera c = MakeCamera(CameraModel::kFullOpenCV);
+  const std::vector<cv::Point3d> rays = RaysOverImage(c);
+  std::vector<cv::Point2d> projected;
+  cv::projectPoints(rays, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), CvK(c), c.OpenCvDistortion(),
+                    projected);
+  double max_diff = 0;
+  for (size_t i = 0; i < rays.size(); ++i) {
+    const Eigen::Vector2d ours = c.NormalizedToImage(Eigen::Vector2d(rays[i].x, rays[i].y));
+    max_diff = std::max(max_diff, (ours - Eigen::Vector2d(projected[i].x, projected[i].y)).norm());
+  }
+  EXPECT_LT(max_diff, 1e-9);
+  // The rational terms matter: dropping k4-k6 moves the corners by many pixels.
+  Camera plumb_bob = c;
+  plumb_bob.params[9] = plumb_bob.params[10] = plumb_bob.params[11] = 0;
+  const Eigen::Vector2d corner = c.NormalizedToImage(Eigen::Vector2d(rays[0].x, rays[0].y));
+  EXPECT_GT((plumb_bob.NormalizedToImage(Eigen::Vector2d(rays[0].x, rays[0].y)) - corner).norm(),
+            20.0);
+  // A calibration whose projection folds over inside the image (r * radial(r) peaks at a
+  // normalised radius of 0.79): the corners beyond the fold have no ray, and say so.
+  Camera folds = c;
+  folds.params = {505, 500, 318, 242, 2.5, -0.3, 0.001, -0.0015, 0.02, 2.9, 0.4, 0.05};
+  EXPECT_TRUE(folds.ImageToNormalized(Eigen::Vector2d(318 + 300, 242)).allFinite());
+  EXPECT_FALSE(folds.ImageToNormalized(Eigen::Vector2d(640, 0)).allFinite());
+}
+
+TEST(CameraTest, FisheyeMatchesOpenCvFisheye) {
+  const Camera c = MakeCamera(CameraModel::kOpenCVFisheye);
+  const std::vector<cv::Point3d> rays = RaysOverImage(c);
+  std::vector<cv::Point2d> projected;
+  cv::fisheye::projectPoints(rays, projected, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), CvK(c),
+                             cv::Vec4d(c.params[4], c.params[5], c.params[6], c.params[7]));
+  std::vector<cv::Point2d> undistorted;
+  cv::fisheye::undistortPoints(projected, undistorted, CvK(c),
+                               cv::Vec4d(c.params[4], c.params[5], c.params[6], c.params[7]));
+  double max_diff = 0, max_angle = 0;
+  for (size_t i = 0; i < rays.size(); ++i) {
+    const Eigen::Vector2d n(rays[i].x, rays[i].y);
+    max_angle = std::max(max_angle, std::atan(n.norm()));
+    const Eigen::Vector2d ours = c.NormalizedToImage(n);
+    max_diff = std::max(max_diff, (ours - Eigen::Vector2d(projected[i].x, projected[i].y)).norm());
+    // OpenCV's iteration stops early; at wide angles it is only roughly right.
+    EXPECT_LT(std::abs(std::atan2(undistorted[i].y, undistorted[i].x) - std::atan2(n.y(), n.x())),
+              1e-3)
+        << i;
+  }
+  EXPECT_LT(max_diff, 1e-9);
+  EXPECT_GT(max_angle, 75 * M_PI / 180);  // the corners are far from the pinhole's reach
+  // Equidistant, not perspective: an axis at 60 degrees lands at f * theta_d, not f * tan.
+  const double theta = M_PI / 3, t2 = theta * theta;
+  const double theta_d =
+      theta * (1 - 0.01 * t2 + 0.04 * t2 * t2 - 0.04 * t2 * t2 * t2 + 0.008 * t2 * t2 * t2 * t2);
+  EXPECT_NEAR(c.NormalizedToImage(Eigen::Vector2d(std::tan(theta), 0)).x(), 290 * theta_d + 321,
+              1e-9);
+}
+
+TEST(CameraTest, FisheyeOutsideItsImageCircleHasNoRay) {
+  Camera c = MakeCamera(CameraModel::kOpenCVFisheye);
+  std::fill(c.params.begin() + 4, c.params.end(), 0.0);
+  // theta_d = theta: 90 degrees lies f * pi / 2 from the centre; nothing in front lands beyond.
+  const double rim = 290 * M_PI / 2;
+  EXPECT_TRUE(c.ImageToNormalized(Eigen::Vector2d(321 + 0.97 * rim, 239)).allFinite());
+  EXPECT_FALSE(c.ImageToNormalized(Eigen::Vector2d(321 + 1.05 * rim, 239)).allFinite());
+  EXPECT_FALSE(c.ImageToNormalized(Eigen::Vector2d(321 + 3 * rim, 239 + rim)).allFinite());
+  // The centre is exact, and the projection has a finite derivative there (for Ceres).
+  EXPECT_LT(c.ImageToNormalized(Eigen::Vector2d(321, 239)).norm(), 1e-15);
 }
 
 TEST(CameraTest, CheckRejectsBadParams) {

@@ -3,10 +3,13 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "air_hloc/map/map_file.h"
 #include "air_hloc/util/file_util.h"
@@ -150,6 +153,100 @@ TEST_F(CliTest, WholeChainRuns) {
   }
   EXPECT_EQ(queries, rows);
   EXPECT_GT(localised, 0);
+}
+
+// Position errors (m) per query from air_hloc_evaluate --per-query; inf where not localised.
+std::vector<double> QueryErrors(const std::string& results, const std::string& scene,
+                                const std::string& csv) {
+  const RunResult r = RunTool(
+      "air_hloc_evaluate", "--results " + results + " --dataset " + scene + " --per-query " + csv);
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  std::vector<double> errors;
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);  // header: name,condition,localised,ate_m,are_deg
+  while (std::getline(in, line)) {
+    std::stringstream fields(line);
+    std::string name, condition, localised, ate;
+    std::getline(fields, name, ',');
+    std::getline(fields, condition, ',');
+    std::getline(fields, localised, ',');
+    std::getline(fields, ate, ',');
+    errors.push_back(localised == "1" ? std::stod(ate) : INFINITY);
+  }
+  return errors;
+}
+
+// The query list with each camera replaced by the pinhole of the same K (the first four
+// parameters: fx fy cx cy), as a node that ignored the distortion would use.
+std::string PinholeQueryList(const std::string& list) {
+  std::ifstream in(list);
+  std::string out;
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty() || line[0] == '#') continue;
+    std::stringstream tokens(line);
+    std::string name, model, w, h, fx, fy, cx, cy;
+    tokens >> name >> model >> w >> h >> fx >> fy >> cx >> cy;
+    out += name + " PINHOLE " + w + " " + h + " " + fx + " " + fy + " " + cx + " " + cy + "\n";
+  }
+  return out;
+}
+
+int CountBelow(const std::vector<double>& errors, double limit) {
+  return static_cast<int>(
+      std::count_if(errors.begin(), errors.end(), [&](double e) { return e < limit; }));
+}
+
+// Queries from a fisheye (equidistant) and a rational_polynomial camera against a map of
+// pinhole images: through hloc query lists with their own model they localise; with the
+// pinhole of the same K (the distortion ignored) fewer do, and less accurately.
+TEST_F(CliTest, DistortedQueriesLocaliseWithTheirModelNotAsPinhole) {
+  const std::string common =
+      " --seed 3 --db-frames-per-seq 15 --query-frames-per-seq 8 --hard-query-fraction 0";
+  const struct {
+    std::string name, args;
+  } cameras[] = {
+      {"fisheye",
+       "--query-model OPENCV_FISHEYE --query-focal 300 --query-distortion -0.01 0.04 -0.04 "
+       "0.008"},
+      {"rational",
+       "--query-model FULL_OPENCV --query-distortion 8.53 3.96 -0.00017 0.00029 0.156 8.89 "
+       "6.26 0.84"},
+  };
+  bool have_map = false;
+  for (const auto& camera : cameras) {
+    SCOPED_TRACE(camera.name);
+    const std::string scene = dir_ + "/" + camera.name;
+    RunResult r = RunTool("air_hloc_generate_scene", "--out " + scene + common + " " + camera.args);
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    // The mapping frames are the same pinhole images in both scenes: one map serves both.
+    if (!have_map) {
+      r = RunTool("air_hloc_build_map",
+                  "--dataset " + scene + " --out " + dir_ + "/m.map --vlad-clusters 16 --quiet");
+      ASSERT_EQ(r.exit_code, 0) << r.output;
+      have_map = true;
+    }
+    const std::string list = scene + "/queries_with_intrinsics.txt";
+    WriteText(dir_ + "/pinhole.txt", PinholeQueryList(list));
+    std::vector<double> errors[2];
+    const std::string lists[2] = {list, dir_ + "/pinhole.txt"};
+    for (int i = 0; i < 2; ++i) {
+      const std::string results = dir_ + "/r" + std::to_string(i) + ".txt";
+      r = RunTool("air_hloc_localise", "--map " + dir_ + "/m.map --queries " + lists[i] +
+                                           " --images " + scene + " --out " + results +
+                                           " --quiet --k 5");
+      ASSERT_EQ(r.exit_code, 0) << r.output;
+      errors[i] = QueryErrors(results, scene, dir_ + "/pq.csv");
+      ASSERT_EQ(errors[i].size(), 8u);
+    }
+    const std::vector<double>& model = errors[0];
+    const std::vector<double>& pinhole = errors[1];
+    for (int i = 0; i < 8; ++i)
+      std::printf("  %s query %d: model %.4f m, pinhole %.4f m\n", camera.name.c_str(), i, model[i],
+                  pinhole[i]);
+    EXPECT_GE(CountBelow(model, 0.05), 6);
+    EXPECT_LT(CountBelow(pinhole, 0.05), CountBelow(model, 0.05));
+  }
 }
 
 }  // namespace

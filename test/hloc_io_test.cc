@@ -18,7 +18,6 @@ namespace fs = std::filesystem;
 using testing::TempDir;
 using testing::WriteText;
 
-
 struct ModelCase {
   std::string line;
   CameraModel model;
@@ -39,6 +38,12 @@ TEST(HlocIoTest, ParsesEveryCameraModel) {
        "-0.002",
        CameraModel::kOpenCV,
        {800, 801, 511.5, 383.5, 0.1, -0.05, 0.001, -0.002}},
+      {"f.jpg OPENCV_FISHEYE 848 800 286 286.5 424 400 -0.01 0.04 -0.04 0.008",
+       CameraModel::kOpenCVFisheye,
+       {286, 286.5, 424, 400, -0.01, 0.04, -0.04, 0.008}},
+      {"g.jpg FULL_OPENCV 640 480 500 501 320 240 0.3 -0.1 0.001 0.002 0.01 0.6 -0.05 0.02",
+       CameraModel::kFullOpenCV,
+       {500, 501, 320, 240, 0.3, -0.1, 0.001, 0.002, 0.01, 0.6, -0.05, 0.02}},
   };
   for (const ModelCase& c : cases) {
     QueryEntry entry;
@@ -59,15 +64,16 @@ TEST(HlocIoTest, ParsesEveryCameraModel) {
 
 TEST(HlocIoTest, RejectsMalformedQueryLines) {
   const std::vector<std::string> bad = {
-      "a.jpg PINHOLE 640 480 500 510 320",             // too few params
-      "a.jpg PINHOLE 640 480 500 510 320 240 0.1",     // too many params
-      "my image.jpg PINHOLE 640 480 500 510 320 240",  // name with a space
-      "a.jpg FISHEYE 640 480 500 320 240",             // unknown model
-      "a.jpg PINHOLE 640.5 480 500 510 320 240",       // non-integer width
-      "a.jpg PINHOLE -640 480 500 510 320 240",        // negative width
-      "a.jpg PINHOLE 640 480 500 nan 320 240",         // not finite
-      "a.jpg PINHOLE 640 480 500 5x0 320 240",         // not a number
-      "a.jpg PINHOLE 640",                             // truncated
+      "a.jpg PINHOLE 640 480 500 510 320",                     // too few params
+      "a.jpg PINHOLE 640 480 500 510 320 240 0.1",             // too many params
+      "a.jpg OPENCV_FISHEYE 640 480 500 500 320 240 0.1 0 0",  // k4 missing
+      "my image.jpg PINHOLE 640 480 500 510 320 240",          // name with a space
+      "a.jpg FISHEYE 640 480 500 320 240",                     // unknown model
+      "a.jpg PINHOLE 640.5 480 500 510 320 240",               // non-integer width
+      "a.jpg PINHOLE -640 480 500 510 320 240",                // negative width
+      "a.jpg PINHOLE 640 480 500 nan 320 240",                 // not finite
+      "a.jpg PINHOLE 640 480 500 5x0 320 240",                 // not a number
+      "a.jpg PINHOLE 640",                                     // truncated
   };
   for (const std::string& line : bad) {
     QueryEntry entry;

@@ -150,15 +150,71 @@ TEST(MsgConversion, CameraInfoPlumbBobToOpenCv) {
   EXPECT_EQ(again.params, camera.params);
 }
 
+// Converts, checks the model and parameters, that the distortion acts (a pixel off-centre
+// moves and comes back), and that CameraInfoFromCamera gives the same camera again.
+void ExpectCameraInfoModel(const sensor_msgs::CameraInfo& info, CameraModel model,
+                           const std::vector<double>& params, const std::string& ros_model) {
+  SCOPED_TRACE(info.distortion_model);
+  Camera camera;
+  std::string error;
+  ASSERT_TRUE(CameraFromCameraInfo(info, &camera, &error)) << error;
+  EXPECT_EQ(camera.model, model);
+  EXPECT_EQ(camera.params, params);
+  const Eigen::Vector2d pixel(600, 50);
+  const Eigen::Vector2d normalized = camera.ImageToNormalized(pixel);
+  ASSERT_TRUE(normalized.allFinite());
+  EXPECT_GT((normalized - Eigen::Vector2d((600 - 319.5) / 500, (50 - 239.5) / 510)).norm(), 1e-3);
+  EXPECT_LT((camera.NormalizedToImage(normalized) - pixel).norm(), 1e-6);
+  const sensor_msgs::CameraInfo back = CameraInfoFromCamera(camera);
+  EXPECT_EQ(back.distortion_model, ros_model);
+  Camera again;
+  ASSERT_TRUE(CameraFromCameraInfo(back, &again, &error)) << error;
+  EXPECT_EQ(again.model, camera.model);
+  EXPECT_EQ(again.params, camera.params);
+}
+
+TEST(MsgConversion, CameraInfoEveryRosModel) {
+  // plumb_bob with k3, as most calibrations have it.
+  ExpectCameraInfoModel(
+      Info(640, 480, "plumb_bob", {-0.28, 0.07, 0.001, -0.002, 0.01}), CameraModel::kFullOpenCV,
+      {500, 510, 319.5, 239.5, -0.28, 0.07, 0.001, -0.002, 0.01, 0, 0, 0}, "plumb_bob");
+  // rational_polynomial (k1, k2, p1, p2, k3, k4, k5, k6).
+  ExpectCameraInfoModel(
+      Info(640, 480, "rational_polynomial", {8.53, 3.96, -0.0002, 0.0003, 0.156, 8.89, 6.26, 0.84}),
+      CameraModel::kFullOpenCV,
+      {500, 510, 319.5, 239.5, 8.53, 3.96, -0.0002, 0.0003, 0.156, 8.89, 6.26, 0.84},
+      "rational_polynomial");
+  // Some drivers send rational_polynomial with 14 coefficients, the last six zero.
+  ExpectCameraInfoModel(
+      Info(640, 480, "rational_polynomial", {-0.2, 0.05, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0}),
+      CameraModel::kOpenCV, {500, 510, 319.5, 239.5, -0.2, 0.05, 0, 0}, "plumb_bob");
+  // equidistant (k1-k4): a fisheye, even with zero coefficients.
+  ExpectCameraInfoModel(Info(640, 480, "equidistant", {-0.01, 0.04, -0.04, 0.008}),
+                        CameraModel::kOpenCVFisheye,
+                        {500, 510, 319.5, 239.5, -0.01, 0.04, -0.04, 0.008}, "equidistant");
+  ExpectCameraInfoModel(Info(640, 480, "equidistant", {0, 0, 0, 0}), CameraModel::kOpenCVFisheye,
+                        {500, 510, 319.5, 239.5, 0, 0, 0, 0}, "equidistant");
+}
+
 TEST(MsgConversion, CameraInfoUnsupportedDistortionFailsClearly) {
   Camera camera;
   std::string error;
-  EXPECT_FALSE(CameraFromCameraInfo(Info(640, 480, "plumb_bob", {-0.1, 0.02, 0, 0, 0.005}), &camera,
-                                    &error));
-  EXPECT_NE(error.find("D[4]"), std::string::npos) << error;
   EXPECT_FALSE(
-      CameraFromCameraInfo(Info(640, 480, "equidistant", {0.1, 0, 0, 0}), &camera, &error));
-  EXPECT_NE(error.find("equidistant"), std::string::npos) << error;
+      CameraFromCameraInfo(Info(640, 480, "kannala_brandt_8", {0.1, 0, 0, 0}), &camera, &error));
+  EXPECT_NE(error.find("kannala_brandt_8"), std::string::npos) << error;
+  // Thin-prism terms (OpenCV's s1-s4) are not modelled: named, not dropped.
+  EXPECT_FALSE(CameraFromCameraInfo(
+      Info(640, 480, "rational_polynomial", {-0.2, 0.05, 0, 0, 0, 0, 0, 0, 0.003, 0, 0, 0}),
+      &camera, &error));
+  EXPECT_NE(error.find("D[8]"), std::string::npos) << error;
+  EXPECT_FALSE(CameraFromCameraInfo(Info(640, 480, "plumb_bob", {-0.1, 0.02, 0, 0, 0.005, 0.1}),
+                                    &camera, &error));
+  EXPECT_NE(error.find("D[5]"), std::string::npos) << error;
+  EXPECT_FALSE(
+      CameraFromCameraInfo(Info(640, 480, "equidistant", {0.1, 0, 0, 0, 0.2}), &camera, &error));
+  EXPECT_NE(error.find("D[4]"), std::string::npos) << error;
+  EXPECT_FALSE(CameraFromCameraInfo(Info(640, 480, "equidistant", {0.1, 0}), &camera, &error));
+  EXPECT_NE(error.find("needs 4"), std::string::npos) << error;
   sensor_msgs::CameraInfo uncalibrated = Info(640, 480, "", {});
   uncalibrated.K.assign(0);
   EXPECT_FALSE(CameraFromCameraInfo(uncalibrated, &camera, &error));

@@ -93,6 +93,76 @@ geometry_msgs::PoseWithCovariance ToPoseWithCovariance(const LocaliseResult& res
   return ToPoseWithCovariance(result.cam_from_world.Inverse(), result.covariance);
 }
 
+namespace {
+
+// Distortion model and coefficients from the CameraInfo's D (ROS orders them as OpenCV
+// does) -> the core model and its distortion parameters (after fx, fy, cx, cy). All-zero
+// perspective distortion is a plain pinhole; the equidistant projection never is.
+bool DistortionFromCameraInfo(const std::string& model, const std::vector<double>& d,
+                              CameraModel* core_model, std::vector<double>* params,
+                              std::string* error) {
+  for (double v : d) {
+    if (!std::isfinite(v)) {
+      *error = "D has a non-finite coefficient";
+      return false;
+    }
+  }
+  // Coefficients the model takes, in ROS order; a longer D may only carry zeros after them.
+  size_t count = 0;
+  if (model == "plumb_bob") {
+    count = 5;  // k1, k2, p1, p2, k3
+  } else if (model == "rational_polynomial") {
+    count = 8;  // k1, k2, p1, p2, k3, k4, k5, k6
+  } else if (model == "equidistant") {
+    count = 4;  // k1, k2, k3, k4
+  } else if (std::any_of(d.begin(), d.end(), [](double v) { return v != 0; })) {
+    *error = "unsupported distortion model '" + model +
+             "' (supported: plumb_bob, rational_polynomial, equidistant); feed the rectified "
+             "image";
+    return false;
+  }
+  for (size_t i = count; i < d.size(); ++i) {
+    if (d[i] != 0) {
+      *error = "distortion coefficient D[" + std::to_string(i) + "] = " + std::to_string(d[i]) +
+               " is not supported: " + model + " takes " + std::to_string(count) +
+               " coefficients (thin-prism and tilt terms are not modelled); feed the rectified "
+               "image";
+      return false;
+    }
+  }
+  std::vector<double> k(count, 0.0);
+  std::copy_n(d.begin(), std::min(count, d.size()), k.begin());
+  if (model == "equidistant") {
+    if (d.size() < 4) {
+      *error = "equidistant D has " + std::to_string(d.size()) + " coefficients, needs 4";
+      return false;
+    }
+    *core_model = CameraModel::kOpenCVFisheye;
+    *params = k;
+    return true;
+  }
+  if (std::all_of(k.begin(), k.end(), [](double v) { return v == 0; })) {
+    *core_model = CameraModel::kPinhole;
+    params->clear();
+    return true;
+  }
+  if (d.size() < 4) {
+    *error = "D has " + std::to_string(d.size()) + " coefficients, need 4+";
+    return false;
+  }
+  k.resize(8, 0.0);
+  if (k[4] == 0 && k[5] == 0 && k[6] == 0 && k[7] == 0) {
+    *core_model = CameraModel::kOpenCV;
+    *params = {k[0], k[1], k[2], k[3]};
+  } else {
+    *core_model = CameraModel::kFullOpenCV;
+    *params = k;
+  }
+  return true;
+}
+
+}  // namespace
+
 bool CameraFromCameraInfo(const sensor_msgs::CameraInfo& info, Camera* camera, std::string* error) {
   auto fail = [&](const std::string& message) {
     if (error) *error = "camera_info (frame '" + info.header.frame_id + "'): " + message;
@@ -110,7 +180,8 @@ bool CameraFromCameraInfo(const sensor_msgs::CameraInfo& info, Camera* camera, s
                 std::to_string(kMaxImageSide));
   }
 
-  // Binning and ROI change the pixel grid; image_geometry's conventions.
+  // Binning and ROI change the pixel grid; image_geometry's conventions. Distortion acts on
+  // the normalised image plane, so it is not affected.
   const double bx = info.binning_x > 1 ? info.binning_x : 1;
   const double by = info.binning_y > 1 ? info.binning_y : 1;
   const bool has_roi = info.roi.width > 0 && info.roi.height > 0;
@@ -129,43 +200,16 @@ bool CameraFromCameraInfo(const sensor_msgs::CameraInfo& info, Camera* camera, s
         Size64(has_roi ? info.roi.width : info.width, has_roi ? info.roi.height : info.height));
   }
 
-  const std::string& model = info.distortion_model;
-  const std::vector<double>& d = info.D;
-  for (double v : d) {
-    if (!std::isfinite(v)) return fail("D has a non-finite coefficient");
-  }
-  const bool all_zero = std::all_of(d.begin(), d.end(), [](double v) { return v == 0; });
-  double k1 = 0, k2 = 0, p1 = 0, p2 = 0;
-  if (!all_zero) {
-    if (model != "plumb_bob" && model != "rational_polynomial") {
-      return fail("unsupported distortion model '" + model +
-                  "' (supported: plumb_bob with k1, k2, p1, p2); feed the rectified image");
-    }
-    if (d.size() < 4) return fail("D has " + std::to_string(d.size()) + " coefficients, need 4+");
-    for (size_t i = 4; i < d.size(); ++i) {
-      if (d[i] != 0) {
-        return fail("distortion coefficient D[" + std::to_string(i) +
-                    "] = " + std::to_string(d[i]) +
-                    " is not supported (only k1, k2, p1, p2); feed the rectified image");
-      }
-    }
-    k1 = d[0];
-    k2 = d[1];
-    p1 = d[2];
-    p2 = d[3];
-  }
-
   Camera out;
+  std::vector<double> distortion;
+  std::string why;
+  if (!DistortionFromCameraInfo(info.distortion_model, info.D, &out.model, &distortion, &why)) {
+    return fail(why);
+  }
   out.width = width;
   out.height = height;
-  const double fxb = fx / bx, fyb = fy / by, cxb = (cx - x0) / bx, cyb = (cy - y0) / by;
-  if (all_zero) {
-    out.model = CameraModel::kPinhole;
-    out.params = {fxb, fyb, cxb, cyb};
-  } else {
-    out.model = CameraModel::kOpenCV;
-    out.params = {fxb, fyb, cxb, cyb, k1, k2, p1, p2};
-  }
+  out.params = {fx / bx, fy / by, (cx - x0) / bx, (cy - y0) / by};
+  out.params.insert(out.params.end(), distortion.begin(), distortion.end());
   try {
     out.Check();
   } catch (const std::exception& e) {
@@ -179,10 +223,16 @@ sensor_msgs::CameraInfo CameraInfoFromCamera(const Camera& camera) {
   sensor_msgs::CameraInfo info;
   info.width = camera.width;
   info.height = camera.height;
-  info.distortion_model = "plumb_bob";
-  const std::vector<double> d = camera.OpenCvDistortion();
-  info.D = {d.size() > 0 ? d[0] : 0.0, d.size() > 1 ? d[1] : 0.0, d.size() > 2 ? d[2] : 0.0,
-            d.size() > 3 ? d[3] : 0.0, 0.0};
+  std::vector<double> d = camera.OpenCvDistortion();
+  if (camera.model == CameraModel::kOpenCVFisheye) {
+    info.distortion_model = "equidistant";
+  } else if (d.size() == 8 && (d[5] != 0 || d[6] != 0 || d[7] != 0)) {
+    info.distortion_model = "rational_polynomial";
+  } else {
+    info.distortion_model = "plumb_bob";
+    d.resize(5, 0.0);  // k1, k2, p1, p2, k3
+  }
+  info.D = d;
   const double fx = camera.FocalX(), fy = camera.FocalY();
   const double cx = camera.PrincipalX(), cy = camera.PrincipalY();
   info.K = {fx, 0, cx, 0, fy, cy, 0, 0, 1};

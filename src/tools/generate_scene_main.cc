@@ -40,6 +40,15 @@ int main(int argc, char** argv) {
   app.add_option("--hard-query-fraction", options.hard_query_fraction,
                  "Fraction of query frames made dark (night) or blurred")
       ->capture_default_str();
+  app.add_option("--query-model", options.query_model,
+                 "Camera model of the query frames (PINHOLE, OPENCV, FULL_OPENCV, "
+                 "OPENCV_FISHEYE, ...); written to queries_with_intrinsics.txt")
+      ->capture_default_str();
+  app.add_option("--query-distortion", options.query_distortion,
+                 "The query model's parameters after focal length(s) and principal point, "
+                 "e.g. k1 k2 k3 k4 for OPENCV_FISHEYE");
+  app.add_option("--query-focal", options.query_focal, "Query focal length (px); 0: --focal")
+      ->capture_default_str();
   app.add_flag("--full-res-depth", full_resolution_depth,
                "Write depth at full resolution instead of half");
   CLI11_PARSE(app, argc, argv);
@@ -47,6 +56,7 @@ int main(int argc, char** argv) {
 
   try {
     options.Check();
+    air_hloc::SceneQueryCamera(options);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return 2;

@@ -1,10 +1,9 @@
 // Camera models with the parameter order of COLMAP/hloc query lists.
 #pragma once
 
+#include <Eigen/Core>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 namespace air_hloc {
 
@@ -14,7 +13,15 @@ enum class CameraModel {
   kSimpleRadial,   // f, cx, cy, k
   kRadial,         // f, cx, cy, k1, k2
   kOpenCV,         // fx, fy, cx, cy, k1, k2, p1, p2
+  // Equidistant fisheye (ROS "equidistant", OpenCV cv::fisheye): theta_d = theta (1 + k1 theta^2
+  // + k2 theta^4 + k3 theta^6 + k4 theta^8) for a ray at angle theta to the optical axis.
+  kOpenCVFisheye,  // fx, fy, cx, cy, k1, k2, k3, k4
+  // Rational radial and tangential (ROS "plumb_bob" with k3, "rational_polynomial"): radial
+  // factor (1 + k1 r^2 + k2 r^4 + k3 r^6) / (1 + k4 r^2 + k5 r^4 + k6 r^6).
+  kFullOpenCV,  // fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, k5, k6
 };
+// The enumerators' values are COLMAP's model ids (they are stored in map files).
+constexpr CameraModel kLastCameraModel = CameraModel::kFullOpenCV;
 
 // Returns false for an unknown name.
 bool CameraModelFromName(const std::string& name, CameraModel* model);
@@ -35,13 +42,18 @@ struct Camera {
   double PrincipalX() const;
   double PrincipalY() const;
   Eigen::Matrix3d K() const;
+  // False only where the model reduces to a pinhole (a fisheye never does).
   bool HasDistortion() const;
-  // OpenCV distortion vector (k1, k2, p1, p2), zeros where the model has none.
+  // OpenCV's distortion vector for the model: (k1, k2, p1, p2) for the radial models and
+  // OPENCV, (k1, k2, p1, p2, k3, k4, k5, k6) for FULL_OPENCV (cv::projectPoints), and
+  // (k1, k2, k3, k4) for OPENCV_FISHEYE (cv::fisheye::projectPoints).
   std::vector<double> OpenCvDistortion() const;
   // Validates sizes, positive focal lengths and parameter count; throws std::invalid_argument.
   void Check() const;
 
-  // Pixel -> normalised image plane (x/z, y/z), undistorting iteratively.
+  // Pixel -> normalised image plane (x/z, y/z), undistorting by Newton's method on the model's
+  // projection. NaN where no ray in front of the camera projects to the pixel (outside a
+  // fisheye's image circle, where a distortion polynomial folds over).
   Eigen::Vector2d ImageToNormalized(const Eigen::Vector2d& pixel) const;
   // Normalised image plane -> pixel, applying distortion.
   Eigen::Vector2d NormalizedToImage(const Eigen::Vector2d& normalized) const;

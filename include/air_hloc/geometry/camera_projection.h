@@ -2,9 +2,9 @@
 // Ceres cost functions (Jets) so that refinement and evaluation use the same model.
 #pragma once
 
-#include <limits>
-
 #include <Eigen/Core>
+#include <cmath>
+#include <limits>
 
 #include "air_hloc/geometry/camera.h"
 
@@ -43,6 +43,39 @@ inline void NormalizedToImageT(CameraModel model, const double* params, const T&
       const T xx = x * x, yy = y * y, xy = x * y;
       const T r2 = xx + yy;
       const T radial = 1.0 + r2 * (k1 + k2 * r2);
+      const T xd = radial * x + 2.0 * p1 * xy + p2 * (r2 + 2.0 * xx);
+      const T yd = radial * y + 2.0 * p2 * xy + p1 * (r2 + 2.0 * yy);
+      *u = params[0] * xd + params[2];
+      *v = params[1] * yd + params[3];
+      return;
+    }
+    case CameraModel::kOpenCVFisheye: {
+      using std::atan;
+      using std::sqrt;
+      const double k1 = params[4], k2 = params[5], k3 = params[6], k4 = params[7];
+      const T r2 = x * x + y * y;
+      T xd = x, yd = y;
+      // On the axis theta_d / r -> 1; sqrt has no derivative at 0, so Jets must not reach it.
+      if (r2 > T(1e-18)) {
+        const T r = sqrt(r2);
+        const T theta = atan(r);
+        const T t2 = theta * theta;
+        const T theta_d = theta * (1.0 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))));
+        const T scale = theta_d / r;
+        xd = scale * x;
+        yd = scale * y;
+      }
+      *u = params[0] * xd + params[2];
+      *v = params[1] * yd + params[3];
+      return;
+    }
+    case CameraModel::kFullOpenCV: {
+      const double k1 = params[4], k2 = params[5], p1 = params[6], p2 = params[7];
+      const double k3 = params[8], k4 = params[9], k5 = params[10], k6 = params[11];
+      const T xx = x * x, yy = y * y, xy = x * y;
+      const T r2 = xx + yy;
+      const T radial =
+          (1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1.0 + r2 * (k4 + r2 * (k5 + r2 * k6)));
       const T xd = radial * x + 2.0 * p1 * xy + p2 * (r2 + 2.0 * xx);
       const T yd = radial * y + 2.0 * p2 * xy + p1 * (r2 + 2.0 * yy);
       *u = params[0] * xd + params[2];

@@ -47,10 +47,13 @@ constexpr int kMaxImageSide = 1 << 15;
 
 // sensor_msgs/CameraInfo -> Camera. K (not P) gives the intrinsics, since the node is fed
 // the unrectified image; binning and ROI are applied. Distortion: none or all-zero ->
-// PINHOLE; plumb_bob (or rational_polynomial) whose only non-zero terms are k1, k2, p1, p2
-// -> OPENCV. Anything else (k3 != 0, fisheye) fails with a message: feed image_rect then.
+// PINHOLE; plumb_bob or rational_polynomial with only k1, k2, p1, p2 -> OPENCV, with k3
+// or k4-k6 -> FULL_OPENCV; equidistant -> OPENCV_FISHEYE. Another model with non-zero D,
+// or non-zero coefficients beyond the model's (thin prism, tilt), fails with a message
+// naming them: feed image_rect then.
 bool CameraFromCameraInfo(const sensor_msgs::CameraInfo& info, Camera* camera, std::string* error);
-// The inverse, for the bag tool and tests (plumb_bob, k3 = 0; P = [K | 0]).
+// The inverse, for the bag tool and tests (plumb_bob with 5 coefficients where the model
+// allows, else rational_polynomial or equidistant; P = [K | 0]).
 sensor_msgs::CameraInfo CameraInfoFromCamera(const Camera& camera);
 
 // Encodings the node can localise on: 8-bit mono, colour and Bayer. False with a message

@@ -9,7 +9,11 @@
 // 0.1-0.5 m off it with extra rotation. A seed gives byte-identical output on a given build.
 //
 // Output (same conventions as ../shared/datasets):
-//   intrinsics.txt      "w h f f (w-1)/2 (h-1)/2": pinhole, pixel centres at integers
+//   intrinsics.txt      "w h f f (w-1)/2 (h-1)/2": pinhole, pixel centres at integers; the
+//                       mapping frames' camera (and the queries' with the default options)
+//   queries_with_intrinsics.txt  hloc query list of the test frames, "seq-XX/frame-NNNNNN.
+//                       color.jpg MODEL w h params": the query camera (query_model), which
+//                       air_hloc_localise --queries reads
 //   TrainSplit.txt      sequence1 .. sequence<num_db_sequences>
 //   TestSplit.txt       the query sequences that follow
 //   queries.txt         "seq-XX/frame-NNNNNN condition distance": day, night or blur, and
@@ -24,6 +28,9 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
+
+#include "air_hloc/geometry/camera.h"
 
 namespace air_hloc {
 
@@ -49,14 +56,27 @@ struct SceneGeneratorOptions {
   // wall showing its opposite's picture) with boxes, light and paths from this seed. Its
   // frames are out of the map built from scene `seed`, yet match it well: for trust tests.
   uint64_t foreign_layout_seed = 0;
+  // Camera model of the query frames, as hloc query lists name it (PINHOLE, OPENCV,
+  // FULL_OPENCV, OPENCV_FISHEYE, ...); the mapping frames stay pinhole, as with a map built
+  // from another camera. query_distortion holds the model's parameters after the focal
+  // length(s) and principal point (k1, k2, k3, k4 for OPENCV_FISHEYE). Queries are ray-cast
+  // through the model pixel by pixel; pixels no ray reaches (outside a fisheye's image
+  // circle) are black.
+  std::string query_model = "PINHOLE";
+  std::vector<double> query_distortion;
+  double query_focal = 0;  // px; 0: focal
 
   void Check() const;  // Throws std::invalid_argument.
 };
 
-// Writes intrinsics.txt, TrainSplit.txt, TestSplit.txt, queries.txt and seq-XX frames into
-// out_dir (created if missing; old frame-* files in the sequence folders written are removed
-// so that a smaller scene does not inherit stale frames). False with
-// *error for bad options or a write failure.
+// The query frames' camera (the mapping frames' is the pinhole of intrinsics.txt).
+// Throws std::invalid_argument for a bad model, parameter count or camera.
+Camera SceneQueryCamera(const SceneGeneratorOptions& options);
+
+// Writes intrinsics.txt, queries_with_intrinsics.txt, TrainSplit.txt, TestSplit.txt, queries.txt
+// and seq-XX frames into out_dir (created if missing; old frame-* files in the sequence folders
+// written are removed so that a smaller scene does not inherit stale frames). False with *error for
+// bad options or a write failure.
 bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_dir,
                    std::string* error);
 

@@ -35,7 +35,8 @@ bool ParseQueryLine(const std::string& line, QueryEntry* entry, std::string* err
   if (!CameraModelFromName(tokens[1], &model)) {
     if (error) {
       *error = "unknown camera model '" + tokens[1] +
-               "' (expected SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV)";
+               "' (expected SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV, "
+               "FULL_OPENCV or OPENCV_FISHEYE)";
     }
     return false;
   }

@@ -1,10 +1,12 @@
 #include "air_hloc/geometry/camera.h"
 
+#include <ceres/jet.h>
+
+#include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
-
-#include <Eigen/LU>
 
 #include "air_hloc/geometry/camera_projection.h"
 
@@ -18,47 +20,26 @@ bool IsSimpleModel(CameraModel model) {
          model == CameraModel::kRadial;
 }
 
-// Distortion coefficients in the common OpenCV form; unused ones are zero.
-struct Distortion {
-  double k1 = 0, k2 = 0, p1 = 0, p2 = 0;
-};
+using Jet2 = ceres::Jet<double, 2>;
 
-Distortion GetDistortion(const Camera& camera) {
-  Distortion d;
-  const std::vector<double>& p = camera.params;
-  switch (camera.model) {
-    case CameraModel::kSimpleRadial:
-      d.k1 = p[3];
-      break;
-    case CameraModel::kRadial:
-      d.k1 = p[3];
-      d.k2 = p[4];
-      break;
-    case CameraModel::kOpenCV:
-      d.k1 = p[4];
-      d.k2 = p[5];
-      d.p1 = p[6];
-      d.p2 = p[7];
-      break;
-    default:
-      break;
-  }
-  return d;
+// The model's projection of a normalised point and its Jacobian, by automatic differentiation
+// of the one templated projection, so that undistortion inverts exactly what is projected.
+Eigen::Vector2d ProjectWithJacobian(const Camera& camera, const Eigen::Vector2d& normalized,
+                                    Eigen::Matrix2d* jac) {
+  const Jet2 x(normalized.x(), 0), y(normalized.y(), 1);
+  Jet2 u, v;
+  NormalizedToImageT(camera.model, camera.params.data(), x, y, &u, &v);
+  *jac << u.v[0], u.v[1], v.v[0], v.v[1];
+  return Eigen::Vector2d(u.a, v.a);
 }
 
-// Applies the distortion to (x, y) and returns its Jacobian, for Newton undistortion.
-Eigen::Vector2d Distort(const Distortion& d, const Eigen::Vector2d& p, Eigen::Matrix2d* jac) {
-  const double x = p.x(), y = p.y();
-  const double r2 = x * x + y * y;
-  const double radial = 1.0 + r2 * (d.k1 + d.k2 * r2);
-  const double dradial_dr2 = d.k1 + 2.0 * d.k2 * r2;
-  const Eigen::Vector2d out(radial * x + 2.0 * d.p1 * x * y + d.p2 * (r2 + 2.0 * x * x),
-                            radial * y + 2.0 * d.p2 * x * y + d.p1 * (r2 + 2.0 * y * y));
-  (*jac)(0, 0) = radial + 2.0 * dradial_dr2 * x * x + 2.0 * d.p1 * y + 6.0 * d.p2 * x;
-  (*jac)(0, 1) = 2.0 * dradial_dr2 * x * y + 2.0 * d.p1 * x + 2.0 * d.p2 * y;
-  (*jac)(1, 0) = 2.0 * dradial_dr2 * x * y + 2.0 * d.p2 * y + 2.0 * d.p1 * x;
-  (*jac)(1, 1) = radial + 2.0 * dradial_dr2 * y * y + 2.0 * d.p2 * x + 6.0 * d.p1 * y;
-  return out;
+// Newton's starting point: the pinhole inverse, for a fisheye the undistorted equidistant
+// ray (exact with zero coefficients; the pinhole inverse is far off at wide angles).
+Eigen::Vector2d InitialGuess(const Camera& camera, const Eigen::Vector2d& distorted) {
+  if (camera.model != CameraModel::kOpenCVFisheye) return distorted;
+  const double theta = distorted.norm();
+  if (theta < 1e-9) return distorted;
+  return distorted * (std::tan(std::min(theta, 1.5)) / theta);
 }
 
 bool HasValidParamCount(const Camera& camera) {
@@ -79,6 +60,10 @@ bool CameraModelFromName(const std::string& name, CameraModel* model) {
     *model = CameraModel::kRadial;
   } else if (name == "OPENCV") {
     *model = CameraModel::kOpenCV;
+  } else if (name == "OPENCV_FISHEYE") {
+    *model = CameraModel::kOpenCVFisheye;
+  } else if (name == "FULL_OPENCV") {
+    *model = CameraModel::kFullOpenCV;
   } else {
     return false;
   }
@@ -97,6 +82,10 @@ std::string CameraModelName(CameraModel model) {
       return "RADIAL";
     case CameraModel::kOpenCV:
       return "OPENCV";
+    case CameraModel::kOpenCVFisheye:
+      return "OPENCV_FISHEYE";
+    case CameraModel::kFullOpenCV:
+      return "FULL_OPENCV";
   }
   return "UNKNOWN";
 }
@@ -112,7 +101,10 @@ int CameraModelNumParams(CameraModel model) {
     case CameraModel::kRadial:
       return 5;
     case CameraModel::kOpenCV:
+    case CameraModel::kOpenCVFisheye:
       return 8;
+    case CameraModel::kFullOpenCV:
+      return 12;
   }
   return -1;
 }
@@ -159,14 +151,36 @@ Eigen::Matrix3d Camera::K() const {
 
 bool Camera::HasDistortion() const {
   if (!HasValidParamCount(*this)) return false;
-  const Distortion d = GetDistortion(*this);
-  return d.k1 != 0 || d.k2 != 0 || d.p1 != 0 || d.p2 != 0;
+  switch (model) {
+    case CameraModel::kSimplePinhole:
+    case CameraModel::kPinhole:
+      return false;
+    case CameraModel::kOpenCVFisheye:
+      return true;  // Equidistant, not perspective, even with zero coefficients.
+    case CameraModel::kSimpleRadial:
+    case CameraModel::kRadial:
+      return std::any_of(params.begin() + 3, params.end(), [](double v) { return v != 0; });
+    default:
+      return std::any_of(params.begin() + 4, params.end(), [](double v) { return v != 0; });
+  }
 }
 
 std::vector<double> Camera::OpenCvDistortion() const {
   if (!HasValidParamCount(*this)) return {0, 0, 0, 0};
-  const Distortion d = GetDistortion(*this);
-  return {d.k1, d.k2, d.p1, d.p2};
+  const std::vector<double>& p = params;
+  switch (model) {
+    case CameraModel::kSimpleRadial:
+      return {p[3], 0, 0, 0};
+    case CameraModel::kRadial:
+      return {p[3], p[4], 0, 0};
+    case CameraModel::kOpenCV:
+    case CameraModel::kOpenCVFisheye:
+      return {p[4], p[5], p[6], p[7]};
+    case CameraModel::kFullOpenCV:
+      return {p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11]};
+    default:
+      return {0, 0, 0, 0};
+  }
 }
 
 void Camera::Check() const {
@@ -195,20 +209,28 @@ Eigen::Vector2d Camera::ImageToNormalized(const Eigen::Vector2d& pixel) const {
                                   (pixel.y() - PrincipalY()) / FocalY());
   if (!HasDistortion()) return distorted;
 
-  // Newton's method on distort(p) = distorted, starting from the distorted point (exact
-  // for zero distortion, close for the mild distortion of real lenses).
-  const Distortion d = GetDistortion(*this);
-  Eigen::Vector2d p = distorted;
+  // Newton's method on project(p) = pixel, halving steps that do not reduce the residual
+  // (near a fold or a fisheye's rim a full step can overshoot).
+  Eigen::Vector2d p = InitialGuess(*this, distorted);
   Eigen::Matrix2d jac;
-  for (int it = 0; it < 100; ++it) {
-    const Eigen::Vector2d residual = Distort(d, p, &jac) - distorted;
-    const double det = jac.determinant();
-    if (!(std::abs(det) > 1e-12)) break;  // Distortion folds over here: give up.
-    const Eigen::Vector2d step = jac.inverse() * residual;
+  Eigen::Vector2d residual = ProjectWithJacobian(*this, p, &jac) - pixel;
+  for (int it = 0; it < 100 && residual.squaredNorm() > 1e-24; ++it) {
+    if (!(std::abs(jac.determinant()) > 1e-12)) break;  // Distortion folds over here.
+    Eigen::Vector2d step = jac.inverse() * residual;
+    Eigen::Matrix2d next_jac;
+    Eigen::Vector2d next_residual;
+    for (int halving = 0; halving < 20; ++halving, step *= 0.5) {
+      next_residual = ProjectWithJacobian(*this, p - step, &next_jac) - pixel;
+      if (next_residual.allFinite() && next_residual.squaredNorm() < residual.squaredNorm()) break;
+    }
+    if (!(next_residual.squaredNorm() < residual.squaredNorm())) break;  // No progress.
     p -= step;
-    if (!p.allFinite()) return Eigen::Vector2d(kNaN, kNaN);
-    if (step.squaredNorm() < 1e-28 * (1.0 + p.squaredNorm())) break;
+    jac = next_jac;
+    residual = next_residual;
   }
+  // A pixel that no ray projects to has no undistorted point: NaN rather than a wrong one.
+  if (!p.allFinite() || !(residual.norm() < 1e-6 * (1.0 + FocalX())))
+    return Eigen::Vector2d(kNaN, kNaN);
   return p;
 }
 

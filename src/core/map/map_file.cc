@@ -467,7 +467,7 @@ bool ParseCameras(const Span& span, std::vector<Camera>* cameras, std::string* e
     uint32_t model, num_params;
     int32_t width, height;
     if (!r.Get(&model) || !r.Get(&width) || !r.Get(&height) || !r.Get(&num_params) ||
-        model > static_cast<uint32_t>(CameraModel::kOpenCV) || num_params > 64) {
+        model > static_cast<uint32_t>(kLastCameraModel) || num_params > 64) {
       *error = "bad camera record";
       return false;
     }

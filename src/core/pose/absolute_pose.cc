@@ -129,20 +129,28 @@ bool EstimateAbsolutePose(const RansacOptions& options,
   } catch (const std::invalid_argument&) {
     return false;
   }
+  // Keypoints that no ray reaches (outside a fisheye's image circle, beyond the fold of a
+  // distortion polynomial) take no part; kept maps the rest back to the caller's indices.
   std::vector<Eigen::Vector2d> normalized;
+  std::vector<Eigen::Vector3d> kept_points3d;
+  std::vector<int> kept;
   normalized.reserve(points2d.size());
   for (size_t i = 0; i < points2d.size(); ++i) {
     if (!points2d[i].allFinite() || !points3d[i].allFinite()) return false;
-    normalized.push_back(camera.ImageToNormalized(points2d[i]));
-    if (!normalized.back().allFinite()) return false;
+    const Eigen::Vector2d n = camera.ImageToNormalized(points2d[i]);
+    if (!n.allFinite()) continue;
+    normalized.push_back(n);
+    kept_points3d.push_back(points3d[i]);
+    kept.push_back(static_cast<int>(i));
   }
-  if (AllCollinear(points3d)) return false;
+  if (kept.size() < 4 || AllCollinear(kept_points3d)) return false;
 
   // Normalised errors times the mean focal length approximate pixel errors.
   const double focal = 0.5 * (camera.FocalX() + camera.FocalY());
-  const AbsolutePoseEstimator estimator(normalized, points3d, focal);
+  const AbsolutePoseEstimator estimator(normalized, kept_points3d, focal);
   Rigid3d model;
   const RansacStats result = LoRansac(options, estimator, &model, inliers);
+  for (int& index : *inliers) index = kept[index];
   if (stats != nullptr) *stats = result;
   if (!inliers->empty()) *cam_from_world = model;
   return true;

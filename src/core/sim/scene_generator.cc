@@ -732,31 +732,74 @@ struct Frame {
   cv::Mat depth;  // CV_32F metres along the optical axis
 };
 
-Frame Render(const Scene& scene, const SceneGeneratorOptions& o, const CameraPose& pose) {
+// Sample positions in a pixel: its centre (for depth), then the supersamples.
+constexpr int kSamplesPerPixel = 1 + kSupersample * kSupersample;
+
+Eigen::Vector2d SampleOffset(int sample) {
+  if (sample == 0) return Eigen::Vector2d::Zero();
+  const int sx = (sample - 1) % kSupersample, sy = (sample - 1) / kSupersample;
+  return Eigen::Vector2d((sx + 0.5) / kSupersample - 0.5, (sy + 0.5) / kSupersample - 0.5);
+}
+
+// Viewing rays (x/z, y/z) of every sample of a distorted camera, undistorted once per camera
+// (iteratively, so too slow per frame); NaN where no ray reaches. A pinhole needs no table.
+class RayTable {
+ public:
+  explicit RayTable(const Camera& camera) : camera_(camera) {
+    if (!camera.HasDistortion()) return;
+    rays_.resize(static_cast<size_t>(camera.width) * camera.height * kSamplesPerPixel);
+    cv::parallel_for_(cv::Range(0, camera.height), [&](const cv::Range& rows) {
+      for (int v = rows.start; v < rows.end; ++v) {
+        for (int u = 0; u < camera.width; ++u) {
+          for (int k = 0; k < kSamplesPerPixel; ++k)
+            rays_[Index(u, v, k)] =
+                camera.ImageToNormalized(Eigen::Vector2d(u, v) + SampleOffset(k));
+        }
+      }
+    });
+  }
+  // The ray through sample k of pixel (u, v), z = 1.
+  Eigen::Vector3d Ray(int u, int v, int k) const {
+    if (rays_.empty()) {
+      const Eigen::Vector2d d = SampleOffset(k);
+      return Eigen::Vector3d((u + d.x() - camera_.PrincipalX()) / camera_.FocalX(),
+                             (v + d.y() - camera_.PrincipalY()) / camera_.FocalY(), 1);
+    }
+    return rays_[Index(u, v, k)].homogeneous();
+  }
+  const Camera& camera() const { return camera_; }
+
+ private:
+  size_t Index(int u, int v, int k) const {
+    return (static_cast<size_t>(v) * camera_.width + u) * kSamplesPerPixel + k;
+  }
+  Camera camera_;
+  std::vector<Eigen::Vector2d> rays_;
+};
+
+Frame Render(const Scene& scene, const RayTable& rays, const CameraPose& pose) {
+  const Camera& camera = rays.camera();
   Frame frame;
-  frame.color.create(o.height, o.width, CV_32FC3);
-  frame.depth.create(o.height, o.width, CV_32F);
-  const double cx = (o.width - 1) / 2.0, cy = (o.height - 1) / 2.0;
+  frame.color.create(camera.height, camera.width, CV_32FC3);
+  frame.depth.create(camera.height, camera.width, CV_32F);
+  const double focal = camera.FocalX();
   const Eigen::Matrix3d& R = pose.world_from_cam_rotation;
   const Eigen::Vector3d& origin = pose.centre;
-  cv::parallel_for_(cv::Range(0, o.height), [&](const cv::Range& rows) {
+  cv::parallel_for_(cv::Range(0, camera.height), [&](const cv::Range& rows) {
     for (int v = rows.start; v < rows.end; ++v) {
       cv::Vec3f* color_row = frame.color.ptr<cv::Vec3f>(v);
       float* depth_row = frame.depth.ptr<float>(v);
-      for (int u = 0; u < o.width; ++u) {
-        const Eigen::Vector3d centre_dir =
-            R * Eigen::Vector3d((u - cx) / o.focal, (v - cy) / o.focal, 1);
-        depth_row[u] = static_cast<float>(Cast(scene, origin, centre_dir).t);
+      for (int u = 0; u < camera.width; ++u) {
+        const Eigen::Vector3d centre_ray = rays.Ray(u, v, 0);
+        depth_row[u] =
+            centre_ray.allFinite() ? static_cast<float>(Cast(scene, origin, R * centre_ray).t) : 0;
         Eigen::Vector3f sum = Eigen::Vector3f::Zero();
-        for (int sy = 0; sy < kSupersample; ++sy) {
-          for (int sx = 0; sx < kSupersample; ++sx) {
-            const double du = (sx + 0.5) / kSupersample - 0.5;
-            const double dv = (sy + 0.5) / kSupersample - 0.5;
-            const Eigen::Vector3d d =
-                R * Eigen::Vector3d((u + du - cx) / o.focal, (v + dv - cy) / o.focal, 1);
-            const Hit hit = Cast(scene, origin, d);
-            sum += Shade(scene, hit, origin, d, o.focal);
-          }
+        for (int k = 1; k < kSamplesPerPixel; ++k) {
+          const Eigen::Vector3d ray = rays.Ray(u, v, k);
+          if (!ray.allFinite()) continue;  // outside the image circle: black
+          const Eigen::Vector3d d = R * ray;
+          const Hit hit = Cast(scene, origin, d);
+          sum += Shade(scene, hit, origin, d, focal);
         }
         sum /= static_cast<float>(kSupersample * kSupersample);
         color_row[u] = cv::Vec3f(sum[0], sum[1], sum[2]);
@@ -932,12 +975,34 @@ void SceneGeneratorOptions::Check() const {
   require(num_boxes >= 0 && num_boxes <= 100, "num_boxes must be in [0, 100]");
   require(hard_query_fraction >= 0 && hard_query_fraction <= 1,
           "hard_query_fraction must be in [0, 1]");
+  require(std::isfinite(query_focal) && query_focal >= 0, "query_focal must be >= 0");
+}
+
+Camera SceneQueryCamera(const SceneGeneratorOptions& options) {
+  Camera camera;
+  if (!CameraModelFromName(options.query_model, &camera.model)) {
+    throw std::invalid_argument("SceneGeneratorOptions: unknown query_model '" +
+                                options.query_model + "'");
+  }
+  camera.width = options.width;
+  camera.height = options.height;
+  const double f = options.query_focal > 0 ? options.query_focal : options.focal;
+  const double cx = (options.width - 1) / 2.0, cy = (options.height - 1) / 2.0;
+  const bool one_focal =
+      CameraModelNumParams(camera.model) == 3 + static_cast<int>(options.query_distortion.size());
+  camera.params = one_focal ? std::vector<double>{f, cx, cy} : std::vector<double>{f, f, cx, cy};
+  camera.params.insert(camera.params.end(), options.query_distortion.begin(),
+                       options.query_distortion.end());
+  camera.Check();
+  return camera;
 }
 
 bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_dir,
                    std::string* error) {
+  Camera query_camera;
   try {
     options.Check();
+    query_camera = SceneQueryCamera(options);
   } catch (const std::invalid_argument& e) {
     if (error) *error = e.what();
     return false;
@@ -1040,6 +1105,7 @@ bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_
     test_split += "sequence" + std::to_string(options.num_db_sequences + q + 1) + "\n";
   }
   std::string queries_txt = "# frame condition distance_to_nearest_mapping_camera_m\n";
+  std::string query_list = "# hloc query list: image MODEL width height params\n";
   if (!WriteFileAtomically(JoinPath(out_dir, "intrinsics.txt"), line, error) ||
       !WriteFileAtomically(JoinPath(out_dir, "TrainSplit.txt"), train_split, error) ||
       !WriteFileAtomically(JoinPath(out_dir, "TestSplit.txt"), test_split, error)) {
@@ -1047,13 +1113,22 @@ bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_
   }
 
   // Frames.
+  const RayTable mapping_rays(Camera::Pinhole(options.width, options.height, options.focal,
+                                              options.focal, (options.width - 1) / 2.0,
+                                              (options.height - 1) / 2.0));
+  const RayTable query_rays(query_camera);
+  std::string query_params;
+  for (double p : query_camera.params) {
+    std::snprintf(line, sizeof(line), " %.17g", p);
+    query_params += line;
+  }
   uint64_t frame_counter = 0;
   for (int i = 0; i < options.num_db_sequences; ++i) {
     const std::string dir = JoinPath(out_dir, SequenceDir(i + 1));
     if (!PrepareSequenceDir(dir, error)) return false;
     for (int j = 0; j < options.db_frames_per_sequence; ++j) {
       Rng frame_rng(options.seed, kStreamFrame + frame_counter++);
-      const Frame frame = Render(scene, options, db_poses[i][j]);
+      const Frame frame = Render(scene, mapping_rays, db_poses[i][j]);
       const cv::Mat image = ApplyCamera(frame.color, Condition::kMapping, &frame_rng);
       if (!WriteFrame(dir, j, options, db_poses[i][j], frame, image, true, error)) return false;
     }
@@ -1066,7 +1141,7 @@ bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_
       const CameraPose& pose = query_poses[q][j];
       const Condition condition = conditions[q * options.query_frames_per_sequence + j];
       Rng frame_rng(options.seed, kStreamFrame + frame_counter++);
-      const Frame frame = Render(scene, options, pose);
+      const Frame frame = Render(scene, query_rays, pose);
       const cv::Mat image = ApplyCamera(frame.color, condition, &frame_rng);
       // Query frames get no depth, as in the shared benchmark datasets.
       if (!WriteFrame(dir, j, options, pose, frame, image, false, error)) return false;
@@ -1078,9 +1153,14 @@ bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_
       std::snprintf(line, sizeof(line), "%s/frame-%06d %s %.3f\n", SequenceDir(sequence).c_str(), j,
                     ConditionName(condition), nearest);
       queries_txt += line;
+      std::snprintf(line, sizeof(line), "%s/frame-%06d.color.jpg %s %d %d",
+                    SequenceDir(sequence).c_str(), j, CameraModelName(query_camera.model).c_str(),
+                    query_camera.width, query_camera.height);
+      query_list += std::string(line) + query_params + "\n";
     }
   }
-  return WriteFileAtomically(JoinPath(out_dir, "queries.txt"), queries_txt, error);
+  return WriteFileAtomically(JoinPath(out_dir, "queries.txt"), queries_txt, error) &&
+         WriteFileAtomically(JoinPath(out_dir, "queries_with_intrinsics.txt"), query_list, error);
 }
 
 }  // namespace air_hloc
