@@ -12,9 +12,9 @@
 #include <stdexcept>
 #include <string>
 
+#include "air_hloc/dataset/hloc_io.h"
 #include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/util/file_util.h"
-
 #include "support/temp_dir.h"
 
 namespace air_hloc {
@@ -274,10 +274,56 @@ TEST(SceneGeneratorOptionsTest, DifferentSeedsDifferAndEmptyRoomDepthIsExact) {
   EXPECT_FALSE(fs::exists(dir.path() + "/s2/seq-01/frame-000001.pose.txt"));
 }
 
+TEST_F(SceneGeneratorTest, WritesAnHlocQueryListOfTheTestFrames) {
+  std::vector<QueryEntry> list;
+  PosedImageSet test;
+  std::string error;
+  ASSERT_TRUE(ReadQueryList(Root() + "/queries_with_intrinsics.txt", &list, &error)) << error;
+  ASSERT_TRUE(ReadSevenScenes(Root(), Split::kTest, &test, &error)) << error;
+  ASSERT_EQ(list.size(), test.images.size());
+  for (size_t i = 0; i < list.size(); ++i) {
+    EXPECT_EQ(list[i].name, test.images[i].name);
+    EXPECT_EQ(list[i].camera.model, CameraModel::kPinhole);
+    EXPECT_EQ(list[i].camera.params, test.cameras[test.images[i].camera_id].params);
+  }
+}
+
+// A fisheye query camera: the list carries its model, and the frames are rendered through
+// it (black outside the image circle, textured inside).
+TEST(SceneGeneratorOptionsTest, RendersQueriesThroughAFisheyeModel) {
+  SceneGeneratorOptions o = SmallOptions();
+  o.db_frames_per_sequence = 2;
+  o.query_frames_per_sequence = 2;
+  o.hard_query_fraction = 0;
+  o.query_model = "OPENCV_FISHEYE";
+  o.query_focal = 80;  // image circle of radius 80 * pi / 2 = 126 px: the corners are black
+  o.query_distortion = {0.02, -0.01, 0, 0};
+  TempDir dir;
+  std::string error;
+  ASSERT_TRUE(GenerateScene(o, dir.path(), &error)) << error;
+  std::vector<QueryEntry> list;
+  ASSERT_TRUE(ReadQueryList(dir.path() + "/queries_with_intrinsics.txt", &list, &error)) << error;
+  ASSERT_EQ(list.size(), 2u);
+  const Camera& camera = list[0].camera;
+  EXPECT_EQ(camera.model, CameraModel::kOpenCVFisheye);
+  EXPECT_EQ(camera.params, (std::vector<double>{80, 80, 159.5, 119.5, 0.02, -0.01, 0, 0}));
+  const cv::Mat img = cv::imread(dir.path() + "/" + list[0].name, cv::IMREAD_GRAYSCALE);
+  ASSERT_EQ(img.cols, 320);
+  EXPECT_LT(img.at<uint8_t>(2, 2), 8);  // corner: no ray
+  EXPECT_LT(img.at<uint8_t>(237, 317), 8);
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(img(cv::Rect(110, 70, 100, 100)), mean, stddev);
+  EXPECT_GT(stddev[0], 10.0);  // textured inside the circle
+  // The mapping frames stay pinhole.
+  PosedImageSet train;
+  ASSERT_TRUE(ReadSevenScenes(dir.path(), Split::kTrain, &train, &error)) << error;
+  EXPECT_EQ(train.cameras[0].model, CameraModel::kPinhole);
+}
+
 TEST(SceneGeneratorOptionsTest, RejectsBadOptions) {
   SceneGeneratorOptions o;
   EXPECT_NO_THROW(o.Check());
-  std::vector<SceneGeneratorOptions> bad(8, o);
+  std::vector<SceneGeneratorOptions> bad(11, o);
   bad[0].width = 0;
   bad[1].focal = -1;
   bad[2].num_db_sequences = 0;
@@ -286,6 +332,10 @@ TEST(SceneGeneratorOptionsTest, RejectsBadOptions) {
   bad[5].hard_query_fraction = 1.5;
   bad[6].num_boxes = -1;
   bad[7].num_query_sequences = 99;
+  bad[8].query_model = "FISHEYE";         // not a model name
+  bad[9].query_model = "OPENCV_FISHEYE";  // takes k1-k4
+  bad[9].query_distortion = {0.1, 0.0};
+  bad[10].query_focal = -300;
   for (const SceneGeneratorOptions& b : bad) {
     EXPECT_THROW(b.Check(), std::invalid_argument);
     std::string error;

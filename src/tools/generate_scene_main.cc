@@ -56,7 +56,6 @@ int main(int argc, char** argv) {
 
   try {
     options.Check();
-    air_hloc::SceneQueryCamera(options);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return 2;

@@ -976,6 +976,11 @@ void SceneGeneratorOptions::Check() const {
   require(hard_query_fraction >= 0 && hard_query_fraction <= 1,
           "hard_query_fraction must be in [0, 1]");
   require(std::isfinite(query_focal) && query_focal >= 0, "query_focal must be >= 0");
+  try {
+    SceneQueryCamera(*this);
+  } catch (const std::invalid_argument& e) {
+    require(false, std::string("query camera: ") + e.what());
+  }
 }
 
 Camera SceneQueryCamera(const SceneGeneratorOptions& options) {
