@@ -197,7 +197,7 @@ if(AIR_HLOC_WITH_ROS)
   # Every executable but the tests: the node, the map workflow's tools and the benches.
   install(TARGETS air_hloc_node air_hloc_make_bag air_hloc_generate_scene air_hloc_build_map
     air_hloc_localise air_hloc_evaluate air_hloc_sweep air_hloc_calibrate
-    air_hloc_map_load_bench RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+    air_hloc_map_load_bench air_hloc_camera_bench RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   if(TARGET air_hloc_matcher_bench)
     install(TARGETS air_hloc_matcher_bench RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   endif()

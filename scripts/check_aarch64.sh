@@ -237,7 +237,7 @@ if [ "$SMOKE" = 1 ]; then
 fi
 
 mapfile -t GTESTS < <(sed -n 's/^ *air_hloc_gtest(\([a-z0-9_]*\) .*/\1/p' "$ROOT/CMakeLists.txt" |
-  grep -v -e msg_conversion -e tf_bridge -e node_options)
+  grep -v -e msg_conversion -e camera_info_localise -e tf_bridge -e node_options)
 say "cross-building the core and ${#TOOLS[@]} tools"
 cross_build "${TOOLS[@]}"
 
