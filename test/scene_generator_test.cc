@@ -229,7 +229,7 @@ TEST_F(SceneGeneratorTest, DeterministicForASeed) {
   ASSERT_TRUE(GenerateScene(SmallOptions(), again, &error)) << error;
   const auto first = HashTree(Root());
   const auto second = HashTree(again);
-  EXPECT_EQ(first.size(), 4u + 24u * 3u + 6u * 2u);  // metadata, mapping and query frames
+  EXPECT_EQ(first.size(), 5u + 24u * 3u + 6u * 2u);  // metadata, mapping and query frames
   EXPECT_EQ(first, second);
 }
 
