@@ -11,7 +11,7 @@ results="${1:-$AIR_HLOC_SANITIZE_DIR/test_results}"
 mkdir -p "$results"
 results="$(cd "$results" && pwd)"
 # Every gtest of the plain (catkin-free) build: the core and the command-line tools.
-tests=(rigid3_test camera_test sift_test matcher_test vlad_test air_test index_test
+tests=(parallel_test rigid3_test camera_test sift_test matcher_test vlad_test air_test index_test
   map_file_test triangulation_test builder_test p3p_test absolute_pose_test refine_test
   pose_confidence_test seven_scenes_test hloc_io_test metrics_test calibration_test
   scene_generator_test localiser_test end_to_end_test cli_test)
