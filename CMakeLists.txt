@@ -42,7 +42,7 @@ if(AIR_HLOC_NATIVE)
   endif()
 endif()
 
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d dnn)
 find_package(Eigen3 REQUIRED)
 find_package(Ceres REQUIRED)
 # Debian's Ceres config names BLAS/LAPACK by absolute path (/usr/lib/<triplet>/...). In a
@@ -65,6 +65,8 @@ endif()
 find_package(Threads REQUIRED)
 find_package(ZLIB REQUIRED)  # CRC-32 of the map file
 find_package(Boost REQUIRED)  # header-only: Boost.Math's chi-square quantile (correction gate)
+find_package(HDF5 REQUIRED COMPONENTS C)  # hloc's feature files (libhdf5-dev)
+find_package(OpenSSL REQUIRED)  # SHA-256 of backend model files (libssl-dev)
 find_path(CBLAS_INCLUDE_DIR cblas.h PATHS /usr/include/x86_64-linux-gnu/openblas-pthread
           /usr/include/aarch64-linux-gnu/openblas-pthread /usr/include/openblas)
 find_library(OPENBLAS_LIBRARY NAMES openblas)
@@ -106,6 +108,9 @@ add_library(air_hloc_core
   src/core/features/sift.cc
   src/core/features/descriptor_precision.cc
   src/core/features/matcher.cc
+  src/core/features/backend.cc
+  src/core/features/onnx_config.cc
+  src/core/features/onnx_features.cc
   src/core/retrieval/vlad.cc
   src/core/retrieval/air.cc
   src/core/retrieval/index.cc
@@ -127,12 +132,18 @@ add_library(air_hloc_core
   src/core/tracking/correction_gate.cc
   src/core/util/file_util.cc
   src/core/util/mapping_guard.cc
+  src/core/io/colmap_model.cc
+  src/core/io/colmap_binary.cc
+  src/core/io/colmap_text.cc
+  src/core/io/colmap_map.cc
+  src/core/io/hloc_features.cc
   src/core/localiser.cc)
 target_include_directories(air_hloc_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> ${OpenCV_INCLUDE_DIRS}
-  PRIVATE ${CBLAS_INCLUDE_DIR})
+  PRIVATE ${CBLAS_INCLUDE_DIR} ${HDF5_INCLUDE_DIRS})
 target_link_libraries(air_hloc_core PUBLIC ${OpenCV_LIBS} Eigen3::Eigen Ceres::ceres
-  Threads::Threads PRIVATE ${OPENBLAS_LIBRARY} ZLIB::ZLIB Boost::headers)
+  Threads::Threads PRIVATE ${OPENBLAS_LIBRARY} ZLIB::ZLIB Boost::headers ${HDF5_C_LIBRARIES}
+  OpenSSL::Crypto)
 set_target_properties(air_hloc_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # The matcher's 32-byte vector helpers are always inlined, so GCC's notes that passing them
 # without AVX has another ABI never apply.
@@ -156,6 +167,9 @@ air_hloc_tool(air_hloc_localise src/tools/localise_main.cc)
 air_hloc_tool(air_hloc_evaluate src/tools/evaluate_main.cc)
 air_hloc_tool(air_hloc_sweep src/tools/sweep_main.cc)
 air_hloc_tool(air_hloc_calibrate src/tools/calibrate_main.cc)
+air_hloc_tool(air_hloc_import src/tools/import_main.cc)
+air_hloc_tool(air_hloc_export_colmap src/tools/export_colmap_main.cc)
+air_hloc_tool(air_hloc_check_model src/tools/check_model_main.cc)
 
 # Matcher micro-benchmark (Google Benchmark, libbenchmark-dev); optional.
 find_package(benchmark QUIET)
@@ -171,6 +185,8 @@ endif()
 air_hloc_tool(air_hloc_map_load_bench bench/map_load_bench.cc)
 # Camera models: the core's undistortion and projection against OpenCV's (docs/benchmarks.md).
 air_hloc_tool(air_hloc_camera_bench bench/camera_bench.cc)
+# SIFT/VLAD against ONNX backends, per image (docs/benchmarks.md).
+air_hloc_tool(air_hloc_backend_bench bench/backend_bench.cc)
 
 # ---------------------------------------------------------------------------------------
 # ROS layer: conversion and scheduling only.
@@ -197,7 +213,8 @@ if(AIR_HLOC_WITH_ROS)
   # Every executable but the tests: the node, the map workflow's tools and the benches.
   install(TARGETS air_hloc_node air_hloc_make_bag air_hloc_generate_scene air_hloc_build_map
     air_hloc_localise air_hloc_evaluate air_hloc_sweep air_hloc_calibrate
-    air_hloc_map_load_bench air_hloc_camera_bench RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+    air_hloc_map_load_bench air_hloc_camera_bench air_hloc_import air_hloc_export_colmap
+    air_hloc_check_model air_hloc_backend_bench RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   if(TARGET air_hloc_matcher_bench)
     install(TARGETS air_hloc_matcher_bench RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   endif()
@@ -276,6 +293,25 @@ if(AIR_HLOC_TESTS)
   air_hloc_gtest(scene_generator_test test/scene_generator_test.cc)
   air_hloc_gtest(localiser_test test/localiser_test.cc)
   air_hloc_gtest(end_to_end_test test/end_to_end_test.cc)
+  air_hloc_gtest(backend_test test/backend_test.cc)
+  air_hloc_gtest(colmap_model_test test/colmap_model_test.cc)
+  air_hloc_gtest(colmap_import_test test/colmap_import_test.cc)
+  add_dependencies(colmap_import_test air_hloc_import air_hloc_export_colmap air_hloc_build_map
+    air_hloc_localise air_hloc_evaluate)
+  # Tiny fixed-weight ONNX models for the ONNX backend tests, made at build time by
+  # Debian's python3-onnx (no downloaded weights).
+  find_program(AIR_HLOC_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+  set(AIR_HLOC_TEST_ONNX_DIR ${CMAKE_CURRENT_BINARY_DIR}/test_onnx)
+  add_custom_command(OUTPUT ${AIR_HLOC_TEST_ONNX_DIR}/dense.onnx ${AIR_HLOC_TEST_ONNX_DIR}/global.onnx
+    COMMAND ${AIR_HLOC_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/make_test_onnx.py
+      --out ${AIR_HLOC_TEST_ONNX_DIR}
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/scripts/make_test_onnx.py
+    COMMENT "ONNX test models" VERBATIM)
+  add_custom_target(air_hloc_test_onnx_models DEPENDS ${AIR_HLOC_TEST_ONNX_DIR}/dense.onnx)
+  air_hloc_gtest(onnx_test test/onnx_test.cc)
+  add_dependencies(onnx_test air_hloc_test_onnx_models air_hloc_check_model air_hloc_build_map
+    air_hloc_localise air_hloc_evaluate)
+  target_compile_definitions(onnx_test PRIVATE AIR_HLOC_TEST_ONNX_DIR="${AIR_HLOC_TEST_ONNX_DIR}")
   air_hloc_gtest(cli_test test/cli_test.cc)
   add_dependencies(cli_test air_hloc_generate_scene air_hloc_build_map air_hloc_localise
     air_hloc_evaluate)

@@ -27,13 +27,16 @@
   <depend>rosbag</depend>
   <depend>xmlrpcpp</depend>
   <!-- System libraries, by their rosdep keys (Debian: libopencv-dev, libeigen3-dev,
-       libceres-dev, libopenblas-dev, zlib1g-dev, libcli11-dev, libbenchmark-dev). -->
+       libceres-dev, libopenblas-dev, zlib1g-dev, libhdf5-dev, libssl-dev, libcli11-dev,
+       libbenchmark-dev). -->
   <depend>libopencv-dev</depend>
   <depend>eigen</depend>
   <depend>libceres-dev</depend>
   <depend>boost</depend>
   <depend>libopenblas-dev</depend>
   <depend>zlib</depend>
+  <depend>hdf5</depend>
+  <depend>libssl-dev</depend>
   <build_depend>cli11</build_depend>
   <!-- Google Benchmark: air_hloc_matcher_bench (built only when found). -->
   <build_depend>benchmark</build_depend>

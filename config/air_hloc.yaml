@@ -80,3 +80,8 @@ min_confidence: 0.5         # support / (support + runner-up + min support) belo
 ambiguity_min_distance: 0.5 # m, how far apart two poses must be to compete
 ambiguity_min_angle: 10.0   # deg, or this far turned
 num_threads: 0              # matching threads (0: all cores)
+# --- learned backends (docs/onnx.md): only for maps built with ONNX models ------------------
+local_model: ""             # the map's local-feature ONNX model (SHA-256 checked)
+global_model: ""            # the map's global-descriptor ONNX model (SHA-256 checked)
+dnn_backend: opencv         # cv::dnn backend: opencv, cuda (OpenCV built with CUDA)
+dnn_target: cpu             # cpu, cuda, cuda_fp16

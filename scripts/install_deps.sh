@@ -9,11 +9,11 @@ PACKAGES=(
   libgeometry-msgs-dev libdiagnostic-msgs-dev libstd-srvs-dev librosbag-dev librostest-dev
   python3-rosbag python3-rosgraph python3-roslaunch python3-rostest python3-rospy python3-tf2-ros
   python3-sensor-msgs python3-geometry-msgs python3-tf2-msgs python3-std-srvs python3-diagnostic-msgs
-  libopencv-dev libceres-dev libeigen3-dev libopenblas-dev libcli11-dev zlib1g-dev
+  libopencv-dev libceres-dev libeigen3-dev libopenblas-dev libcli11-dev zlib1g-dev libhdf5-dev libssl-dev
   libgtest-dev libbenchmark-dev libboost-dev
   crossbuild-essential-arm64 qemu-user-static  # scripts/check_aarch64.sh (CI runs --smoke)
   clang-14 libclang-rt-14-dev python3-gencpp libroscpp-core-dev libxmlrpcpp-dev
-  python3-numpy python3-matplotlib
+  python3-numpy python3-matplotlib python3-onnx
 )
 missing=()
 for p in "${PACKAGES[@]}"; do

@@ -119,6 +119,8 @@ Map MakeMap(DescriptorPrecision precision) {
   map.vlad.max_descriptors = 321;
   map.global_descriptors = RandomUnitRows(3, 6, &rng);
   map.global_model = "vlad";
+  map.backends.local = {"sift", "rootsift-test", "a=1\nb=2", "00ff"};
+  map.backends.global = {"vlad", "", "c=3", ""};
 
   map.sift.max_keypoints = 1234;
   map.sift.max_image_size = 777;
@@ -188,6 +190,8 @@ void ExpectMapsEqual(const Map& a, const Map& b, float descriptor_tolerance) {
   EXPECT_EQ(a.calibrated.valid, b.calibrated.valid);
   EXPECT_EQ(a.calibrated.gamma_low, b.calibrated.gamma_low);
   EXPECT_EQ(a.calibrated.gamma_high, b.calibrated.gamma_high);
+  EXPECT_TRUE(a.backends.local == b.backends.local);
+  EXPECT_TRUE(a.backends.global == b.backends.global);
 }
 
 class MapFileTest : public ::testing::Test {
@@ -314,9 +318,10 @@ TEST_F(MapFileTest, WrongVersionAndMagicFail) {
   const uint32_t version = 7;
   std::memcpy(&bytes[8], &version, 4);
   std::string error = ReadCorrupted(bytes);
-  EXPECT_NE(error.find("map version 7 is not supported, expected " +
-                       std::to_string(kMapFileVersion) + ": rebuild the map"),
-            std::string::npos)
+  EXPECT_NE(
+      error.find("map version 7 is not supported, expected " + std::to_string(kMinMapFileVersion) +
+                 " to " + std::to_string(kMapFileVersion) + ": rebuild the map"),
+      std::string::npos)
       << error;
   uint32_t header_version = 0;
   const std::string path = dir_.path() + "/corrupted.airhloc";
@@ -331,6 +336,39 @@ TEST_F(MapFileTest, WrongVersionAndMagicFail) {
 
   error = ReadCorrupted("hello, this is a text file and not a map at all\n");
   EXPECT_NE(error.find("not an air_hloc map"), std::string::npos) << error;
+}
+
+// A version-2 map (written before the backends section) loads as SIFT + VLAD; a current
+// map without the section is corrupt.
+TEST_F(MapFileTest, VersionTwoMapsLoadWithTheDefaultBackends) {
+  std::string bytes = bytes_;
+  uint32_t num_sections = 0;
+  std::memcpy(&num_sections, &bytes[12], 4);
+  bool renamed = false;
+  for (uint32_t s = 0; s < num_sections; ++s) {
+    char* tag = &bytes[24 + 24 * s];
+    if (std::memcmp(tag, "BKND", 4) == 0) {
+      std::memcpy(tag, "ZZZZ", 4);  // an unknown section, skipped by the reader
+      renamed = true;
+    }
+  }
+  ASSERT_TRUE(renamed);
+  FixChecksum(&bytes);
+  const std::string error = ReadCorrupted(bytes);
+  EXPECT_NE(error.find("missing section BKND"), std::string::npos) << error;
+
+  const uint32_t version = 2;
+  std::memcpy(&bytes[8], &version, 4);
+  FixChecksum(&bytes);
+  const std::string path = dir_.path() + "/v2.airhloc";
+  WriteBytes(path, bytes);
+  Map map;
+  std::string read_error;
+  ASSERT_TRUE(ReadMap(path, &map, &read_error)) << read_error;
+  EXPECT_TRUE(map.backends.local == MapBackends().local);
+  EXPECT_TRUE(map.backends.global == MapBackends().global);
+  EXPECT_EQ(map.backends.local.kind, "sift");
+  EXPECT_EQ(map.backends.global.kind, "vlad");
 }
 
 TEST_F(MapFileTest, MissingFileFails) {

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "air_hloc/features/backend.h"
 #include "air_hloc/features/matcher.h"
 #include "air_hloc/features/sift.h"
 #include "air_hloc/map/map.h"
@@ -92,6 +93,8 @@ struct LocaliserOptions {
   double min_confidence = 0.5;
   // Matching threads for the k* pairs; 0: hardware concurrency.
   int num_threads = 0;
+  // Query-side model files for maps whose backends need them (features/backend.h).
+  BackendOptions backends;
 
   void Check() const;  // Throws std::invalid_argument.
 };

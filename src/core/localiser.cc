@@ -55,16 +55,13 @@ void LocaliserOptions::Check() const {
   if (!(min_confidence >= 0 && min_confidence < 1))
     throw std::invalid_argument("LocaliserOptions: min_confidence must be in [0, 1)");
   if (num_threads < 0) throw std::invalid_argument("LocaliserOptions: num_threads must be >= 0");
+  backends.Check();
 }
 
 Localiser::Localiser(const Map& map, const LocaliserOptions& options)
     : map_(map), options_(options), air_(options.air) {
   options_.Check();
   if (map_.images.empty()) throw std::invalid_argument("Localiser: the map has no images");
-  if (map_.global_model != "vlad")
-    throw std::invalid_argument("Localiser: unsupported global model '" + map_.global_model + "'");
-  if (map_.vlad.centers.rows() == 0)
-    throw std::invalid_argument("Localiser: the map has no VLAD codebook");
   if (map_.global_descriptors.rows() != map_.NumImages())
     throw std::invalid_argument("Localiser: the map's global descriptors do not match its images");
   if (options_.use_calibrated_thresholds && map_.calibrated.valid &&
@@ -76,8 +73,12 @@ Localiser::Localiser(const Map& map, const LocaliserOptions& options)
   // Pairs are matched in parallel on our own threads; a multi-threaded BLAS under each
   // would oversubscribe the cores (the setting is process-wide).
   SetMatcherBlasThreads(1);
-  extractor_ = std::make_unique<SiftExtractor>(map_.sift);
-  global_ = std::make_unique<VladDescriptor>(map_.vlad);
+  // The map's own backends, so that query and map features are comparable.
+  std::string error;
+  if (!MakeLocalExtractor(map_, options_.backends, &extractor_, &error) ||
+      !MakeGlobalDescriptor(map_, options_.backends, &global_, &error)) {
+    throw std::invalid_argument("Localiser: " + error);
+  }
 }
 
 bool Localiser::ExtractQuery(const cv::Mat& image, LocalFeatures* features, Eigen::VectorXf* global,

@@ -109,6 +109,12 @@ Reader BoolRef(Get get) {
     return true;
   };
 }
+template <typename Get>
+Reader StringRef(Get get) {
+  return [get](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
+    return ToString(v, &get(o), e);
+  };
+}
 Reader String(std::string NodeOptions::*field) {
   return [field](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
     return ToString(v, &(o->*field), e);
@@ -199,6 +205,10 @@ const std::vector<std::pair<std::string, Reader>>& Readers() {
       {"ambiguity_min_angle", Double(AIR_HLOC_FIELD(localiser.ambiguity_min_angle))},
       {"min_inliers", Int(AIR_HLOC_FIELD(localiser.min_inliers))},
       {"num_threads", Int(AIR_HLOC_FIELD(localiser.num_threads))},
+      {"local_model", StringRef(AIR_HLOC_FIELD(localiser.backends.local_model))},
+      {"global_model", StringRef(AIR_HLOC_FIELD(localiser.backends.global_model))},
+      {"dnn_backend", StringRef(AIR_HLOC_FIELD(localiser.backends.dnn.backend))},
+      {"dnn_target", StringRef(AIR_HLOC_FIELD(localiser.backends.dnn.target))},
   };
   return readers;
 }

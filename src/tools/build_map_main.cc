@@ -1,13 +1,13 @@
 // air_hloc_build_map: posed mapping images (7-Scenes layout) -> one binary map file.
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
 #include <vector>
 
-#include <CLI/CLI.hpp>
-
 #include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/map/builder.h"
 #include "air_hloc/map/map_file.h"
+#include "air_hloc/util/file_util.h"
 #include "air_hloc/util/timer.h"
 
 int main(int argc, char** argv) {
@@ -38,6 +38,26 @@ int main(int argc, char** argv) {
                  "map only this many mapping images, evenly spaced over the TrainSplit "
                  "sequences in order (0: all), e.g. for maps of several sizes")
       ->capture_default_str();
+  std::string local_config, global_config;
+  options.local_onnx.name = "onnx_dense";
+  options.global_onnx.name = "onnx";
+  app.add_option("--local-onnx", options.local_onnx.model,
+                 "SuperPoint-style ONNX model for the local features instead of SIFT");
+  app.add_option("--local-onnx-config", local_config,
+                 "its configuration file (key=value lines, docs/onnx.md)");
+  app.add_option("--local-name", options.local_onnx.name, "name of the ONNX local features")
+      ->capture_default_str();
+  app.add_option("--global-onnx", options.global_onnx.model,
+                 "ONNX model for the global descriptor instead of VLAD");
+  app.add_option("--global-onnx-config", global_config, "its configuration file");
+  app.add_option("--global-name", options.global_onnx.name,
+                 "name of the ONNX global descriptor (netvlad, eigenplaces: the --preset it "
+                 "matches)")
+      ->capture_default_str();
+  app.add_option("--dnn-backend", options.dnn.backend, "cv::dnn backend: opencv, cuda")
+      ->capture_default_str();
+  app.add_option("--dnn-target", options.dnn.target, "cv::dnn target: cpu, cuda, cuda_fp16")
+      ->capture_default_str();
   app.add_flag("--quiet", quiet, "no progress output");
   CLI11_PARSE(app, argc, argv);
 
@@ -58,6 +78,14 @@ int main(int argc, char** argv) {
     return 2;
   }
   std::string error;
+  for (auto [path, text] :
+       {std::pair<const std::string*, std::string*>{&local_config, &options.local_onnx.config},
+        {&global_config, &options.global_onnx.config}}) {
+    if (!path->empty() && !ReadFileToString(*path, text, &error)) {
+      std::cerr << "air_hloc_build_map: error: " << error << "\n";
+      return 1;
+    }
+  }
   PosedImageSet images;
   if (!ReadSevenScenes(dataset, Split::kTrain, &images, &error)) {
     std::cerr << "air_hloc_build_map: error: " << error << "\n";

@@ -98,6 +98,16 @@ int main(int argc, char** argv) {
   app.add_flag("--map-no-checksum", no_map_checksum,
                "skip the map's CRC check (with --map-mmap: start-up without reading the file; "
                "structure and 3D ids are still checked)");
+  app.add_option("--local-model", options.backends.local_model,
+                 "ONNX model of the map's local features (maps built with one; its SHA-256 "
+                 "must be the map's)");
+  app.add_option("--global-model", options.backends.global_model,
+                 "ONNX model of the map's global descriptor (likewise)");
+  app.add_option("--dnn-backend", options.backends.dnn.backend, "cv::dnn backend: opencv, cuda")
+      ->capture_default_str();
+  app.add_option("--dnn-target", options.backends.dnn.target,
+                 "cv::dnn target: cpu, cuda, cuda_fp16")
+      ->capture_default_str();
   app.add_flag("--quiet", quiet, "no per-query output");
   CLI11_PARSE(app, argc, argv);
   load_options.verify_checksum = !no_map_checksum;
@@ -166,6 +176,9 @@ int main(int argc, char** argv) {
   if (const int rc =
           LoadMapAndLocaliser(kTool, map_path, load_options, options, &map, &localiser, &load_ms))
     return rc;
+  const std::string preset_warning = PresetWarning(preset, map.global_model);
+  if (!preset_warning.empty())
+    std::cerr << "air_hloc_localise: warning: " << preset_warning << "\n";
   const AirOptions& air = localiser->effective_air();
   {
     std::fprintf(stderr, "map: %d images, %zu points, loaded in %.0f ms%s; mode %s k=%d",

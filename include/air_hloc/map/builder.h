@@ -5,6 +5,7 @@
 #include <string>
 
 #include "air_hloc/dataset/seven_scenes.h"
+#include "air_hloc/features/backend.h"
 #include "air_hloc/features/matcher.h"
 #include "air_hloc/map/map.h"
 #include "air_hloc/map/triangulation.h"
@@ -15,6 +16,13 @@ namespace air_hloc {
 struct MapBuilderOptions {
   SiftOptions sift;
   VladOptions vlad;
+  // Learned backends instead of SIFT / VLAD (features/backend.h): an ONNX model, its
+  // configuration and name, stored in the map with the model's SHA-256. Empty models
+  // (default): SIFT and VLAD. ONNX descriptors are stored at sift.descriptor_precision,
+  // which must then not be uint8 (it holds non-negative RootSIFT values only).
+  OnnxBackendSetup local_onnx;
+  OnnxBackendSetup global_onnx;
+  DnnOptions dnn;
   MatcherOptions matcher;
   // Use the dataset's depth maps to lift keypoints to 3D; false forces triangulation.
   bool use_depth = true;
@@ -36,6 +44,19 @@ struct MapBuilderOptions {
 
   void Check() const;
 };
+
+// One mapping image's features as the builder makes them: reads the image, checks its size
+// against the camera, extracts and rounds the descriptors to the map's storage precision.
+// With a global descriptor, also its vector for the image in *global_out.
+bool ExtractImageFeatures(const LocalFeatureExtractor& extractor, const std::string& image_path,
+                          const Camera& camera, DescriptorPrecision precision,
+                          LocalFeatures* features, std::string* error,
+                          const GlobalDescriptor* global = nullptr,
+                          Eigen::VectorXf* global_out = nullptr);
+
+// The retrieval database from the map images' in-memory descriptors: a VLAD codebook
+// learned from them, one VLAD row per image, global_model "vlad".
+bool BuildVladDatabase(const VladOptions& options, int num_threads, Map* map, std::string* error);
 
 // progress(done, total, stage) is called as images are processed.
 using ProgressCallback = std::function<void(int, int, const std::string&)>;

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "air_hloc/features/backend.h"
 #include "air_hloc/features/local_features.h"
 #include "air_hloc/features/sift.h"
 #include "air_hloc/geometry/camera.h"
@@ -79,7 +80,10 @@ struct Map {
   std::string global_model = "vlad";
   VladModel vlad;
 
-  // How the features were made, so queries are extracted the same way.
+  // How the features were made, so queries are extracted the same way: the backends, and
+  // the built-in SIFT's options (whose descriptor_precision is the storage of every
+  // backend's descriptors).
+  MapBackends backends;
   SiftOptions sift;
   CalibratedThresholds calibrated;
 

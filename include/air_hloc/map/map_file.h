@@ -28,7 +28,10 @@
 namespace air_hloc {
 
 // 2: the VLAD section stores the per-image descriptor cap.
-constexpr uint32_t kMapFileVersion = 2;
+// 3: the backends section (BKND: which local and global backends made the map); version 2
+//    maps still load, as SIFT + VLAD.
+constexpr uint32_t kMapFileVersion = 3;
+constexpr uint32_t kMinMapFileVersion = 2;
 
 struct MapLoadOptions {
   // false: copy and decode everything into the Map (float16 descriptors become float32, so

@@ -28,7 +28,35 @@ void MapBuilderOptions::Check() const {
   if (!(max_epipolar_error > 0))
     throw std::invalid_argument("MapBuilderOptions: max_epipolar_error must be > 0");
   if (num_threads < 0) throw std::invalid_argument("MapBuilderOptions: num_threads must be >= 0");
+  dnn.Check();
+  if (!local_onnx.model.empty() && sift.descriptor_precision == DescriptorPrecision::kUint8)
+    throw std::invalid_argument(
+        "MapBuilderOptions: uint8 descriptor storage holds RootSIFT only; use float16 or "
+        "float32 with an ONNX extractor");
 }
+
+namespace {
+
+// The backends the options ask for, and their query-side objects.
+bool MakeBuilderBackends(const MapBuilderOptions& options, MapBackends* backends,
+                         std::unique_ptr<LocalFeatureExtractor>* extractor,
+                         std::unique_ptr<GlobalDescriptor>* global, std::string* error) {
+  BackendOptions runtime;
+  runtime.local_model = options.local_onnx.model;
+  runtime.global_model = options.global_onnx.model;
+  runtime.dnn = options.dnn;
+  if (!options.local_onnx.model.empty() &&
+      !DescribeOnnxBackend("onnx_dense", options.local_onnx, &backends->local, error)) {
+    return false;
+  }
+  if (!MakeLocalExtractor(backends->local, options.sift, runtime, extractor, error)) return false;
+  if (options.global_onnx.model.empty()) return true;
+  return DescribeOnnxBackend("onnx", options.global_onnx, &backends->global, error) &&
+         MakeGlobalDescriptor(backends->global, options.global_onnx.name, VladModel(), runtime,
+                              global, error);
+}
+
+}  // namespace
 
 namespace {
 
@@ -126,6 +154,40 @@ Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
 
 }  // namespace
 
+bool ExtractImageFeatures(const LocalFeatureExtractor& extractor, const std::string& image_path,
+                          const Camera& camera, DescriptorPrecision precision,
+                          LocalFeatures* features, std::string* error,
+                          const GlobalDescriptor* global, Eigen::VectorXf* global_out) {
+  const cv::Mat image = cv::imread(image_path, cv::IMREAD_COLOR);
+  if (image.empty()) {
+    *error = "cannot read image " + image_path;
+    return false;
+  }
+  if (image.cols != camera.width || image.rows != camera.height) {
+    *error = "image " + image_path + " is " + std::to_string(image.cols) + "x" +
+             std::to_string(image.rows) + ", the camera says " + std::to_string(camera.width) +
+             "x" + std::to_string(camera.height);
+    return false;
+  }
+  if (!extractor.Extract(image, features, error)) return false;
+  QuantizeDescriptors(precision, &features->descriptors);
+  return global == nullptr || global->Compute(image, *features, global_out, error);
+}
+
+bool BuildVladDatabase(const VladOptions& options, int num_threads, Map* map, std::string* error) {
+  const int n = map->NumImages();
+  std::vector<const DescriptorMatrix*> all;
+  for (const MapImage& im : map->images) all.push_back(&im.features.descriptors);
+  if (!TrainVlad(options, all, &map->vlad, error)) return false;
+  map->global_descriptors.resize(n, map->vlad.OutputDim());
+  ParallelFor(n, num_threads, [&](int i) {
+    map->global_descriptors.row(i) =
+        EncodeVlad(map->vlad, map->images[i].features.descriptors).transpose();
+  });
+  map->global_model = "vlad";
+  return true;
+}
+
 bool BuildMap(const MapBuilderOptions& options, const PosedImageSet& images, Map* map,
               std::string* error, const ProgressCallback& progress) {
   try {
@@ -156,8 +218,13 @@ bool BuildMap(const MapBuilderOptions& options, const PosedImageSet& images, Map
   map->sift = options.sift;
   map->images.resize(n);
 
-  // 1. Local features and depth lifting, in parallel over images.
-  const SiftExtractor extractor(options.sift);
+  std::unique_ptr<LocalFeatureExtractor> extractor;
+  std::unique_ptr<GlobalDescriptor> global;
+  if (!MakeBuilderBackends(options, &map->backends, &extractor, &global, error)) return false;
+  if (global) map->global_descriptors.resize(n, global->Dim());
+
+  // 1. Local features (and a learned global descriptor) and depth lifting, in parallel
+  // over images.
   std::vector<std::vector<Eigen::Vector3d>> lifted(n);
   std::vector<std::vector<char>> has_lifted(n);
   std::mutex mutex;
@@ -170,19 +237,13 @@ bool BuildMap(const MapBuilderOptions& options, const PosedImageSet& images, Map
     dst.camera_id = src.camera_id;
     dst.cam_from_world = src.cam_from_world;
     std::string err;
-    const cv::Mat image = cv::imread(src.image_path, cv::IMREAD_COLOR);
-    bool ok = !image.empty();
-    if (!ok) err = "cannot read image " + src.image_path;
     const Camera& camera = images.cameras[src.camera_id];
-    if (ok && (image.cols != camera.width || image.rows != camera.height)) {
-      ok = false;
-      err = "image " + src.image_path + " is " + std::to_string(image.cols) + "x" +
-            std::to_string(image.rows) + ", the camera says " + std::to_string(camera.width) + "x" +
-            std::to_string(camera.height);
-    }
-    if (ok) ok = extractor.Extract(image, &dst.features, &err);
+    Eigen::VectorXf global_row;
+    bool ok =
+        ExtractImageFeatures(*extractor, src.image_path, camera, options.sift.descriptor_precision,
+                             &dst.features, &err, global.get(), &global_row);
+    if (ok && global) map->global_descriptors.row(i) = global_row.transpose();
     if (ok) {
-      QuantizeDescriptors(options.sift.descriptor_precision, &dst.features.descriptors);
       const int m = dst.features.size();
       dst.point3d_ids.assign(m, kNoPoint3D);
       lifted[i].assign(m, Eigen::Vector3d::Zero());
@@ -217,19 +278,13 @@ bool BuildMap(const MapBuilderOptions& options, const PosedImageSet& images, Map
     return false;
   }
 
-  // 2. Retrieval database: VLAD codebook learned from the mapping images.
-  {
-    std::vector<const DescriptorMatrix*> all;
-    for (const MapImage& im : map->images) all.push_back(&im.features.descriptors);
+  // 2. Retrieval database: the learned global descriptors, or a VLAD codebook learned from
+  // the mapping images.
+  if (global) {
+    map->global_model = options.global_onnx.name.empty() ? "onnx" : options.global_onnx.name;
+  } else {
     if (progress) progress(0, 1, "vlad");
-    if (!TrainVlad(options.vlad, all, &map->vlad, error)) return false;
-    const int dim = map->vlad.OutputDim();
-    map->global_descriptors.resize(n, dim);
-    ParallelFor(n, options.num_threads, [&](int i) {
-      map->global_descriptors.row(i) =
-          EncodeVlad(map->vlad, map->images[i].features.descriptors).transpose();
-    });
-    map->global_model = "vlad";
+    if (!BuildVladDatabase(options.vlad, options.num_threads, map, error)) return false;
     if (progress) progress(1, 1, "vlad");
   }
 

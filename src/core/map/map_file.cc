@@ -47,6 +47,8 @@ static_assert(FieldCount<SiftOptions>(0) == 9,
 static_assert(FieldCount<CalibratedThresholds>(0) == 3,
               "CalibratedThresholds changed: store the new field in map_file.cc and bump "
               "kMapFileVersion");
+static_assert(FieldCount<BackendSpec>(0) == 4,
+              "BackendSpec changed: store the new field in map_file.cc and bump kMapFileVersion");
 
 constexpr char kMagic[8] = {'A', 'I', 'R', 'H', 'L', 'O', 'C', '\0'};
 constexpr size_t kHeaderSize = 24;
@@ -77,6 +79,7 @@ constexpr uint32_t kTagVladPcaMean = Tag("VPMN");
 constexpr uint32_t kTagVladPcaProjection = Tag("VPPJ");
 constexpr uint32_t kTagSift = Tag("SIFT");
 constexpr uint32_t kTagCalibration = Tag("CALB");
+constexpr uint32_t kTagBackends = Tag("BKND");
 
 // Element types of array sections. Descriptors use the map's DescriptorPrecision.
 enum DType : uint32_t { kFloat32 = 1, kInt64 = 2, kFloat16 = 3, kUint8 = 4 };
@@ -562,6 +565,23 @@ bool ParseSift(const Span& span, SiftOptions* sift, std::string* error) {
   return true;
 }
 
+// The local then the global backend, each as kind, name, config and model SHA-256 strings.
+bool ParseBackends(const Span& span, MapBackends* backends, std::string* error) {
+  ByteReader r(span.data, span.size);
+  for (BackendSpec* b : {&backends->local, &backends->global}) {
+    if (!r.GetString(&b->kind) || !r.GetString(&b->name) || !r.GetString(&b->config) ||
+        !r.GetString(&b->model_sha256)) {
+      *error = "truncated backends section";
+      return false;
+    }
+    if (b->kind.empty()) {
+      *error = "a backend without a kind";
+      return false;
+    }
+  }
+  return true;
+}
+
 bool ParseCalibration(const Span& span, CalibratedThresholds* c, std::string* error) {
   ByteReader r(span.data, span.size);
   uint8_t valid;
@@ -738,6 +758,16 @@ bool WriteMap(const std::string& path, const Map& map, std::string* error) {
     w.Put<double>(map.calibrated.gamma_high);
     sections.push_back(SmallSection(kTagCalibration, std::move(w.bytes())));
   }
+  {
+    ByteWriter w;
+    for (const BackendSpec* b : {&map.backends.local, &map.backends.global}) {
+      w.PutString(b->kind);
+      w.PutString(b->name);
+      w.PutString(b->config);
+      w.PutString(b->model_sha256);
+    }
+    sections.push_back(SmallSection(kTagBackends, std::move(w.bytes())));
+  }
 
   // Layout: every section starts on a 64-byte boundary.
   size_t offset = kHeaderSize + kTableEntrySize * sections.size();
@@ -810,10 +840,11 @@ bool ReadMapChecked(const std::string& path, const MapLoadOptions& options, Map*
 
   uint32_t version;
   if (!CheckHeader(path, data, size, &version, error)) return false;
-  if (version != kMapFileVersion) {
+  if (version < kMinMapFileVersion || version > kMapFileVersion) {
     if (error) {
       *error = path + ": map version " + std::to_string(version) + " is not supported, expected " +
-               std::to_string(kMapFileVersion) + ": rebuild the map";
+               std::to_string(kMinMapFileVersion) + " to " + std::to_string(kMapFileVersion) +
+               ": rebuild the map";
     }
     return false;
   }
@@ -1002,6 +1033,12 @@ bool ReadMapChecked(const std::string& path, const MapLoadOptions& options, Map*
   if (!ParseSift(span, &result.sift, &what)) return corrupt(what);
   if (!find(kTagCalibration, &span)) return corrupt("missing section CALB");
   if (!ParseCalibration(span, &result.calibrated, &what)) return corrupt(what);
+  // Version 2 maps have no backends section: they are SIFT + VLAD, the defaults.
+  if (find(kTagBackends, &span)) {
+    if (!ParseBackends(span, &result.backends, &what)) return corrupt(what);
+  } else if (version >= 3) {
+    return corrupt("missing section BKND");
+  }
 
   if (options.memory_map) {
     // The checksum and the small sections (now copied into the Map) faulted pages into
