@@ -77,7 +77,7 @@ endif()
 if(AIR_HLOC_WITH_ROS)
   set(AIR_HLOC_ROS_PACKAGES roscpp std_msgs std_srvs sensor_msgs geometry_msgs
       diagnostic_msgs tf2 tf2_ros tf2_msgs cv_bridge image_transport diagnostic_updater rosbag
-      message_generation)
+      visualization_msgs message_generation)
   find_package(catkin REQUIRED COMPONENTS ${AIR_HLOC_ROS_PACKAGES})
   add_message_files(FILES LocalisationResult.msg)
   add_service_files(FILES Relocalise.srv)
@@ -89,7 +89,7 @@ if(AIR_HLOC_WITH_ROS)
   catkin_package(
     INCLUDE_DIRS include
     LIBRARIES air_hloc_core air_hloc_ros
-    CATKIN_DEPENDS roscpp std_msgs sensor_msgs geometry_msgs tf2_ros image_transport
+    CATKIN_DEPENDS roscpp std_msgs sensor_msgs geometry_msgs visualization_msgs tf2_ros image_transport
       diagnostic_updater message_runtime
     DEPENDS OpenCV
     CFG_EXTRAS air_hloc-extras.cmake)
@@ -195,6 +195,7 @@ if(AIR_HLOC_WITH_ROS)
     src/ros/msg_conversion.cc
     src/ros/tf_bridge.cc
     src/ros/node_options.cc
+    src/ros/map_display.cc
     src/ros/node.cc)
   target_include_directories(air_hloc_ros PUBLIC include ${catkin_INCLUDE_DIRS})
   target_link_libraries(air_hloc_ros air_hloc_core ${catkin_LIBRARIES})
@@ -327,6 +328,8 @@ if(AIR_HLOC_TESTS)
     target_link_libraries(time_util_test air_hloc_ros)
     air_hloc_gtest(node_options_test test/node_options_test.cc)
     target_link_libraries(node_options_test air_hloc_ros)
+    air_hloc_gtest(map_display_test test/map_display_test.cc)
+    target_link_libraries(map_display_test air_hloc_ros)
 
     # Fixtures for the rostests, made at build time by the project's own tools: a small
     # generated scene (2 x 40 mapping, 1 x 24 query frames at 320 x 240), its map and a bag

@@ -25,6 +25,7 @@
   <depend>image_transport</depend>
   <depend>diagnostic_updater</depend>
   <depend>rosbag</depend>
+  <depend>visualization_msgs</depend>
   <depend>xmlrpcpp</depend>
   <!-- System libraries, by their rosdep keys (Debian: libopencv-dev, libeigen3-dev,
        libceres-dev, libopenblas-dev, zlib1g-dev, libhdf5-dev, libssl-dev, libcli11-dev,

@@ -4,7 +4,9 @@
 #include <sensor_msgs/image_encodings.h>
 
 #include <limits>
+#include <opencv2/imgcodecs.hpp>
 #include <random>
+#include <vector>
 
 #include "air_hloc/geometry/pose_covariance.h"
 
@@ -380,6 +382,68 @@ TEST(MsgConversion, CameraInfoWithHugeOrBinnedSizesFailsClearly) {
   binned.binning_x = std::numeric_limits<uint32_t>::max();
   EXPECT_FALSE(CameraFromCameraInfo(binned, &camera, &error));
   EXPECT_NE(error.find("binning"), std::string::npos) << error;
+}
+
+TEST(MsgConversion, CompressedImagesDecode) {
+  // Smooth, like a camera image (JPEG of noise is far from its input by design).
+  cv::Mat colour(48, 64, CV_8UC3);
+  for (int y = 0; y < colour.rows; ++y) {
+    for (int x = 0; x < colour.cols; ++x)
+      colour.at<cv::Vec3b>(y, x) = cv::Vec3b(4 * x, 5 * y, 2 * x + 3 * y);
+  }
+  const cv::Mat grey(48, 64, CV_8UC1, cv::Scalar(77));
+  for (const std::string format : {"png", "jpeg"}) {
+    for (const cv::Mat& mat : {colour, grey}) {
+      sensor_msgs::CompressedImage compressed;
+      std::string error;
+      ASSERT_TRUE(EncodeCompressedImage(mat, format, 95, &compressed, &error)) << error;
+      EXPECT_NE(compressed.format.find(format), std::string::npos);
+      compressed.header.frame_id = "camera_optical";
+      compressed.header.stamp = ros::Time(12.5);
+      sensor_msgs::Image image;
+      ASSERT_TRUE(DecodeCompressedImage(compressed, &image, &error)) << error;
+      EXPECT_EQ(image.width, 64u);
+      EXPECT_EQ(image.height, 48u);
+      EXPECT_EQ(image.encoding, mat.channels() == 1 ? "mono8" : "bgr8");
+      EXPECT_EQ(image.header.frame_id, "camera_optical");
+      EXPECT_EQ(image.header.stamp, ros::Time(12.5));
+      const cv::Mat decoded(image.height, image.width, mat.type(), image.data.data(), image.step);
+      // PNG is lossless; JPEG is not, but stays close on average.
+      const double mean_error = cv::norm(decoded, mat, cv::NORM_L1) / mat.total() / mat.channels();
+      if (format == "png") {
+        EXPECT_EQ(mean_error, 0);
+      } else {
+        EXPECT_LT(mean_error, 3);
+      }
+    }
+  }
+}
+
+TEST(MsgConversion, BadCompressedImagesFailClearly) {
+  sensor_msgs::CompressedImage compressed;
+  sensor_msgs::Image image;
+  std::string error;
+  EXPECT_FALSE(DecodeCompressedImage(compressed, &image, &error));
+  EXPECT_NE(error.find("no data"), std::string::npos) << error;
+  compressed.format = "jpeg";
+  compressed.data = {0xff, 0xd8, 0xff, 0x00, 0x12, 0x34};  // a JPEG header, then garbage
+  EXPECT_FALSE(DecodeCompressedImage(compressed, &image, &error));
+  EXPECT_NE(error.find("does not decode"), std::string::npos) << error;
+  compressed.format = "16UC1; compressedDepth png";
+  EXPECT_FALSE(DecodeCompressedImage(compressed, &image, &error));
+  EXPECT_NE(error.find("depth"), std::string::npos) << error;
+  compressed.format = "theora";
+  EXPECT_FALSE(DecodeCompressedImage(compressed, &image, &error));
+  EXPECT_NE(error.find("not JPEG or PNG"), std::string::npos) << error;
+  // 16-bit PNG: decodes, but is no camera image the node localises on.
+  const cv::Mat deep(8, 8, CV_16UC1, cv::Scalar(1000));
+  std::vector<uint8_t> png;
+  ASSERT_TRUE(cv::imencode(".png", deep, png));
+  compressed.format = "png";
+  compressed.data = png;
+  EXPECT_FALSE(DecodeCompressedImage(compressed, &image, &error));
+  EXPECT_NE(error.find("8-bit"), std::string::npos) << error;
+  EXPECT_FALSE(EncodeCompressedImage(cv::Mat(4, 4, CV_8UC1), "webp", 90, &compressed, &error));
 }
 
 TEST(MsgConversion, ResultMessage) {

@@ -1,5 +1,6 @@
 // air_hloc_make_bag: a dataset's query sequences (7-Scenes layout) -> a rosbag that looks
-// like a robot with a camera and a VIO: /camera/image_raw, /camera/camera_info, /tf with
+// like a robot with a camera and a VIO: /camera/image_raw (or, with --compressed,
+// /camera/image_raw/compressed as JPEG or PNG), /camera/camera_info, /tf with
 // odom->base_link from a simulated drifting VIO, /tf_static with base_link->camera_optical,
 // and the ground truth on /ground_truth/camera_pose and in a side CSV file.
 #include <geometry_msgs/PoseStamped.h>
@@ -48,6 +49,8 @@ struct Options {
   // With inject_every: the injected pictures are this dataset's query frames in turn (an
   // out-of-map place, e.g. air_hloc_generate_scene --foreign-layout-seed) instead.
   std::string inject_dataset;
+  std::string compressed;  // "", "jpeg" or "png": sensor_msgs/CompressedImage instead
+  int jpeg_quality = 90;   // compressed_image_transport's default is 80; 90 keeps SIFT closer
   std::string map_frame = "map";
   std::string odom_frame = "odom";
   std::string base_frame = "base_link";
@@ -260,9 +263,19 @@ int Run(const Options& o) {
         info.header.stamp = t;
         info.header.frame_id = o.camera_frame;
         bag.write("/camera/camera_info", t, info);
-        sensor_msgs::Image msg = MatToImage(mat, o.camera_frame);
-        msg.header.stamp = t;
-        bag.write("/camera/image_raw", t, msg);
+        if (o.compressed.empty()) {
+          sensor_msgs::Image msg = MatToImage(mat, o.camera_frame);
+          msg.header.stamp = t;
+          bag.write("/camera/image_raw", t, msg);
+        } else {
+          sensor_msgs::CompressedImage msg;
+          if (!EncodeCompressedImage(mat, o.compressed, o.jpeg_quality, &msg, &error)) {
+            throw std::runtime_error(error);
+          }
+          msg.header.stamp = t;
+          msg.header.frame_id = o.camera_frame;
+          bag.write("/camera/image_raw/compressed", t, msg);
+        }
         geometry_msgs::PoseStamped gt;
         gt.header.stamp = t;
         gt.header.frame_id = o.map_frame;
@@ -356,6 +369,13 @@ int main(int argc, char** argv) {
   app.add_option("--inject-dataset", o.inject_dataset,
                  "with --inject-every: show this dataset's query frames (another place) instead")
       ->check(CLI::ExistingDirectory);
+  app.add_option("--compressed", o.compressed,
+                 "write the images as sensor_msgs/CompressedImage on "
+                 "/camera/image_raw/compressed (jpeg or png) instead of raw")
+      ->check(CLI::IsMember({"jpeg", "png"}));
+  app.add_option("--jpeg-quality", o.jpeg_quality, "JPEG quality with --compressed jpeg")
+      ->check(CLI::Range(1, 100))
+      ->capture_default_str();
   app.add_option("--camera-frame", o.camera_frame)->capture_default_str();
   app.add_option("--base-frame", o.base_frame)->capture_default_str();
   app.add_option("--odom-frame", o.odom_frame)->capture_default_str();

@@ -6,6 +6,9 @@
 #include <algorithm>
 #include <cmath>
 #include <exception>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <vector>
 
 #include "air_hloc/geometry/pose_covariance.h"
 
@@ -322,6 +325,71 @@ sensor_msgs::Image MatToImage(const cv::Mat& mat, const std::string& frame_id) {
   sensor_msgs::Image out;
   cv_bridge::CvImage(header, encoding, mat).toImageMsg(out);
   return out;
+}
+
+bool DecodeCompressedImage(const sensor_msgs::CompressedImage& compressed,
+                           sensor_msgs::Image* image, std::string* error) {
+  auto fail = [&](const std::string& message) {
+    if (error) *error = message;
+    return false;
+  };
+  // compressed_image_transport writes "jpeg", "png" or "<encoding>; jpeg compressed
+  // <encoding>"; compressed_depth_image_transport writes "... compressedDepth ...".
+  const std::string& format = compressed.format;
+  if (format.find("compressedDepth") != std::string::npos) {
+    return fail("compressed image format '" + format + "' is a depth image, not a camera image");
+  }
+  if (!format.empty() && format.find("jpeg") == std::string::npos &&
+      format.find("jpg") == std::string::npos && format.find("png") == std::string::npos) {
+    return fail("compressed image format '" + format + "' is not JPEG or PNG");
+  }
+  if (compressed.data.empty()) return fail("compressed image has no data");
+  cv::Mat mat;
+  try {
+    mat = cv::imdecode(compressed.data, cv::IMREAD_UNCHANGED);
+  } catch (const std::exception& e) {
+    return fail(std::string("compressed image does not decode: ") + e.what());
+  }
+  if (mat.empty()) {
+    return fail("compressed image (" + std::to_string(compressed.data.size()) + " bytes, format '" +
+                format + "') does not decode as JPEG or PNG");
+  }
+  if (mat.depth() != CV_8U) return fail("compressed image is not 8-bit (16-bit PNG?)");
+  if (mat.channels() == 4) {
+    cv::cvtColor(mat, mat, cv::COLOR_BGRA2BGR);
+  } else if (mat.channels() != 1 && mat.channels() != 3) {
+    return fail("compressed image has " + std::to_string(mat.channels()) + " channels");
+  }
+  *image = MatToImage(mat, compressed.header.frame_id);
+  image->header = compressed.header;
+  return true;
+}
+
+bool EncodeCompressedImage(const cv::Mat& mat, const std::string& format, int jpeg_quality,
+                           sensor_msgs::CompressedImage* compressed, std::string* error) {
+  std::vector<int> params;
+  std::string extension;
+  if (format == "jpeg") {
+    extension = ".jpg";
+    params = {cv::IMWRITE_JPEG_QUALITY, jpeg_quality};
+  } else if (format == "png") {
+    extension = ".png";
+  } else {
+    if (error) *error = "unknown image compression '" + format + "' (jpeg or png)";
+    return false;
+  }
+  const std::string encoding = mat.channels() == 1 ? "mono8" : "bgr8";
+  compressed->format = encoding + "; " + format + " compressed " + encoding;
+  try {
+    if (!cv::imencode(extension, mat, compressed->data, params)) {
+      if (error) *error = "cv::imencode failed for " + format;
+      return false;
+    }
+  } catch (const std::exception& e) {
+    if (error) *error = std::string("cv::imencode failed: ") + e.what();
+    return false;
+  }
+  return true;
 }
 
 air_hloc::LocalisationResult ToResultMsg(const LocaliseResult& result,

@@ -6,6 +6,7 @@
 #include <geometry_msgs/PoseWithCovariance.h>
 #include <geometry_msgs/Transform.h>
 #include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/CompressedImage.h>
 #include <sensor_msgs/Image.h>
 
 #include <boost/array.hpp>
@@ -67,6 +68,17 @@ bool ImageToMat(const sensor_msgs::Image& image, const Camera& camera, cv::Mat* 
                 std::string* error);
 // A bgr8 or mono8 message from an 8-bit cv::Mat (1 or 3 channels).
 sensor_msgs::Image MatToImage(const cv::Mat& mat, const std::string& frame_id);
+
+// sensor_msgs/CompressedImage (JPEG or PNG, as compressed_image_transport writes it) ->
+// a mono8 or bgr8 Image with the same header, decoded with cv::imdecode. False with a
+// message for another format (compressedDepth, theora, ...), data that does not decode, or
+// a 16-bit image. Never throws.
+bool DecodeCompressedImage(const sensor_msgs::CompressedImage& compressed,
+                           sensor_msgs::Image* image, std::string* error);
+// The inverse for the bag tool and tests: an 8-bit 1- or 3-channel cv::Mat as "jpeg"
+// (quality 0..100) or "png", with compressed_image_transport's format string.
+bool EncodeCompressedImage(const cv::Mat& mat, const std::string& format, int jpeg_quality,
+                           sensor_msgs::CompressedImage* compressed, std::string* error);
 
 // LocaliseResult -> air_hloc/LocalisationResult. The header is the caller's (image stamp,
 // map frame); delay_ms is the image stamp to publication time.
