@@ -123,11 +123,13 @@ add_library(air_hloc_core
   src/core/pose/absolute_pose.cc
   src/core/pose/refine.cc
   src/core/pose/pose_confidence.cc
+  src/core/pose/trust_model.cc
   src/core/dataset/seven_scenes.cc
   src/core/dataset/hloc_io.cc
   src/core/eval/metrics.cc
   src/core/eval/localise_log.cc
   src/core/eval/calibration.cc
+  src/core/eval/trust_calibration.cc
   src/core/sim/scene_generator.cc
   src/core/tracking/correction_gate.cc
   src/core/util/file_util.cc
@@ -287,6 +289,7 @@ if(AIR_HLOC_TESTS)
   air_hloc_gtest(absolute_pose_test test/absolute_pose_test.cc)
   air_hloc_gtest(refine_test test/refine_test.cc)
   air_hloc_gtest(pose_confidence_test test/pose_confidence_test.cc)
+  air_hloc_gtest(trust_model_test test/trust_model_test.cc)
   air_hloc_gtest(seven_scenes_test test/seven_scenes_test.cc)
   air_hloc_gtest(hloc_io_test test/hloc_io_test.cc)
   air_hloc_gtest(metrics_test test/metrics_test.cc)

@@ -1,9 +1,9 @@
 #include "air_hloc/map/builder.h"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <map>
-
-#include <gtest/gtest.h>
 
 #include "support/test_scene.h"
 

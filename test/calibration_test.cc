@@ -1,11 +1,12 @@
+#include "air_hloc/eval/calibration.h"
+
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <limits>
 #include <string>
 #include <vector>
 
-#include <gtest/gtest.h>
-
-#include "air_hloc/eval/calibration.h"
 #include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/map/builder.h"
 #include "air_hloc/util/file_util.h"

@@ -1,8 +1,8 @@
 // The whole pipeline on a generated scene: build a map, localise the queries in fixed-k
 // and AIR modes, compare with the exact ground truth.
-#include <algorithm>
-
 #include <gtest/gtest.h>
+
+#include <algorithm>
 #include <opencv2/imgcodecs.hpp>
 
 #include "air_hloc/eval/metrics.h"

@@ -187,5 +187,37 @@ TEST(HlocIoTest, RejectsMalformedResults) {
   EXPECT_FALSE(error.empty());
 }
 
+TEST(HlocIoTest, CovariancesRoundTripAndBadOnesAreRejected) {
+  TempDir dir;
+  const std::string path = dir.path() + "/cov.txt";
+  PoseCovariance c;
+  c.name = "seq-05/frame-000001.color.jpg";
+  Eigen::Matrix<double, 6, 6> a = Eigen::Matrix<double, 6, 6>::Random();
+  c.covariance = a * a.transpose() * 1e-5;
+  std::string error;
+  ASSERT_TRUE(WriteCovariances(path, {c}, &error)) << error;
+  std::vector<PoseCovariance> read;
+  ASSERT_TRUE(ReadCovariances(path, &read, &error)) << error;
+  ASSERT_EQ(read.size(), 1u);
+  EXPECT_EQ(read[0].name, c.name);
+  EXPECT_EQ(read[0].covariance, c.covariance);
+
+  std::string row = "a.jpg";
+  for (int k = 0; k < 36; ++k) row += k % 7 == 0 ? " 1" : " 0";
+  std::string asym = "a.jpg 1 2";
+  for (int k = 2; k < 36; ++k) asym += k % 7 == 0 ? " 1" : " 0";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {row + " 0\n", "36 covariance entries"},
+      {row.substr(0, row.size() - 2) + " x\n", "not a finite number"},
+      {asym + "\n", "not symmetric"},
+      {row + "\n" + row + "\n", "twice"},
+  };
+  for (const auto& bad : cases) {
+    WriteText(path, bad.first);
+    EXPECT_FALSE(ReadCovariances(path, &read, &error)) << bad.first;
+    EXPECT_NE(error.find(bad.second), std::string::npos) << error;
+  }
+}
+
 }  // namespace
 }  // namespace air_hloc

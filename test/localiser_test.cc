@@ -276,6 +276,115 @@ TEST_F(LocaliserTest, OutOfRange3DIdsAreSkippedNotRead) {
   ASSERT_TRUE(localiser.Localise(cv::imread(q.image_path), queries_->cameras[q.camera_id], &r));
   EXPECT_FALSE(r.success);
   EXPECT_EQ(r.num_correspondences, 0);
+
+TEST_F(LocaliserTest, PriorDemotesImagesFarFromThePrediction) {
+  LocaliserOptions o = AirOptionsFor(true, true);
+  o.prior.max_distance_m = 1.0;
+  o.prior.max_angle_deg = 30;
+  Localiser localiser(*map_, o);
+  const PosedImage& q = queries_->images.front();
+  const cv::Mat image = cv::imread(q.image_path);
+  const Camera& camera = queries_->cameras[q.camera_id];
+  LocaliseResult global, near, far;
+  ASSERT_TRUE(localiser.Localise(image, camera, &global));
+  LocaliseOverrides overrides;
+  overrides.prior = PosePrior{q.cam_from_world, Matrix6d::Identity() * 1e-6};
+  ASSERT_TRUE(localiser.Localise(image, camera, overrides, &near));
+  EXPECT_TRUE(near.success) << near.message;
+  // Every image ranked before a demoted one lies inside the gate.
+  const Eigen::Vector3d centre = ProjectionCenter(q.cam_from_world);
+  const int kept = near.k - std::min(near.k, near.prior_demoted);
+  for (int i = 0; i < kept; ++i) {
+    const Rigid3d& image_from_world = map_->images[near.retrieved[i]].cam_from_world;
+    EXPECT_LE((ProjectionCenter(image_from_world) - centre).norm(), 1.0 + 0.01);
+  }
+  // A prediction far outside the map demotes every image and leaves the ranking global.
+  overrides.prior->cam_from_world.translation += Eigen::Vector3d(1000, 0, 0);
+  ASSERT_TRUE(localiser.Localise(image, camera, overrides, &far));
+  EXPECT_EQ(far.prior_demoted, map_->NumImages());
+  EXPECT_EQ(far.retrieved, global.retrieved);
+  EXPECT_EQ(global.prior_demoted, 0);
+}
+
+TEST_F(LocaliserTest, CovarianceIsFlaggedValidOnlyWhenComputed) {
+  LocaliserOptions with = AirOptionsFor(true, true);
+  LocaliserOptions without = with;
+  without.refine.compute_covariance = false;
+  Localiser a(*map_, with), b(*map_, without);
+  const PosedImage& q = queries_->images.front();
+  const cv::Mat image = cv::imread(q.image_path);
+  const Camera& camera = queries_->cameras[q.camera_id];
+  LocaliseResult ra, rb;
+  ASSERT_TRUE(a.Localise(image, camera, &ra));
+  ASSERT_TRUE(b.Localise(image, camera, &rb));
+  ASSERT_TRUE(ra.success && rb.success) << ra.message << rb.message;
+  EXPECT_TRUE(ra.covariance_valid);
+  EXPECT_GT(ra.covariance.ldlt().vectorD().minCoeff(), 0);
+  EXPECT_FALSE(rb.covariance_valid);
+}
+
+TEST_F(LocaliserTest, MapTrustModelRejectsLowScoresAndCalibratesTheCovariance) {
+  Map map = *map_;
+  const PosedImage& q = queries_->images.front();
+  const cv::Mat image = cv::imread(q.image_path);
+  const Camera& camera = queries_->cameras[q.camera_id];
+  LocaliseResult plain;
+  {
+    Localiser localiser(map, AirOptionsFor(true, true));
+    ASSERT_TRUE(localiser.Localise(image, camera, &plain));
+  }
+  ASSERT_TRUE(plain.success) << plain.message;
+  EXPECT_EQ(plain.trust_score, -1);  // no model in the map
+  EXPECT_GT(plain.trust.inliers, 0);
+  EXPECT_GT(plain.trust.image_coverage, 0);
+  EXPECT_GE(plain.trust.supporting_images, 1);
+
+  map.trust.valid = true;
+  map.trust.position_floor_m2 = 1e-2;
+  map.trust.min_score = 0.4;  // all-zero weights score 0.5
+  LocaliseResult accepted, rejected, ignored;
+  {
+    Localiser localiser(map, AirOptionsFor(true, true));
+    ASSERT_TRUE(localiser.Localise(image, camera, &accepted));
+  }
+  EXPECT_TRUE(accepted.success) << accepted.message;
+  EXPECT_DOUBLE_EQ(accepted.trust_score, 0.5);
+  EXPECT_NEAR(accepted.covariance(3, 3), plain.covariance(3, 3) + 1e-2, 1e-9);
+  map.trust.min_score = 0.6;
+  {
+    Localiser localiser(map, AirOptionsFor(true, true));
+    ASSERT_TRUE(localiser.Localise(image, camera, &rejected));
+    LocaliserOptions off = AirOptionsFor(true, true);
+    off.trust.use_map_model = false;
+    Localiser without(map, off);
+    ASSERT_TRUE(without.Localise(image, camera, &ignored));
+  }
+  EXPECT_FALSE(rejected.success);
+  EXPECT_NE(rejected.message.find("in-map score"), std::string::npos) << rejected.message;
+  EXPECT_TRUE(ignored.success);
+  EXPECT_DOUBLE_EQ(ignored.trust_score, 0.5);  // scored, not applied
+  EXPECT_EQ(ignored.covariance, plain.covariance);
+}
+
+TEST_F(LocaliserTest, ExcludedImagesAreNeverRetrievedAndABadMaskIsAnError) {
+  Localiser localiser(*map_, AirOptionsFor(true, true));
+  const PosedImage& q = queries_->images.front();
+  LocalFeatures features;
+  Eigen::VectorXf global;
+  std::string error;
+  ASSERT_TRUE(localiser.ExtractQuery(cv::imread(q.image_path), &features, &global, &error));
+  const Camera& camera = queries_->cameras[q.camera_id];
+  LocaliseResult full, masked, bad;
+  ASSERT_TRUE(localiser.LocaliseFeatures(features, global, camera, {}, &full));
+  ASSERT_FALSE(full.retrieved.empty());
+  LocaliseOverrides overrides;
+  overrides.excluded_images.assign(map_->NumImages(), false);
+  overrides.excluded_images[full.retrieved[0]] = true;
+  ASSERT_TRUE(localiser.LocaliseFeatures(features, global, camera, overrides, &masked));
+  EXPECT_EQ(std::count(masked.retrieved.begin(), masked.retrieved.end(), full.retrieved[0]), 0);
+  overrides.excluded_images.pop_back();
+  EXPECT_FALSE(localiser.LocaliseFeatures(features, global, camera, overrides, &bad));
+  EXPECT_NE(bad.message.find("exclusion mask"), std::string::npos) << bad.message;
 }
 
 TEST(GuidedMatchingOptions, CheckRejectsBadValues) {

@@ -248,6 +248,42 @@ TEST_F(MapFileTest, RoundTripFloat32IsExact) {
   EXPECT_EQ(files, 1);
 }
 
+TEST_F(MapFileTest, TrustModelRoundTripsAndOlderMapsHaveNone) {
+  Map read;
+  std::string error;
+  ASSERT_TRUE(ReadMap(path_, &read, &error)) << error;
+  EXPECT_FALSE(read.trust.valid);  // written without one: no TRST section
+  Map with = map_;
+  with.trust.valid = true;
+  for (int i = 0; i < TrustEvidence::kNumFeatures; ++i) {
+    with.trust.mean(i) = 0.5 * i;
+    with.trust.scale(i) = 1.0 + i;
+    with.trust.weights(i) = -0.25 * i;
+  }
+  with.trust.bias = 0.75;
+  with.trust.min_score = 0.3;
+  with.trust.covariance_scale = 7.5;
+  with.trust.rotation_floor_rad2 = 1e-6;
+  with.trust.position_floor_m2 = 4e-4;
+  const std::string path = dir_.path() + "/trust.airhloc";
+  ASSERT_TRUE(WriteMap(path, with, &error)) << error;
+  ASSERT_TRUE(ReadMap(path, &read, &error)) << error;
+  EXPECT_TRUE(read.trust.valid);
+  EXPECT_EQ(read.trust.mean, with.trust.mean);
+  EXPECT_EQ(read.trust.scale, with.trust.scale);
+  EXPECT_EQ(read.trust.weights, with.trust.weights);
+  EXPECT_EQ(read.trust.bias, 0.75);
+  EXPECT_EQ(read.trust.min_score, 0.3);
+  EXPECT_EQ(read.trust.covariance_scale, 7.5);
+  EXPECT_EQ(read.trust.rotation_floor_rad2, 1e-6);
+  EXPECT_EQ(read.trust.position_floor_m2, 4e-4);
+  // A model with a bad value is refused with a message naming it.
+  with.trust.covariance_scale = -1;
+  ASSERT_TRUE(WriteMap(path, with, &error)) << error;
+  EXPECT_FALSE(ReadMap(path, &read, &error));
+  EXPECT_NE(error.find("covariance scale"), std::string::npos) << error;
+}
+
 TEST_F(MapFileTest, RoundTripReducedPrecision) {
   const std::string path = dir_.path() + "/small.airhloc";
   Map half = MakeMap(DescriptorPrecision::kFloat16);

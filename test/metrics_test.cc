@@ -121,6 +121,36 @@ TEST(MetricsTest, SummaryCountsUnlocalisedAsFailures) {
   EXPECT_EQ(empty.recalls[2], 0.0);
 }
 
+TEST(MetricsTest, NeesOfResultsWithCovariances) {
+  PosedImageSet gt;
+  gt.images.push_back(GroundTruth("seq-05/frame-000000.color.jpg", Rigid3d()));
+  gt.images.push_back(GroundTruth("seq-05/frame-000001.color.jpg", Rigid3d()));
+  gt.images.push_back(GroundTruth("seq-05/frame-000002.color.jpg", Rigid3d()));
+  // Camera centres 0.1 m and 1 m off along x; identity covariance scaled to 0.01 m^2.
+  std::vector<PoseResult> results = {
+      {"seq-05/frame-000000.color.jpg",
+       Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-0.1, 0, 0))},
+      {"seq-05/frame-000001.color.jpg",
+       Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-1.0, 0, 0))},
+      {"seq-05/frame-000002.color.jpg", Rigid3d()}};
+  const Eigen::Matrix<double, 6, 6> c = Eigen::Matrix<double, 6, 6>::Identity() * 0.01;
+  std::vector<PoseCovariance> covariances = {{results[0].name, c}, {results[1].name, c}};
+  std::vector<PoseError> errors;
+  std::string error;
+  ASSERT_TRUE(ComputePoseErrors(results, covariances, gt, &errors, &error)) << error;
+  EXPECT_NEAR(errors[0].nees, 1.0, 1e-9);
+  EXPECT_NEAR(errors[1].nees, 100.0, 1e-9);
+  EXPECT_FALSE(errors[2].has_covariance);
+  const NeesSummary n = SummariseNees(errors);
+  EXPECT_EQ(n.num_localised, 3);
+  EXPECT_EQ(n.num_with_covariance, 2);
+  EXPECT_DOUBLE_EQ(n.inside_95, 0.5);
+  // A covariance without a result is an error.
+  covariances.push_back({"seq-05/frame-000009.color.jpg", c});
+  EXPECT_FALSE(ComputePoseErrors(results, covariances, gt, &errors, &error));
+  EXPECT_NE(error.find("frame-000009"), std::string::npos) << error;
+}
+
 TEST(MetricsTest, DefaultThresholdsAreThePapers) {
   const std::vector<RecallThreshold> t = DefaultRecallThresholds();
   ASSERT_EQ(t.size(), 3u);
@@ -194,6 +224,12 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   rows[0].result.distinct_support = 37.5;
   rows[0].result.confidence = 0.875;
   rows[0].result.escalated = true;
+  rows[0].result.trust_score = 0.25;
+  rows[0].result.trust.off_plane = 0.5;
+  rows[0].result.trust.supporting_images = 3;
+  rows[0].result.covariance_valid = true;
+  rows[0].result.prior_demoted = 2;
+  rows[0].result.trust.map_agreement = 0.75;
   rows[1].name = "b";
   rows[1].result.difficulty = Difficulty::kMedium;
   rows[1].result.message = "too few inliers, 12 < 20 (\"weak\")";
@@ -210,7 +246,9 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   ASSERT_EQ(lines.size(), 4u);
   EXPECT_EQ(lines[0],
             std::string(kLocaliseLogHeader) +
-                ",pairs_matched,correspondences,distinct_support,confidence,escalated,message");
+                ",pairs_matched,correspondences,distinct_support,confidence,escalated,trust_score,"
+                "off_plane,image_coverage,supporting_images,covariance_valid,prior_demoted,"
+                "map_agreement,message");
 
   const std::vector<std::string> header = SplitCsv(lines[0]);
   const std::vector<std::string> r0 = SplitCsv(lines[1]);
@@ -230,20 +268,28 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   EXPECT_NEAR(std::stod(r0[14]), 37.5, 1e-9);
   EXPECT_NEAR(std::stod(r0[15]), 0.875, 1e-9);
   EXPECT_EQ(r0[16], "1");
-  EXPECT_EQ(r0[17], "");
+  EXPECT_NEAR(std::stod(r0[17]), 0.25, 1e-9);
+  EXPECT_NEAR(std::stod(r0[18]), 0.5, 1e-9);
+  EXPECT_EQ(r0[20], "3");
+  EXPECT_EQ(r0[21], "1");
+  EXPECT_EQ(r0[22], "2");
+  EXPECT_NEAR(std::stod(r0[23]), 0.75, 1e-9);
+  EXPECT_EQ(r0[24], "");
 
   const std::vector<std::string> r1 = SplitCsv(lines[2]);
   ASSERT_EQ(r1.size(), header.size());
   EXPECT_EQ(r1[2], "medium");
   EXPECT_EQ(r1[7], "0");
   EXPECT_EQ(r1[16], "0");
-  EXPECT_EQ(r1[17], rows[1].result.message);
+  EXPECT_EQ(r1[17], "-1.0000");  // no trust model
+  EXPECT_EQ(r1[21], "0");
+  EXPECT_EQ(r1[24], rows[1].result.message);
 
   const std::vector<std::string> r2 = SplitCsv(lines[3]);
   ASSERT_EQ(r2.size(), header.size());
   EXPECT_EQ(r2[0], "c,d");
   EXPECT_EQ(r2[2], "hard");
-  EXPECT_EQ(r2[17], "line break");
+  EXPECT_EQ(r2[24], "line break");
 }
 
 }  // namespace

@@ -1,8 +1,8 @@
 #include "air_hloc/pose/p3p.h"
 
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 namespace air_hloc {
 namespace {

@@ -1,10 +1,10 @@
 #include "air_hloc/geometry/rigid3.h"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 #include <random>
-
-#include <gtest/gtest.h>
 
 namespace air_hloc {
 namespace {

@@ -1,10 +1,10 @@
 #include "air_hloc/map/triangulation.h"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <random>
 #include <stdexcept>
-
-#include <gtest/gtest.h>
 
 namespace air_hloc {
 namespace {

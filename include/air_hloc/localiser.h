@@ -5,6 +5,7 @@
 #include <functional>
 #include <memory>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,7 @@
 #include "air_hloc/map/map.h"
 #include "air_hloc/pose/lo_ransac.h"
 #include "air_hloc/pose/refine.h"
+#include "air_hloc/pose/trust_model.h"
 #include "air_hloc/retrieval/air.h"
 #include "air_hloc/retrieval/global_descriptor.h"
 #include "air_hloc/retrieval/index.h"
@@ -57,6 +59,53 @@ struct GuidedMatchingOptions {
   void Check() const;
 };
 
+// Out-of-map rejection and covariance calibration with the map's TrustModel
+// (pose/trust_model.h). Maps without one keep the confidence rule alone.
+struct TrustOptions {
+  // Use the map's model when it has one: a pose scoring below its min_score is not
+  // localised, and the covariance gets the model's scale and floor.
+  bool use_map_model = true;
+  // Overrides the map's min_score when >= 0 (for benchmarks of the trade-off).
+  double min_score = -1;
+  // Inliers within this distance (or 1 % of their depth, if larger) of a plane lie on it.
+  double plane_tolerance_m = 0.02;
+
+  void Check() const;
+};
+
+// Retrieval with a predicted pose (the VIO through the current correction): retrieved
+// images whose camera is far from the prediction are demoted behind the others, keeping
+// their order, so that AIR's score, k* and the matched pairs come from images of the
+// predicted place. Global retrieval when no prior is given.
+struct PriorRetrievalOptions {
+  // Demoted: camera centre farther than max_distance_m + 3 sigma_position from the
+  // predicted centre, or optical axis more than max_angle_deg + 3 sigma_rotation away.
+  // The shared datasets' queries lie up to about 2 m from the nearest mapping camera.
+  double max_distance_m = 3.0;
+  double max_angle_deg = 60.0;
+
+  void Check() const;
+};
+
+// A predicted cam_from_world and its covariance (refine.h's convention).
+struct PosePrior {
+  Rigid3d cam_from_world;
+  Matrix6d covariance = Matrix6d::Zero();
+};
+
+// Per-query changes to the localiser's options, applied to one Localise call without
+// touching the localiser (so that one localiser serves concurrent calls).
+struct LocaliseOverrides {
+  // > 0: retrieve this many images instead of options.air.k (clamped to the map's images,
+  // as k is); AIR then picks k* of them as usual.
+  int k = 0;
+  // The VIO's prediction; re-ranks retrieval (PriorRetrievalOptions).
+  std::optional<PosePrior> prior;
+  // Images left out of retrieval (one flag per map image; empty: none). For
+  // air_hloc_calibrate's held-out pseudo-queries.
+  std::vector<bool> excluded_images;
+};
+
 struct LocaliserOptions {
   AirOptions air;
   MatcherOptions matcher;
@@ -91,6 +140,8 @@ struct LocaliserOptions {
   double ambiguity_min_angle = 10.0;    // deg
   // Confidence below this: not confident (PoseConfidenceOptions::min_confidence).
   double min_confidence = 0.5;
+  TrustOptions trust;
+  PriorRetrievalOptions prior;
   // Matching threads for the k* pairs; 0: hardware concurrency.
   int num_threads = 0;
   // Query-side model files for maps whose backends need them (features/backend.h).
@@ -111,7 +162,17 @@ struct LocaliseResult {
   bool success = false;
   std::string message;  // why not localised, or empty
   Rigid3d cam_from_world;
-  Matrix6d covariance = Matrix6d::Zero();  // see refine.h for the convention
+  // See refine.h for the convention; with the map's trust model, scaled and floored.
+  // Meaningful only when covariance_valid: false when it was not requested or could not
+  // be computed (rank deficient), and then it says nothing (it is not "perfect").
+  Matrix6d covariance = Matrix6d::Zero();
+  bool covariance_valid = false;
+  // Evidence of the localised pose, and the map's in-map score of it (-1 without a trust
+  // model in the map; scored also with TrustOptions::use_map_model off). Filled for poses
+  // that passed the confidence rule.
+  TrustEvidence trust;
+  double trust_score = -1;
+  int prior_demoted = 0;  // retrieved images the prior moved behind the others
   double score = 0;
   Difficulty difficulty = Difficulty::kHard;
   int k = 0;
@@ -134,14 +195,6 @@ struct LocaliseResult {
   double runner_up_support = 0;
   double confidence = 0;
   StageTimes times;
-};
-
-// Per-query changes to the localiser's options, applied to one Localise call without
-// touching the localiser (so that one localiser serves concurrent calls).
-struct LocaliseOverrides {
-  // > 0: retrieve this many images instead of options.air.k (clamped to the map's images,
-  // as k is); AIR then picks k* of them as usual.
-  int k = 0;
 };
 
 // Matches of the query against one mapping image, kept for reuse (evaluation sweeps).
@@ -176,11 +229,25 @@ class Localiser {
   bool Localise(const cv::Mat& image, const Camera& camera, const LocaliseOverrides& overrides,
                 LocaliseResult* result,
                 const std::function<bool(const LocaliseResult&)>& after_retrieval = nullptr) const;
+  // The same from extracted query features (ExtractQuery's outputs, e.g. a mapping image's
+  // stored ones): retrieval, AIR, matching, pose, trust. False with result->message for
+  // bad overrides (an exclusion mask of the wrong size).
+  bool LocaliseFeatures(
+      const LocalFeatures& query, const Eigen::VectorXf& global, const Camera& camera,
+      const LocaliseOverrides& overrides, LocaliseResult* result,
+      const std::function<bool(const LocaliseResult&)>& after_retrieval = nullptr) const;
 
   // Stages, public so that evaluation can reuse intermediate results.
   bool ExtractQuery(const cv::Mat& image, LocalFeatures* features, Eigen::VectorXf* global,
                     std::string* error) const;
   std::vector<RetrievalHit> Retrieve(const Eigen::VectorXf& global) const;
+  // Moves hits whose camera is far from the prior behind the rest (PriorRetrievalOptions),
+  // keeping the order within each group; returns how many were moved.
+  int RerankByPrior(const PosePrior& prior, std::vector<RetrievalHit>* hits) const;
+  // Trust evidence of result's pose from the pairs it used, then the map's trust model
+  // (score, rejection, covariance calibration) when it has one and it is enabled.
+  void AssessTrust(const LocalFeatures& query, const Camera& camera,
+                   const std::vector<PairMatches>& pairs, LocaliseResult* result) const;
   AirDecision Decide(const std::vector<RetrievalHit>& hits) const;
   AirDecision Decide(const std::vector<RetrievalHit>& hits, const AirOptions& air) const;
   void MatchPairs(const LocalFeatures& query, const std::vector<int>& image_ids,

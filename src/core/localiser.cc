@@ -35,8 +35,23 @@ void GuidedMatchingOptions::Check() const {
     throw std::invalid_argument("GuidedMatchingOptions: min_similarity must be in [-1, 1]");
 }
 
+void TrustOptions::Check() const {
+  if (!(min_score <= 1)) throw std::invalid_argument("TrustOptions: min_score must be <= 1");
+  if (!(plane_tolerance_m >= 0))
+    throw std::invalid_argument("TrustOptions: plane_tolerance_m must be >= 0");
+}
+
+void PriorRetrievalOptions::Check() const {
+  if (!(max_distance_m >= 0))
+    throw std::invalid_argument("PriorRetrievalOptions: max_distance_m must be >= 0");
+  if (!(max_angle_deg >= 0 && max_angle_deg <= 180))
+    throw std::invalid_argument("PriorRetrievalOptions: max_angle_deg must be in [0, 180]");
+}
+
 void LocaliserOptions::Check() const {
   air.Check();
+  trust.Check();
+  prior.Check();
   matcher.Check();
   ransac.Check();
   refine.Check();
@@ -122,6 +137,7 @@ struct Correspondences {
   std::vector<Eigen::Vector2d> points2d;
   std::vector<Eigen::Vector3d> points3d;
   std::vector<int> query_idx;
+  std::vector<int64_t> point_ids;
   std::unordered_set<uint64_t> seen;
 };
 
@@ -139,6 +155,7 @@ void AddCorrespondences(const Map& map, const LocalFeatures& query, const PairMa
     corr->points2d.emplace_back(query.keypoints(m.query_idx, 0), query.keypoints(m.query_idx, 1));
     corr->points3d.push_back(map.points3d[pid].xyz);
     corr->query_idx.push_back(m.query_idx);
+    corr->point_ids.push_back(pid);
   }
 }
 
@@ -186,12 +203,24 @@ struct KeypointGrid {
   std::vector<int> order;
 };
 
+// A fresh result's message for an invalid camera.
+bool CheckCamera(const Camera& camera, LocaliseResult* result) {
+  try {
+    camera.Check();
+  } catch (const std::invalid_argument& e) {
+    result->message = std::string("bad camera: ") + e.what();
+    return false;
+  }
+  return true;
+}
+
 // The pose fields of a result, which EstimatePose fills.
 void AssignPose(const LocaliseResult& from, LocaliseResult* to) {
   to->success = from.success;
   to->message = from.message;
   to->cam_from_world = from.cam_from_world;
   to->covariance = from.covariance;
+  to->covariance_valid = from.covariance_valid;
   to->num_matches = from.num_matches;
   to->num_correspondences = from.num_correspondences;
   to->num_inliers = from.num_inliers;
@@ -274,6 +303,7 @@ void Localiser::PolishPose(const LocalFeatures& query, const Camera& camera,
       corr.points2d.emplace_back(query.keypoints(best, 0), query.keypoints(best, 1));
       corr.points3d.push_back(map_.points3d[pid].xyz);
       corr.query_idx.push_back(best);
+      corr.point_ids.push_back(pid);
     }
   }
 
@@ -297,6 +327,7 @@ void Localiser::PolishPose(const LocalFeatures& query, const Camera& camera,
   if (!refine) return;
   result->cam_from_world = refined;
   result->covariance = covariance;
+  result->covariance_valid = stats.covariance_valid;
   result->num_guided = static_cast<int>(corr.points2d.size() - from_pairs);
   result->num_correspondences = static_cast<int>(corr.points2d.size());
   result->num_inliers = static_cast<int>(in2d.size());
@@ -368,6 +399,8 @@ void Localiser::EstimatePose(const LocalFeatures& query, const Camera& camera,
   result->distinct_support = 0;
   result->runner_up_support = 0;
   result->confidence = 0;
+  result->covariance = Matrix6d::Zero();
+  result->covariance_valid = false;
   if (result->num_correspondences < options_.min_inliers) {
     result->message =
         "too few 2D-3D correspondences (" + std::to_string(result->num_correspondences) + ")";
@@ -435,6 +468,7 @@ void Localiser::EstimatePose(const LocalFeatures& query, const Camera& camera,
   }
   result->cam_from_world = refined;
   result->covariance = covariance;
+  result->covariance_valid = refine_stats.covariance_valid;
   result->num_inliers = static_cast<int>(inliers.size());
   result->success = true;
   result->message.clear();
@@ -449,20 +483,7 @@ bool Localiser::Localise(const cv::Mat& image, const Camera& camera,
                          const LocaliseOverrides& overrides, LocaliseResult* result,
                          const std::function<bool(const LocaliseResult&)>& after_retrieval) const {
   *result = LocaliseResult();
-  if (overrides.k < 0) {
-    result->message =
-        "k override must be >= 0 (0: the configured k), got " + std::to_string(overrides.k);
-    return false;
-  }
-  // A copy of the few AIR numbers, not of the localiser: DecideK clamps k to the map.
-  AirOptions air = air_;
-  if (overrides.k > 0) air.k = overrides.k;
-  try {
-    camera.Check();
-  } catch (const std::invalid_argument& e) {
-    result->message = std::string("bad camera: ") + e.what();
-    return false;
-  }
+  if (!CheckCamera(camera, result)) return false;
   if (image.empty()) {
     result->message = "empty image";
     return false;
@@ -482,10 +503,143 @@ bool Localiser::Localise(const cv::Mat& image, const Camera& camera,
     result->message = error;
     return false;
   }
-  result->times.features_ms = timer.ElapsedMs();
+  const double features_ms = timer.ElapsedMs();
+  const bool ok = LocaliseFeatures(query, global, camera, overrides, result, after_retrieval);
+  result->times.features_ms = features_ms;
+  return ok;
+}
 
-  timer.Restart();
-  const std::vector<RetrievalHit> hits = Retrieve(global);
+int Localiser::RerankByPrior(const PosePrior& prior, std::vector<RetrievalHit>* hits) const {
+  const PriorRetrievalOptions& o = options_.prior;
+  // One sigma of each block: the square root of its largest variance, so that an uncertain
+  // prior demotes less.
+  const double sigma_rotation_deg =
+      std::sqrt(std::max(0.0, prior.covariance.topLeftCorner<3, 3>().diagonal().maxCoeff())) *
+      180.0 / M_PI;
+  const double sigma_position_m =
+      std::sqrt(std::max(0.0, prior.covariance.bottomRightCorner<3, 3>().diagonal().maxCoeff()));
+  const double max_distance = o.max_distance_m + 3 * sigma_position_m;
+  const double max_angle = std::min(180.0, o.max_angle_deg + 3 * sigma_rotation_deg);
+  const Eigen::Vector3d centre = ProjectionCenter(prior.cam_from_world);
+  const Eigen::Vector3d axis = prior.cam_from_world.rotation.inverse() * Eigen::Vector3d::UnitZ();
+  const double min_cos = std::cos(max_angle * M_PI / 180.0);
+  std::vector<RetrievalHit> near, far;
+  for (const RetrievalHit& hit : *hits) {
+    const Rigid3d& image_from_world = map_.images[hit.image_idx].cam_from_world;
+    const Eigen::Vector3d image_axis =
+        image_from_world.rotation.inverse() * Eigen::Vector3d::UnitZ();
+    const bool close = (ProjectionCenter(image_from_world) - centre).norm() <= max_distance &&
+                       image_axis.dot(axis) >= min_cos;
+    (close ? near : far).push_back(hit);
+  }
+  const int demoted = static_cast<int>(far.size());
+  near.insert(near.end(), far.begin(), far.end());
+  *hits = std::move(near);
+  return demoted;
+}
+
+void Localiser::AssessTrust(const LocalFeatures& query, const Camera& camera,
+                            const std::vector<PairMatches>& pairs, LocaliseResult* result) const {
+  if (!result->success) return;
+  // The pose's inliers among the pairs' correspondences, and each pair's share.
+  Correspondences corr;
+  TrustInputs inputs;
+  for (const PairMatches& pair : pairs) {
+    const size_t before = corr.points2d.size();
+    AddCorrespondences(map_, query, pair, &corr);
+    std::vector<Eigen::Vector2d> p2(corr.points2d.begin() + before, corr.points2d.end());
+    std::vector<Eigen::Vector3d> p3(corr.points3d.begin() + before, corr.points3d.end());
+    int explained = 0;
+    if (!p2.empty()) {
+      explained = static_cast<int>(ExplainedCorrespondences(result->cam_from_world, p2, p3, camera,
+                                                            options_.ransac.max_error)
+                                       .size());
+    }
+    inputs.image_inliers.push_back(explained);
+  }
+  std::unordered_set<int64_t> explained;
+  for (int i : ExplainedCorrespondences(result->cam_from_world, corr.points2d, corr.points3d,
+                                        camera, options_.ransac.max_error)) {
+    inputs.inlier_points2d.push_back(corr.points2d[i]);
+    inputs.inlier_points3d.push_back(corr.points3d[i]);
+    explained.insert(corr.point_ids[i]);
+  }
+  // What the matched images predict the query sees: their 3D points in front of the pose
+  // and inside the image. A pose on a picture that also hangs elsewhere explains the
+  // picture but not the surroundings these images show around it.
+  std::unordered_set<int64_t> predicted;
+  for (const PairMatches& pair : pairs) {
+    const ImageFeatureView view = map_.Features(pair.image_idx);
+    for (int j = 0; j < view.size; ++j) {
+      const int64_t pid = view.point3d_ids[j];
+      if (pid == kNoPoint3D || predicted.count(pid)) continue;
+      const Eigen::Vector3d pc = result->cam_from_world * map_.points3d[pid].xyz;
+      if (pc.z() <= 0) continue;
+      const Eigen::Vector2d uv = camera.NormalizedToImage(pc.hnormalized());
+      if (uv.x() < 0 || uv.y() < 0 || uv.x() >= camera.width || uv.y() >= camera.height) continue;
+      predicted.insert(pid);
+      inputs.explained_predicted += explained.count(pid) > 0;
+    }
+  }
+  inputs.predicted_points = static_cast<int>(predicted.size());
+  inputs.num_correspondences = static_cast<int>(corr.points2d.size());
+  inputs.distinct_support = result->distinct_support;
+  inputs.confidence = result->confidence;
+  std::string error;
+  if (!ComputeTrustEvidence(inputs, camera, result->cam_from_world,
+                            options_.trust.plane_tolerance_m, &result->trust, &error)) {
+    result->success = false;
+    result->message = error;
+    return;
+  }
+  const TrustModel& model = map_.trust;
+  if (!model.valid) return;
+  // Scored also when the model is off, so that benchmarks can see the distributions.
+  result->trust_score = model.Score(result->trust);
+  if (!options_.trust.use_map_model) return;
+  if (result->covariance_valid) result->covariance = model.CalibrateCovariance(result->covariance);
+  const double min_score =
+      options_.trust.min_score >= 0 ? options_.trust.min_score : model.min_score;
+  if (result->trust_score < min_score) {
+    char buf[200];
+    std::snprintf(buf, sizeof(buf),
+                  "not confident: in-map score %.3f < %.3f (%d inliers, %.0f %% off one plane, "
+                  "%d supporting images): possibly a place outside the map",
+                  result->trust_score, min_score, result->trust.inliers,
+                  100 * result->trust.off_plane, result->trust.supporting_images);
+    result->success = false;
+    result->message = buf;
+  }
+}
+
+bool Localiser::LocaliseFeatures(
+    const LocalFeatures& query, const Eigen::VectorXf& global, const Camera& camera,
+    const LocaliseOverrides& overrides, LocaliseResult* result,
+    const std::function<bool(const LocaliseResult&)>& after_retrieval) const {
+  *result = LocaliseResult();
+  if (overrides.k < 0) {
+    result->message =
+        "k override must be >= 0 (0: the configured k), got " + std::to_string(overrides.k);
+    return false;
+  }
+  // A copy of the few AIR numbers, not of the localiser: DecideK clamps k to the map.
+  AirOptions air = air_;
+  if (overrides.k > 0) air.k = overrides.k;
+  if (!CheckCamera(camera, result)) return false;
+  const std::vector<bool>& excluded = overrides.excluded_images;
+  if (!excluded.empty() && static_cast<int>(excluded.size()) != map_.NumImages()) {
+    result->message = "exclusion mask has " + std::to_string(excluded.size()) +
+                      " entries, the map " + std::to_string(map_.NumImages()) + " images";
+    return false;
+  }
+  Timer timer;
+  std::vector<RetrievalHit> hits = Retrieve(global);
+  if (!excluded.empty()) {
+    hits.erase(std::remove_if(hits.begin(), hits.end(),
+                              [&](const RetrievalHit& h) { return excluded[h.image_idx]; }),
+               hits.end());
+  }
+  if (overrides.prior) result->prior_demoted = RerankByPrior(*overrides.prior, &hits);
   const AirDecision decision = Decide(hits, air);
   result->score = decision.score;
   result->difficulty = decision.difficulty;
@@ -539,6 +693,10 @@ bool Localiser::Localise(const cv::Mat& image, const Camera& camera,
                std::vector<PairMatches>(pairs.begin(), pairs.begin() + schedule.pairs_used),
                result);
   }
+  timer.Restart();
+  AssessTrust(query, camera,
+              std::vector<PairMatches>(pairs.begin(), pairs.begin() + schedule.pairs_used), result);
+  result->times.pose_ms += timer.ElapsedMs();
   return true;
 }
 

@@ -1,6 +1,7 @@
 // air_hloc_calibrate: derives AIR's gamma_low / gamma_high from the map itself (no query
 // ground truth) with held-out mapping images as pseudo-queries, and stores them in the
 // map (Map::calibrated), which air_hloc_localise --mode air then uses by default.
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -8,15 +9,15 @@
 #include <memory>
 #include <sstream>
 
-#include <CLI/CLI.hpp>
-
 #include "air_hloc/eval/calibration.h"
+#include "air_hloc/eval/metrics.h"
+#include "air_hloc/eval/trust_calibration.h"
 #include "air_hloc/features/matcher.h"
 #include "air_hloc/localiser.h"
 #include "air_hloc/map/map_file.h"
-#include "tool_util.h"
 #include "air_hloc/util/text_parse.h"
 #include "air_hloc/util/timer.h"
+#include "tool_util.h"
 
 namespace {
 
@@ -36,6 +37,88 @@ bool ParseRadii(const std::string& text, std::vector<double>* radii, std::string
     radii->push_back(r);
   }
   return true;
+}
+
+// Percentiles of a score list, for the report.
+std::string Percentiles(const std::vector<double>& v) {
+  if (v.empty()) return "-";
+  char buf[160];
+  std::snprintf(buf, sizeof(buf), "p1 %.3f p5 %.3f p50 %.3f p95 %.3f p99 %.3f",
+                air_hloc::Percentile(v, 1), air_hloc::Percentile(v, 5), air_hloc::Percentile(v, 50),
+                air_hloc::Percentile(v, 95), air_hloc::Percentile(v, 99));
+  return buf;
+}
+
+// The trust model (in-map score and covariance calibration) from held-out and
+// place-removed pseudo-queries localised as air_hloc_localise --mode air would.
+int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& query_options,
+                   const air_hloc::PseudoQueryOptions& pq,
+                   const air_hloc::TrustCalibrationOptions& tc, int num, bool quiet,
+                   const std::string& samples_path, air_hloc::TrustModel* model) {
+  using namespace air_hloc;
+  std::unique_ptr<Localiser> localiser;
+  try {
+    localiser = std::make_unique<Localiser>(map, query_options);
+  } catch (const std::invalid_argument& e) {
+    std::cerr << kTool << e.what() << "\n";
+    return 2;
+  }
+  Timer timer;
+  std::string error;
+  std::vector<TrustSample> samples;
+  const std::vector<int> ids = SelectPseudoQueries(map, num);
+  for (size_t j = 0; j < ids.size(); ++j) {
+    const double radius =
+        pq.exclude_radii.empty() ? 0.0 : pq.exclude_radii[j % pq.exclude_radii.size()];
+    const std::vector<bool> held_out = ExcludedImages(map, ids[j], pq.exclude_frames, radius);
+    std::vector<bool> removed = ImagesSeeingPlace(map, ids[j]);
+    for (size_t i = 0; i < removed.size(); ++i) removed[i] = removed[i] || held_out[i];
+    for (const auto kind : {PseudoQueryKind::kHeldOut, PseudoQueryKind::kPlaceRemoved}) {
+      TrustSample s;
+      if (!ObserveTrustSample(*localiser, ids[j],
+                              kind == PseudoQueryKind::kHeldOut ? held_out : removed, kind, &s,
+                              &error)) {
+        std::cerr << kTool << error << "\n";
+        return 1;
+      }
+      if (!quiet && s.localised) {
+        std::fprintf(stderr, "[trust %zu/%zu] %s %s: %.3f m %.2f deg, %d inliers\n", j + 1,
+                     ids.size(), s.name.c_str(),
+                     kind == PseudoQueryKind::kHeldOut ? "held out" : "place removed", s.position_m,
+                     s.rotation_deg, s.evidence.inliers);
+      }
+      samples.push_back(std::move(s));
+    }
+  }
+  if (!samples_path.empty() && !WriteTrustSamplesCsv(samples_path, samples, &error)) {
+    std::cerr << kTool << error << "\n";
+    return 1;
+  }
+  TrustCalibrationReport report;
+  *model = TrustModel();
+  if (!FitCovarianceCalibration(tc, samples, model, &report, &error) ||
+      !FitTrustModel(tc, samples, model, &report, &error)) {
+    std::cerr << kTool << error << "\n";
+    return 1;
+  }
+  std::printf("trust: %zu pseudo-queries x 2 in %.0f s: %d positives, %d negatives, %d left out\n",
+              ids.size(), timer.ElapsedMs() / 1000, report.positives, report.negatives,
+              report.left_out);
+  if (!report.reason.empty()) std::printf("trust: %s\n", report.reason.c_str());
+  std::printf("trust: in-map score positives %s\n", Percentiles(report.positive_scores).c_str());
+  std::printf("trust: in-map score negatives %s\n", Percentiles(report.negative_scores).c_str());
+  std::printf("trust: min_score %.4f rejects %.1f %% of positives, accepts %.1f %% of negatives\n",
+              model->min_score, 100 * report.positives_rejected, 100 * report.negatives_accepted);
+  std::printf("trust: weights");
+  for (int i = 0; i < TrustEvidence::kNumFeatures; ++i)
+    std::printf(" %s=%.3f", TrustEvidence::FeatureName(i), model->weights(i));
+  std::printf(" bias=%.3f\n", model->bias);
+  std::printf(
+      "trust: covariance scale %.3g, floors %.3g rad^2 %.3g m^2; positives inside their 95 %% "
+      "ellipsoid %.1f %% -> %.1f %% (%d samples)\n",
+      model->covariance_scale, model->rotation_floor_rad2, model->position_floor_m2,
+      100 * report.coverage_before, 100 * report.coverage_after, report.covariance_samples);
+  return 0;
 }
 
 }  // namespace
@@ -76,6 +159,22 @@ int main(int argc, char** argv) {
   app.add_option("--from-observations", from_observations,
                  "re-run the choice on a saved --observations CSV instead of localising");
   app.add_option("--threads", threads, "matching threads")->capture_default_str();
+  bool no_trust = false;
+  std::string trust_samples_path;
+  TrustCalibrationOptions tc;
+  int trust_queries = 200;
+  app.add_flag("--no-trust", no_trust,
+               "skip the in-map score and covariance calibration (the map keeps none)");
+  app.add_option("--trust-pseudo-queries", trust_queries,
+                 "mapping images localised held out and with their place removed")
+      ->capture_default_str();
+  app.add_option("--trust-false-accept", tc.max_false_accept,
+                 "fraction of place-removed (negative) poses the in-map score may accept")
+      ->capture_default_str();
+  app.add_option("--trust-coverage", tc.coverage,
+                 "fraction of held-out errors inside their calibrated 95 % ellipsoid")
+      ->capture_default_str();
+  app.add_option("--trust-samples", trust_samples_path, "write the trust samples (CSV)");
   app.add_flag("--dry-run", dry_run, "report only, write no map");
   app.add_flag("--quiet", quiet, "no per-pseudo-query output");
   CLI11_PARSE(app, argc, argv);
@@ -105,8 +204,8 @@ int main(int argc, char** argv) {
   // A full load: the calibrated map is written back, possibly over this file.
   Map map;
   std::unique_ptr<Localiser> localiser;
-  if (const int rc = LoadMapAndLocaliser(kTool, map_path, MapLoadOptions(), options, &map,
-                                         &localiser))
+  if (const int rc =
+          LoadMapAndLocaliser(kTool, map_path, MapLoadOptions(), options, &map, &localiser))
     return rc;
 
   std::vector<PseudoQueryObservation> observations;
@@ -185,8 +284,26 @@ int main(int argc, char** argv) {
               result.thresholds.gamma_high, result.fallback ? " (FALLBACK)" : "",
               result.reason.c_str());
 
-  if (dry_run) return 0;
   map.calibrated = result.thresholds;
+  map.trust = TrustModel();
+  if (!no_trust) {
+    try {
+      tc.Check();
+    } catch (const std::invalid_argument& e) {
+      std::cerr << kTool << e.what() << "\n";
+      return 2;
+    }
+    // As air_hloc_localise --mode air runs, with the thresholds just chosen.
+    LocaliserOptions query_options = options;
+    query_options.air.mode = RetrievalMode::kAir;
+    query_options.use_calibrated_thresholds = true;
+    query_options.early_exit.enabled = true;
+    query_options.trust.use_map_model = false;
+    if (const int rc = CalibrateTrust(map, query_options, pq, tc, trust_queries, quiet,
+                                      trust_samples_path, &map.trust))
+      return rc;
+  }
+  if (dry_run) return 0;
   if (!WriteMap(out_path, map, &error)) {
     std::cerr << kTool << error << "\n";
     return 1;

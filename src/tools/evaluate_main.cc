@@ -32,15 +32,20 @@ int main(int argc, char** argv) {
   app.add_option("--per-query", per_query_path,
                  "also write name,condition,localised,ate_m,are_deg per query (inf: not "
                  "localised)");
+  std::string covariances_path;
+  app.add_option("--covariances", covariances_path,
+                 "covariances from air_hloc_localise --covariance-out: report NEES");
   CLI11_PARSE(app, argc, argv);
 
   std::string error;
   std::vector<PoseResult> results;
   PosedImageSet gt;
   std::vector<PoseError> errors;
+  std::vector<PoseCovariance> covariances;
   if (!ReadResults(results_path, &results, &error) ||
+      (!covariances_path.empty() && !ReadCovariances(covariances_path, &covariances, &error)) ||
       !ReadSevenScenes(dataset, Split::kTest, &gt, &error) ||
-      !ComputePoseErrors(results, gt, &errors, &error)) {
+      !ComputePoseErrors(results, covariances, gt, &errors, &error)) {
     std::cerr << "air_hloc_evaluate: error: " << error << "\n";
     return 1;
   }
@@ -79,6 +84,13 @@ int main(int argc, char** argv) {
   if (by_condition.size() > 1) {
     for (const auto& [condition, subset] : by_condition)
       PrintRow(condition, Summarise(subset, thresholds));
+  }
+  if (!covariances_path.empty()) {
+    const NeesSummary n = SummariseNees(errors);
+    std::printf(
+        "NEES: %d of %d localised queries have a covariance; inside their 95 %% ellipsoid "
+        "(chi2 6 dof): %.1f %%; NEES median %.2f, p95 %.2f (consistent: 95 %%, 5.35, 12.59)\n",
+        n.num_with_covariance, n.num_localised, 100 * n.inside_95, n.median, n.p95);
   }
   return 0;
 }

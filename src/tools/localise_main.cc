@@ -3,6 +3,8 @@
 #include <cstdio>
 #include <iostream>
 #include <opencv2/imgcodecs.hpp>
+#include <random>
+#include <sstream>
 
 #include "air_hloc/dataset/hloc_io.h"
 #include "air_hloc/dataset/seven_scenes.h"
@@ -22,7 +24,43 @@ struct Query {
   std::string name;
   std::string path;
   air_hloc::Camera camera;
+  bool has_truth = false;
+  air_hloc::Rigid3d cam_from_world;  // ground truth (--dataset only)
 };
+
+// A stand-in for a VIO prediction, for benchmarks only: the previous query frame's true
+// pose (same sequence), moved by Gaussian noise of the given sigmas, with that noise as
+// its covariance. The true motion since that frame is error the covariance does not
+// hold, as a VIO's drift would be.
+struct PriorSimulator {
+  double sigma_position_m = 0;
+  double sigma_rotation_deg = 0;
+  std::mt19937 rng{7};
+
+  air_hloc::PosePrior Predict(const air_hloc::Rigid3d& previous) {
+    std::normal_distribution<double> n(0, 1);
+    const double sr = sigma_rotation_deg * M_PI / 180;
+    const Eigen::Vector3d dtheta(sr * n(rng), sr * n(rng), sr * n(rng));
+    const Eigen::Vector3d dc(sigma_position_m * n(rng), sigma_position_m * n(rng),
+                             sigma_position_m * n(rng));
+    // world_from_cam = (Exp(dtheta) R_wc, c + dc), the covariance convention of refine.h.
+    const Eigen::Quaterniond world_from_cam =
+        Eigen::Quaterniond(Eigen::AngleAxisd(dtheta.norm(), dtheta.normalized())) *
+        previous.rotation.inverse();
+    const Eigen::Vector3d centre = air_hloc::ProjectionCenter(previous) + dc;
+    air_hloc::PosePrior prior;
+    prior.cam_from_world.rotation = world_from_cam.inverse();
+    prior.cam_from_world.translation = -(prior.cam_from_world.rotation * centre);
+    prior.covariance.setZero();
+    for (int i = 0; i < 3; ++i) prior.covariance(i, i) = std::max(sr * sr, 1e-12);
+    for (int i = 3; i < 6; ++i)
+      prior.covariance(i, i) = std::max(sigma_position_m * sigma_position_m, 1e-12);
+    return prior;
+  }
+};
+
+// The sequence folder of a 7-Scenes name ("seq-05/frame-000012.color.jpg" -> "seq-05").
+std::string SequenceOf(const std::string& name) { return name.substr(0, name.find('/')); }
 
 }  // namespace
 
@@ -108,6 +146,23 @@ int main(int argc, char** argv) {
   app.add_option("--dnn-target", options.backends.dnn.target,
                  "cv::dnn target: cpu, cuda, cuda_fp16")
       ->capture_default_str();
+  bool no_trust = false;
+  std::string covariance_out, sim_prior;
+  app.add_flag("--no-trust", no_trust,
+               "ignore the map's trust model (in-map score and covariance calibration)");
+  app.add_option("--min-trust-score", options.trust.min_score,
+                 "in-map score below which a pose is rejected (default: the map's)");
+  app.add_option("--covariance-out", covariance_out,
+                 "write the covariance of each localised query with a valid one");
+  app.add_option("--sim-prior", sim_prior,
+                 "benchmark: SIGMA_M,SIGMA_DEG: a simulated VIO prior from the previous query "
+                 "frame's true pose plus noise (needs --dataset)");
+  app.add_option("--prior-max-distance", options.prior.max_distance_m,
+                 "prior: demote images farther than this (+3 sigma, m)")
+      ->capture_default_str();
+  app.add_option("--prior-max-angle", options.prior.max_angle_deg,
+                 "prior: demote images whose axis is off by more (+3 sigma, deg)")
+      ->capture_default_str();
   app.add_flag("--quiet", quiet, "no per-query output");
   CLI11_PARSE(app, argc, argv);
   load_options.verify_checksum = !no_map_checksum;
@@ -143,6 +198,23 @@ int main(int argc, char** argv) {
   options.escalate_on_failure = !no_escalate;
   options.escalate_unverified = !no_escalate && !no_escalate_unverified;
   options.guided.enabled = !no_guided;
+  options.trust.use_map_model = !no_trust;
+  PriorSimulator simulator;
+  const bool simulate_prior = !sim_prior.empty();
+  if (simulate_prior) {
+    char comma = 0;
+    std::stringstream ss(sim_prior);
+    if (!(ss >> simulator.sigma_position_m >> comma >> simulator.sigma_rotation_deg) ||
+        comma != ',' || !(simulator.sigma_position_m >= 0) ||
+        !(simulator.sigma_rotation_deg >= 0)) {
+      std::cerr << kTool << "--sim-prior '" << sim_prior << "' is not SIGMA_M,SIGMA_DEG >= 0\n";
+      return 2;
+    }
+    if (dataset.empty()) {
+      std::cerr << kTool << "--sim-prior needs --dataset (ground truth)\n";
+      return 2;
+    }
+  }
 
   std::string error;
   std::vector<Query> queries;
@@ -153,7 +225,8 @@ int main(int argc, char** argv) {
       return 1;
     }
     for (const PosedImage& im : set.images)
-      queries.push_back({im.name, im.image_path, set.cameras[im.camera_id]});
+      queries.push_back(
+          {im.name, im.image_path, set.cameras[im.camera_id], true, im.cam_from_world});
   } else {
     std::vector<QueryEntry> entries;
     if (!ReadQueryList(queries_path, &entries, &error)) {
@@ -161,7 +234,7 @@ int main(int argc, char** argv) {
       return 1;
     }
     for (const QueryEntry& e : entries)
-      queries.push_back({e.name, JoinPath(images_root, e.name), e.camera});
+      queries.push_back({e.name, JoinPath(images_root, e.name), e.camera, false, Rigid3d()});
   }
   for (const Query& q : queries) {
     if (!FileExists(q.path)) {
@@ -195,6 +268,7 @@ int main(int argc, char** argv) {
   }
 
   std::vector<PoseResult> results;
+  std::vector<PoseCovariance> covariances;
   std::vector<LocaliseLogRow> rows;
   std::vector<double> ratios, t1, t2, t3, t4, pairs;
   for (size_t i = 0; i < queries.size(); ++i) {
@@ -202,14 +276,20 @@ int main(int argc, char** argv) {
     LocaliseLogRow row;
     row.name = q.name;
     const cv::Mat image = cv::imread(q.path, cv::IMREAD_COLOR);
+    LocaliseOverrides overrides;
+    if (simulate_prior && i > 0 && queries[i - 1].has_truth &&
+        SequenceOf(queries[i - 1].name) == SequenceOf(q.name)) {
+      overrides.prior = simulator.Predict(queries[i - 1].cam_from_world);
+    }
     if (image.empty()) {
       row.result.message = "cannot read image " + q.path;
       std::cerr << "air_hloc_localise: warning: " << row.result.message << "\n";
-    } else if (!localiser->Localise(image, q.camera, &row.result)) {
+    } else if (!localiser->Localise(image, q.camera, overrides, &row.result)) {
       std::cerr << "air_hloc_localise: warning: " << q.name << ": " << row.result.message << "\n";
     }
     const LocaliseResult& r = row.result;
     if (r.success) results.push_back({q.name, r.cam_from_world});
+    if (r.success && r.covariance_valid) covariances.push_back({q.name, r.covariance});
     if (r.k > 0) ratios.push_back(static_cast<double>(r.k_star) / r.k);
     pairs.push_back(r.pairs_matched);
     t1.push_back(r.times.features_ms);
@@ -225,7 +305,8 @@ int main(int argc, char** argv) {
     rows.push_back(std::move(row));
   }
   if (!WriteResults(out, results, &error) ||
-      (!log_path.empty() && !WriteLocaliseLog(log_path, rows, &error))) {
+      (!log_path.empty() && !WriteLocaliseLog(log_path, rows, &error)) ||
+      (!covariance_out.empty() && !WriteCovariances(covariance_out, covariances, &error))) {
     std::cerr << kTool << error << "\n";
     return 1;
   }

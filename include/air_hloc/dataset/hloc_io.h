@@ -2,6 +2,7 @@
 // ("name qw qx qy qz tx ty tz", cam_from_world).
 #pragma once
 
+#include <Eigen/Core>
 #include <string>
 #include <vector>
 
@@ -27,5 +28,18 @@ struct PoseResult {
 bool WriteResults(const std::string& path, const std::vector<PoseResult>& results,
                   std::string* error);
 bool ReadResults(const std::string& path, std::vector<PoseResult>* results, std::string* error);
+
+// Pose covariances beside a results file: "name c00 c01 ... c55", the 6x6 row-major in the
+// convention of pose/refine.h ([rotation about world axes (rad), camera centre (m)]).
+// Only poses with a valid covariance are listed. The reader checks 37 fields, finite
+// values, symmetry and unique names.
+struct PoseCovariance {
+  std::string name;
+  Eigen::Matrix<double, 6, 6> covariance;
+};
+bool WriteCovariances(const std::string& path, const std::vector<PoseCovariance>& covariances,
+                      std::string* error);
+bool ReadCovariances(const std::string& path, std::vector<PoseCovariance>* covariances,
+                     std::string* error);
 
 }  // namespace air_hloc

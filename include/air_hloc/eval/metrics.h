@@ -2,6 +2,7 @@
 // deg), their mean and median, and recall at (m, deg) thresholds.
 #pragma once
 
+#include <Eigen/Core>
 #include <string>
 #include <vector>
 
@@ -15,6 +16,9 @@ struct PoseError {
   bool localised = false;
   double position_m = 0;
   double rotation_deg = 0;
+  // With covariances: whether the result had one, and its NEES against the truth.
+  bool has_covariance = false;
+  double nees = 0;
 };
 
 struct RecallThreshold {
@@ -47,10 +51,41 @@ EvaluationSummary Summarise(const std::vector<PoseError>& errors,
 // ".color.jpg" suffix.
 bool ComputePoseErrors(const std::vector<PoseResult>& results, const PosedImageSet& ground_truth,
                        std::vector<PoseError>* errors, std::string* error);
+// The same, with each result's covariance (matched by the result's name; a covariance for
+// a name without a result is an error) and its NEES (see Nees below).
+bool ComputePoseErrors(const std::vector<PoseResult>& results,
+                       const std::vector<PoseCovariance>& covariances,
+                       const PosedImageSet& ground_truth, std::vector<PoseError>* errors,
+                       std::string* error);
+
+// Consistency of the covariances: of the localised queries, how many had one, and the
+// fraction of those inside their own 95 % ellipsoid (NEES <= kChi2Dof6Quantile95; 0.95 for
+// a consistent covariance). NaN fields when none had one.
+struct NeesSummary {
+  int num_localised = 0;
+  int num_with_covariance = 0;
+  double inside_95 = 0;
+  double median = 0;
+  double p95 = 0;
+};
+NeesSummary SummariseNees(const std::vector<PoseError>& errors);
 
 // NaN for an empty input.
 double Median(std::vector<double> values);
 // p in [0, 100] (clamped), linear interpolation between order statistics; NaN when empty.
 double Percentile(std::vector<double> values, double p);
+
+// Error of an estimated pose in the covariance convention of refine.h: [dtheta, dc] with
+// world_from_cam_est = (Exp(dtheta) * R_wc_gt, c_gt + dc), rad and m.
+Eigen::Matrix<double, 6, 1> PoseErrorVector(const Rigid3d& cam_from_world_gt,
+                                            const Rigid3d& cam_from_world_est);
+
+// Normalised estimation error squared e^T C^-1 e; +inf when C is not positive definite.
+double Nees(const Eigen::Matrix<double, 6, 1>& error,
+            const Eigen::Matrix<double, 6, 6>& covariance);
+
+// The 95 % quantile of chi-square with 6 degrees of freedom: a consistent covariance holds
+// 95 % of its errors within Nees <= this.
+constexpr double kChi2Dof6Quantile95 = 12.591587;
 
 }  // namespace air_hloc

@@ -12,6 +12,7 @@
 #include "air_hloc/features/sift.h"
 #include "air_hloc/geometry/camera.h"
 #include "air_hloc/geometry/rigid3.h"
+#include "air_hloc/pose/trust_model.h"
 #include "air_hloc/retrieval/vlad.h"
 
 namespace air_hloc {
@@ -86,6 +87,9 @@ struct Map {
   MapBackends backends;
   SiftOptions sift;
   CalibratedThresholds calibrated;
+  // In-map score and covariance calibration from air_hloc_calibrate (optional section TRST;
+  // invalid for maps written before it).
+  TrustModel trust;
 
   // Set by a memory-mapped load: then every image's features and 3D ids come from here and
   // images[i].features / point3d_ids stay empty. Null for maps built or fully loaded.

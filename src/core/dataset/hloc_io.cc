@@ -1,5 +1,6 @@
 #include "air_hloc/dataset/hloc_io.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <unordered_set>
@@ -178,6 +179,69 @@ bool ReadResults(const std::string& path, std::vector<PoseResult>* results, std:
     parsed.push_back(std::move(r));
   }
   *results = std::move(parsed);
+  return true;
+}
+
+bool WriteCovariances(const std::string& path, const std::vector<PoseCovariance>& covariances,
+                      std::string* error) {
+  std::string text;
+  char buffer[32];
+  for (const PoseCovariance& c : covariances) {
+    if (c.name.empty() || HasWhitespace(c.name)) {
+      if (error)
+        *error = "cannot write " + path + ": name '" + c.name + "' is empty or contains whitespace";
+      return false;
+    }
+    text += c.name;
+    for (int r = 0; r < 6; ++r) {
+      for (int k = 0; k < 6; ++k) {
+        std::snprintf(buffer, sizeof(buffer), " %.17g", c.covariance(r, k));
+        text += buffer;
+      }
+    }
+    text += '\n';
+  }
+  return WriteFileAtomically(path, text, error);
+}
+
+bool ReadCovariances(const std::string& path, std::vector<PoseCovariance>* covariances,
+                     std::string* error) {
+  std::string text;
+  if (!ReadFileToString(path, &text, error)) return false;
+  const std::vector<std::string> lines = SplitLines(text);
+  std::vector<PoseCovariance> parsed;
+  std::unordered_set<std::string> names;
+  for (size_t i = 0; i < lines.size(); ++i) {
+    if (IsBlankOrComment(lines[i])) continue;
+    const int line_no = static_cast<int>(i) + 1;
+    const std::vector<std::string> tokens = SplitWhitespace(lines[i]);
+    if (tokens.size() != 37) {
+      if (error) {
+        *error = Where(path, line_no) + "expected a name and 36 covariance entries, found " +
+                 std::to_string(tokens.size()) + " fields";
+      }
+      return false;
+    }
+    PoseCovariance c;
+    c.name = tokens[0];
+    for (int k = 0; k < 36; ++k) {
+      if (!ParseDouble(tokens[1 + k], &c.covariance(k / 6, k % 6))) {
+        if (error) *error = Where(path, line_no) + "not a finite number: '" + tokens[1 + k] + "'";
+        return false;
+      }
+    }
+    const double asym = (c.covariance - c.covariance.transpose()).cwiseAbs().maxCoeff();
+    if (asym > 1e-9 * std::max(1e-300, c.covariance.cwiseAbs().maxCoeff())) {
+      if (error) *error = Where(path, line_no) + "covariance is not symmetric";
+      return false;
+    }
+    if (!names.insert(c.name).second) {
+      if (error) *error = Where(path, line_no) + "covariance for '" + c.name + "' listed twice";
+      return false;
+    }
+    parsed.push_back(std::move(c));
+  }
+  *covariances = std::move(parsed);
   return true;
 }
 

@@ -19,7 +19,8 @@ const char* const kLocaliseLogHeader =
     "name,score,difficulty,k,k_star,matches,inliers,success,t_features_ms,t_retrieval_ms,"
     "t_matching_ms,t_pose_ms";
 const char* const kLocaliseLogExtraColumns =
-    ",pairs_matched,correspondences,distinct_support,confidence,escalated,message";
+    ",pairs_matched,correspondences,distinct_support,confidence,escalated,trust_score,off_plane,"
+    "image_coverage,supporting_images,covariance_valid,prior_demoted,map_agreement,message";
 
 std::string CsvQuote(const std::string& field) {
   std::string out = "\"";
@@ -43,11 +44,14 @@ bool WriteLocaliseLog(const std::string& path, const std::vector<LocaliseLogRow>
   for (const LocaliseLogRow& row : rows) {
     const LocaliseResult& r = row.result;
     std::snprintf(buffer, sizeof(buffer),
-                  ",%.6f,%s,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%d,%d,%.2f,%.3f,%d,", r.score,
-                  DifficultyName(r.difficulty).c_str(), r.k, r.k_star, r.num_matches, r.num_inliers,
-                  r.success ? 1 : 0, r.times.features_ms, r.times.retrieval_ms, r.times.matching_ms,
-                  r.times.pose_ms, r.pairs_matched, r.num_correspondences, r.distinct_support,
-                  r.confidence, r.escalated ? 1 : 0);
+                  ",%.6f,%s,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%d,%d,%.2f,%.3f,%d,%.4f,%.3f,%.3f,%"
+                  "d,%d,%d,%.3f,",
+                  r.score, DifficultyName(r.difficulty).c_str(), r.k, r.k_star, r.num_matches,
+                  r.num_inliers, r.success ? 1 : 0, r.times.features_ms, r.times.retrieval_ms,
+                  r.times.matching_ms, r.times.pose_ms, r.pairs_matched, r.num_correspondences,
+                  r.distinct_support, r.confidence, r.escalated ? 1 : 0, r.trust_score,
+                  r.trust.off_plane, r.trust.image_coverage, r.trust.supporting_images,
+                  r.covariance_valid ? 1 : 0, r.prior_demoted, r.trust.map_agreement);
     text += CsvField(row.name);
     text += buffer;
     text += CsvQuote(r.message);

@@ -1,5 +1,7 @@
 #include "air_hloc/eval/metrics.h"
 
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -69,6 +71,22 @@ EvaluationSummary Summarise(const std::vector<PoseError>& errors,
 
 bool ComputePoseErrors(const std::vector<PoseResult>& results, const PosedImageSet& ground_truth,
                        std::vector<PoseError>* errors, std::string* error) {
+  return ComputePoseErrors(results, {}, ground_truth, errors, error);
+}
+
+bool ComputePoseErrors(const std::vector<PoseResult>& results,
+                       const std::vector<PoseCovariance>& covariances,
+                       const PosedImageSet& ground_truth, std::vector<PoseError>* errors,
+                       std::string* error) {
+  std::unordered_map<std::string, const PoseCovariance*> covariance_of;
+  for (const PoseCovariance& c : covariances) covariance_of[c.name] = &c;
+  for (const PoseResult& r : results) covariance_of.erase(r.name);
+  if (!covariance_of.empty()) {
+    if (error)
+      *error = "covariance for '" + covariance_of.begin()->first + "', which has no result";
+    return false;
+  }
+  for (const PoseCovariance& c : covariances) covariance_of[c.name] = &c;
   std::unordered_map<std::string, size_t> by_name;
   std::unordered_map<std::string, size_t> by_stem;
   for (size_t i = 0; i < ground_truth.images.size(); ++i) {
@@ -108,10 +126,51 @@ bool ComputePoseErrors(const std::vector<PoseResult>& results, const PosedImageS
           PositionErrorMeters(ground_truth.images[i].cam_from_world, matched[i]->cam_from_world);
       e.rotation_deg =
           RotationErrorDegrees(ground_truth.images[i].cam_from_world, matched[i]->cam_from_world);
+      if (const auto c = covariance_of.find(matched[i]->name); c != covariance_of.end()) {
+        e.has_covariance = true;
+        e.nees =
+            Nees(PoseErrorVector(ground_truth.images[i].cam_from_world, matched[i]->cam_from_world),
+                 c->second->covariance);
+      }
     }
     errors->push_back(std::move(e));
   }
   return true;
+}
+
+Eigen::Matrix<double, 6, 1> PoseErrorVector(const Rigid3d& cam_from_world_gt,
+                                            const Rigid3d& cam_from_world_est) {
+  const Eigen::Quaterniond world_from_cam_gt = cam_from_world_gt.rotation.inverse();
+  const Eigen::Quaterniond world_from_cam_est = cam_from_world_est.rotation.inverse();
+  const Eigen::AngleAxisd delta((world_from_cam_est * world_from_cam_gt.inverse()).normalized());
+  Eigen::Matrix<double, 6, 1> e;
+  e.head<3>() = delta.angle() * delta.axis();
+  e.tail<3>() = ProjectionCenter(cam_from_world_est) - ProjectionCenter(cam_from_world_gt);
+  return e;
+}
+
+double Nees(const Eigen::Matrix<double, 6, 1>& error,
+            const Eigen::Matrix<double, 6, 6>& covariance) {
+  const Eigen::LLT<Eigen::Matrix<double, 6, 6>> llt(covariance);
+  if (llt.info() != Eigen::Success || !covariance.allFinite())
+    return std::numeric_limits<double>::infinity();
+  return error.dot(llt.solve(error));
+}
+
+NeesSummary SummariseNees(const std::vector<PoseError>& errors) {
+  NeesSummary s;
+  std::vector<double> nees;
+  for (const PoseError& e : errors) {
+    s.num_localised += e.localised;
+    if (e.localised && e.has_covariance) nees.push_back(e.nees);
+  }
+  s.num_with_covariance = static_cast<int>(nees.size());
+  int inside = 0;
+  for (double v : nees) inside += v <= kChi2Dof6Quantile95;
+  s.inside_95 = nees.empty() ? kNaN : static_cast<double>(inside) / nees.size();
+  s.median = Percentile(nees, 50);
+  s.p95 = Percentile(nees, 95);
+  return s;
 }
 
 }  // namespace air_hloc

@@ -80,6 +80,8 @@ constexpr uint32_t kTagVladPcaProjection = Tag("VPPJ");
 constexpr uint32_t kTagSift = Tag("SIFT");
 constexpr uint32_t kTagCalibration = Tag("CALB");
 constexpr uint32_t kTagBackends = Tag("BKND");
+// Optional: maps without it load with no trust model (the behaviour before it existed).
+constexpr uint32_t kTagTrust = Tag("TRST");
 
 // Element types of array sections. Descriptors use the map's DescriptorPrecision.
 enum DType : uint32_t { kFloat32 = 1, kInt64 = 2, kFloat16 = 3, kUint8 = 4 };
@@ -582,6 +584,37 @@ bool ParseBackends(const Span& span, MapBackends* backends, std::string* error) 
   return true;
 }
 
+bool ParseTrust(const Span& span, TrustModel* t, std::string* error) {
+  ByteReader r(span.data, span.size);
+  uint8_t valid;
+  int32_t num_features;
+  if (!r.Get(&valid) || !r.Get(&num_features)) {
+    *error = "truncated trust model";
+    return false;
+  }
+  if (num_features != TrustEvidence::kNumFeatures) {
+    // A model over other evidence (another build's) cannot be applied: the map loads as
+    // one without a model, and air_hloc_calibrate fits a new one.
+    *t = TrustModel();
+    return true;
+  }
+  for (auto* v : {&t->mean, &t->scale, &t->weights}) {
+    for (int i = 0; i < num_features; ++i) {
+      if (!r.Get(&(*v)(i))) {
+        *error = "truncated trust model";
+        return false;
+      }
+    }
+  }
+  if (!r.Get(&t->bias) || !r.Get(&t->min_score) || !r.Get(&t->covariance_scale) ||
+      !r.Get(&t->rotation_floor_rad2) || !r.Get(&t->position_floor_m2)) {
+    *error = "truncated trust model";
+    return false;
+  }
+  t->valid = valid != 0;
+  return !t->valid || t->Validate(error);
+}
+
 bool ParseCalibration(const Span& span, CalibratedThresholds* c, std::string* error) {
   ByteReader r(span.data, span.size);
   uint8_t valid;
@@ -767,6 +800,21 @@ bool WriteMap(const std::string& path, const Map& map, std::string* error) {
       w.PutString(b->model_sha256);
     }
     sections.push_back(SmallSection(kTagBackends, std::move(w.bytes())));
+  }
+  if (map.trust.valid) {
+    const TrustModel& t = map.trust;
+    ByteWriter w;
+    w.Put<uint8_t>(1);
+    w.Put<int32_t>(TrustEvidence::kNumFeatures);
+    for (const auto* v : {&t.mean, &t.scale, &t.weights}) {
+      for (int i = 0; i < TrustEvidence::kNumFeatures; ++i) w.Put<double>((*v)(i));
+    }
+    w.Put<double>(t.bias);
+    w.Put<double>(t.min_score);
+    w.Put<double>(t.covariance_scale);
+    w.Put<double>(t.rotation_floor_rad2);
+    w.Put<double>(t.position_floor_m2);
+    sections.push_back(SmallSection(kTagTrust, std::move(w.bytes())));
   }
 
   // Layout: every section starts on a 64-byte boundary.
@@ -1039,6 +1087,7 @@ bool ReadMapChecked(const std::string& path, const MapLoadOptions& options, Map*
   } else if (version >= 3) {
     return corrupt("missing section BKND");
   }
+  if (find(kTagTrust, &span) && !ParseTrust(span, &result.trust, &what)) return corrupt(what);
 
   if (options.memory_map) {
     // The checksum and the small sections (now copied into the Map) faulted pages into

@@ -1,0 +1,111 @@
+// Fitting the map's TrustModel (pose/trust_model.h) from the map alone, without any query
+// ground truth. Mapping images with known poses are localised as pseudo-queries through the
+// query-time pipeline (Localiser::LocaliseFeatures):
+// - held out: itself and its neighbourhood removed from retrieval (calibration.h's
+//   ExcludedImages), so that it resembles an in-map query; a pose within
+//   positive_max_* of its stored one is a positive;
+// - place removed: every image that sees what it sees removed as well (ImagesSeeingPlace),
+//   so that the map no longer holds its place, as for a query from another place; what it
+//   still gets localised against is repeated or shared structure (a picture that hangs
+//   twice).
+// Any localised pose more than negative_min_* off is a negative, whichever kind it came
+// from; poses in between are left out.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "air_hloc/localiser.h"
+#include "air_hloc/map/map.h"
+#include "air_hloc/pose/trust_model.h"
+
+namespace air_hloc {
+
+enum class PseudoQueryKind { kHeldOut = 0, kPlaceRemoved = 1 };
+
+struct TrustSample {
+  std::string name;
+  PseudoQueryKind kind = PseudoQueryKind::kHeldOut;
+  bool localised = false;  // passed the confidence rule (the poses the trust model judges)
+  TrustEvidence evidence;
+  double position_m = 0;
+  double rotation_deg = 0;
+  // The residual covariance (no trust model applied) and the error in its convention.
+  Matrix6d covariance = Matrix6d::Zero();
+  bool covariance_valid = false;
+  Eigen::Matrix<double, 6, 1> error = Eigen::Matrix<double, 6, 1>::Zero();
+};
+
+struct TrustCalibrationOptions {
+  // Positives: localised within these of the stored pose (the finest recall threshold).
+  double positive_max_position_m = 0.25;
+  double positive_max_rotation_deg = 2.0;
+  // Negatives: localised at least this far off (either bound).
+  double negative_min_position_m = 1.0;
+  double negative_min_rotation_deg = 10.0;
+  // L2 penalty on the standardised weights (not the bias) of the logistic regression;
+  // each class carries total weight 1, so that the rarer negatives count as much.
+  double ridge = 0.01;
+  // min_score is set just above the highest negative score once this fraction of the
+  // negatives may pass (0: none), and never below floor_score.
+  double max_false_accept = 0.0;
+  double floor_score = 0.05;
+  // Fewer than this many positives or negatives: no model (valid = false), as before.
+  int min_positives = 20;
+  int min_negatives = 5;
+  // Covariance: after the maximum-likelihood scale and floors, everything is scaled up
+  // until this fraction of the positives lies inside its chi2(6) ellipsoid of the same
+  // probability.
+  double coverage = 0.95;
+  int min_covariance_samples = 20;
+
+  void Check() const;  // Throws std::invalid_argument.
+};
+
+struct TrustCalibrationReport {
+  int positives = 0;
+  int negatives = 0;
+  int left_out = 0;  // localised, neither positive nor negative
+  // On the calibration samples, with the fitted model.
+  double positives_rejected = 0;  // fraction
+  double negatives_accepted = 0;  // fraction
+  std::vector<double> positive_scores, negative_scores;
+  // Covariance: fraction of positives inside their 95 % ellipsoid before (residual
+  // covariance) and after calibration, and the samples used.
+  int covariance_samples = 0;
+  double coverage_before = 0;
+  double coverage_after = 0;
+  std::string reason;  // why no model (or no covariance calibration) was fitted, or empty
+};
+
+// Images that see the place image idx sees (itself included): those that share one of its
+// 3D points, and those into whose view at least min_fraction of its 3D points project (in
+// front of the camera, inside the image; occlusion is ignored, so this removes more rather
+// than less). Shared 3D ids alone are not enough: depth-lifted points of one surface are
+// not all merged into one track.
+std::vector<bool> ImagesSeeingPlace(const Map& map, int idx, double min_fraction = 0.02);
+
+// Localises mapping image idx (stored features and global descriptor) with the excluded
+// images left out of retrieval, and fills *sample against its stored pose. The localiser
+// should use the query-time options with its trust model off. False with *error for a bad
+// index or mask.
+bool ObserveTrustSample(const Localiser& localiser, int idx, const std::vector<bool>& excluded,
+                        PseudoQueryKind kind, TrustSample* sample, std::string* error);
+
+// Fits weights, bias and min_score (model->valid = true), or leaves the model invalid with
+// report->reason when the samples are too few. False with *error on bad options.
+bool FitTrustModel(const TrustCalibrationOptions& options, const std::vector<TrustSample>& samples,
+                   TrustModel* model, TrustCalibrationReport* report, std::string* error);
+
+// Fits covariance_scale and the floors on the positives with a valid covariance (leaves the
+// model's covariance fields alone when too few). False with *error on bad options.
+bool FitCovarianceCalibration(const TrustCalibrationOptions& options,
+                              const std::vector<TrustSample>& samples, TrustModel* model,
+                              TrustCalibrationReport* report, std::string* error);
+
+// CSV: name,kind,localised,position_m,rotation_deg,<features...>,covariance_valid,nees.
+// nees is against the residual covariance. Written atomically.
+bool WriteTrustSamplesCsv(const std::string& path, const std::vector<TrustSample>& samples,
+                          std::string* error);
+
+}  // namespace air_hloc

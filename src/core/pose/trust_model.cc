@@ -1,0 +1,156 @@
+#include "air_hloc/pose/trust_model.h"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <stdexcept>
+
+namespace air_hloc {
+
+Eigen::Matrix<double, TrustEvidence::kNumFeatures, 1> TrustEvidence::Features() const {
+  Eigen::Matrix<double, kNumFeatures, 1> x;
+  x << std::log1p(static_cast<double>(inliers)), inlier_ratio, image_coverage, off_plane,
+      depth_spread, std::log1p(static_cast<double>(supporting_images)),
+      std::log1p(std::max(0.0, distinct_support)), confidence, map_agreement;
+  return x;
+}
+
+const char* TrustEvidence::FeatureName(int i) {
+  static const char* const kNames[kNumFeatures] = {
+      "log_inliers",  "inlier_ratio",          "image_coverage",       "off_plane",
+      "depth_spread", "log_supporting_images", "log_distinct_support", "confidence",
+      "map_agreement"};
+  return i >= 0 && i < kNumFeatures ? kNames[i] : "?";
+}
+
+namespace {
+
+// Fraction of the points farther than their tolerance from the plane that holds the most
+// of them (RANSAC over point triples, fixed seed so that a pose's evidence is repeatable).
+double OffPlaneFraction(const std::vector<Eigen::Vector3d>& points,
+                        const std::vector<double>& tolerance) {
+  const int n = static_cast<int>(points.size());
+  if (n < 4) return 0;
+  std::mt19937 rng(12345);
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  int best_on = 0;
+  constexpr int kIterations = 200;
+  for (int it = 0; it < kIterations; ++it) {
+    const Eigen::Vector3d& a = points[pick(rng)];
+    const Eigen::Vector3d& b = points[pick(rng)];
+    const Eigen::Vector3d& c = points[pick(rng)];
+    Eigen::Vector3d normal = (b - a).cross(c - a);
+    const double norm = normal.norm();
+    if (!(norm > 1e-9)) continue;
+    normal /= norm;
+    int on = 0;
+    for (int i = 0; i < n; ++i) on += std::abs(normal.dot(points[i] - a)) <= tolerance[i];
+    best_on = std::max(best_on, on);
+  }
+  return 1.0 - static_cast<double>(best_on) / n;
+}
+
+double Quantile(std::vector<double> values, double q) {
+  if (values.empty()) return 0;
+  const size_t i = std::min(values.size() - 1, static_cast<size_t>(q * (values.size() - 1) + 0.5));
+  std::nth_element(values.begin(), values.begin() + i, values.end());
+  return values[i];
+}
+
+}  // namespace
+
+bool ComputeTrustEvidence(const TrustInputs& inputs, const Camera& camera,
+                          const Rigid3d& cam_from_world, double plane_tolerance_m,
+                          TrustEvidence* evidence, std::string* error) {
+  auto fail = [&](const std::string& message) {
+    if (error != nullptr) *error = "ComputeTrustEvidence: " + message;
+    return false;
+  };
+  if (evidence == nullptr) return fail("no output");
+  if (inputs.inlier_points2d.size() != inputs.inlier_points3d.size())
+    return fail("inlier 2D and 3D points differ in count");
+  if (!(plane_tolerance_m >= 0)) return fail("plane tolerance must be >= 0");
+  try {
+    camera.Check();
+  } catch (const std::invalid_argument& e) {
+    return fail(std::string("bad camera: ") + e.what());
+  }
+  TrustEvidence ev;
+  const int n = static_cast<int>(inputs.inlier_points2d.size());
+  ev.inliers = n;
+  ev.inlier_ratio =
+      inputs.num_correspondences > 0 ? std::min(1.0, double(n) / inputs.num_correspondences) : 0;
+  ev.distinct_support = inputs.distinct_support;
+  ev.confidence = inputs.confidence;
+
+  // Spread over the image.
+  std::vector<char> cells(TrustEvidence::kGridCols * TrustEvidence::kGridRows, 0);
+  for (const Eigen::Vector2d& uv : inputs.inlier_points2d) {
+    const int cx = static_cast<int>(uv.x() / camera.width * TrustEvidence::kGridCols);
+    const int cy = static_cast<int>(uv.y() / camera.height * TrustEvidence::kGridRows);
+    if (cx < 0 || cy < 0 || cx >= TrustEvidence::kGridCols || cy >= TrustEvidence::kGridRows)
+      continue;
+    cells[cy * TrustEvidence::kGridCols + cx] = 1;
+  }
+  ev.image_coverage = static_cast<double>(std::count(cells.begin(), cells.end(), 1)) / cells.size();
+
+  // Spread in depth, and how much of the support lies off one plane.
+  std::vector<double> depths;
+  depths.reserve(n);
+  for (const Eigen::Vector3d& p : inputs.inlier_points3d)
+    depths.push_back((cam_from_world * p).z());
+  const double median_depth = Quantile(depths, 0.5);
+  if (median_depth > 0) {
+    ev.depth_spread = (Quantile(depths, 0.9) - Quantile(depths, 0.1)) / median_depth;
+    std::vector<double> tolerance(n);
+    for (int i = 0; i < n; ++i)
+      tolerance[i] = std::max(plane_tolerance_m, 0.01 * std::max(depths[i], 0.0));
+    ev.off_plane = OffPlaneFraction(inputs.inlier_points3d, tolerance);
+  }
+
+  ev.map_agreement =
+      inputs.predicted_points > 0
+          ? std::min(1.0, static_cast<double>(inputs.explained_predicted) / inputs.predicted_points)
+          : 0;
+  // Agreement of the matched images.
+  for (int count : inputs.image_inliers)
+    ev.supporting_images += count >= TrustEvidence::kMinImageSupport;
+  ev.image_agreement = inputs.image_inliers.empty() ? 0
+                                                    : static_cast<double>(ev.supporting_images) /
+                                                          inputs.image_inliers.size();
+  *evidence = ev;
+  return true;
+}
+
+double TrustModel::Score(const TrustEvidence& evidence) const {
+  const auto x = evidence.Features();
+  const double z = bias + weights.dot((x - mean).cwiseQuotient(scale));
+  return 1.0 / (1.0 + std::exp(-z));
+}
+
+Matrix6d TrustModel::CalibrateCovariance(const Matrix6d& residual_covariance) const {
+  Matrix6d c = covariance_scale * residual_covariance;
+  for (int i = 0; i < 3; ++i) c(i, i) += rotation_floor_rad2;
+  for (int i = 3; i < 6; ++i) c(i, i) += position_floor_m2;
+  return c;
+}
+
+bool TrustModel::Validate(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "trust model: " + what;
+    return false;
+  };
+  if (!mean.allFinite() || !weights.allFinite() || !std::isfinite(bias))
+    return fail("non-finite coefficients");
+  if (!scale.allFinite() || (scale.array() <= 0).any()) return fail("feature scales must be > 0");
+  if (!(min_score >= 0 && min_score <= 1)) return fail("min_score must be in [0, 1]");
+  if (!(covariance_scale > 0) || !std::isfinite(covariance_scale))
+    return fail("covariance scale must be > 0");
+  if (!(rotation_floor_rad2 >= 0) || !(position_floor_m2 >= 0) ||
+      !std::isfinite(rotation_floor_rad2) || !std::isfinite(position_floor_m2))
+    return fail("covariance floors must be finite and >= 0");
+  return true;
+}
+
+}  // namespace air_hloc
