@@ -276,6 +276,7 @@ TEST_F(LocaliserTest, OutOfRange3DIdsAreSkippedNotRead) {
   ASSERT_TRUE(localiser.Localise(cv::imread(q.image_path), queries_->cameras[q.camera_id], &r));
   EXPECT_FALSE(r.success);
   EXPECT_EQ(r.num_correspondences, 0);
+}
 
 TEST_F(LocaliserTest, PriorDemotesImagesFarFromThePrediction) {
   LocaliserOptions o = AirOptionsFor(true, true);
