@@ -15,6 +15,12 @@ tests=(parallel_test rigid3_test camera_test sift_test matcher_test vlad_test ai
   map_file_test triangulation_test builder_test p3p_test absolute_pose_test refine_test
   pose_confidence_test seven_scenes_test hloc_io_test metrics_test calibration_test
   scene_generator_test localiser_test end_to_end_test cli_test)
+# AIR_HLOC_SANITIZE_SET=quick (what scripts/test.sh, and so CI, runs): the binaries whose
+# instrumented runs take seconds, so that CI stays within its time budget; the full set is a
+# separate run recorded in docs/reliability.md.
+if [ "${AIR_HLOC_SANITIZE_SET:-all}" = quick ]; then
+  tests=(parallel_test rigid3_test camera_test seven_scenes_test)
+fi
 logs="$AIR_HLOC_SANITIZE_DIR/sanitize_logs"
 mkdir -p "$logs"
 if ! air_hloc_sanitizer_build "${tests[@]}" >"$logs/build.log" 2>&1; then

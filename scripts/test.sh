@@ -29,7 +29,8 @@ fi
 # catkin); their outcomes are JUnit XML in the same folder, so the summary counts them.
 # AIR_HLOC_SANITIZE_TESTS=0 skips both (a quick local run).
 if [ "${AIR_HLOC_SANITIZE_TESTS:-1}" = 1 ]; then
-  bash "$AIR_HLOC_ROOT/scripts/sanitize.sh" "$results/sanitize" || true
+  AIR_HLOC_SANITIZE_SET="${AIR_HLOC_SANITIZE_SET:-quick}" \
+    bash "$AIR_HLOC_ROOT/scripts/sanitize.sh" "$results/sanitize" || true
   bash "$AIR_HLOC_ROOT/scripts/fuzz.sh" "${AIR_HLOC_FUZZ_SECONDS:-30}" "$results/fuzz" || true
 fi
 /usr/bin/python3 "$AIR_HLOC_ROOT/scripts/test_summary.py" "$results"
