@@ -65,6 +65,8 @@ endif()
 find_package(Threads REQUIRED)
 find_package(ZLIB REQUIRED)  # CRC-32 of the map file
 find_package(Boost REQUIRED)  # header-only: Boost.Math's chi-square quantile (correction gate)
+# FindHDF5 probes with a C test program, and the plain (catkin-free) builds enable only C++.
+enable_language(C)
 find_package(HDF5 REQUIRED COMPONENTS C)  # hloc's feature files (libhdf5-dev)
 find_package(OpenSSL REQUIRED)  # SHA-256 of backend model files (libssl-dev)
 find_path(CBLAS_INCLUDE_DIR cblas.h PATHS /usr/include/x86_64-linux-gnu/openblas-pthread
