@@ -93,7 +93,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   }
   // Accepted options convert to the ROS durations the node makes of them (ros::Duration
   // throws std::runtime_error for values beyond its 32-bit seconds).
-  const TfBridgeOptions tf = options.TfOptions();
+  const TfBridgeOptions& tf = options.tf;
   try {
     (void)ros::Duration(tf.transform_tolerance);
     (void)ros::Duration(tf.tf_timeout);

@@ -21,8 +21,8 @@ TEST(NodeOptions, DefaultsFollowTheCore) {
   const LocaliserOptions core;
   EXPECT_EQ(o.localiser.air.k, core.air.k);
   EXPECT_EQ(o.localiser.min_inliers, core.min_inliers);
-  EXPECT_EQ(o.map_frame, "map");
-  EXPECT_EQ(o.odom_frame, "odom");
+  EXPECT_EQ(o.tf.map_frame, "map");
+  EXPECT_EQ(o.tf.odom_frame, "odom");
   EXPECT_THROW(o.Check(), std::invalid_argument);  // no map_path
   o.map_path = "/tmp/x.map";
   EXPECT_NO_THROW(o.Check());
@@ -65,9 +65,8 @@ TEST(NodeOptions, ReadsEveryGroup) {
   EXPECT_FALSE(o.localiser.escalate_unverified);
   EXPECT_DOUBLE_EQ(o.localiser.min_confidence, 0.6);
   EXPECT_EQ(o.localiser.early_exit.batch_size, 3);
-  EXPECT_FALSE(o.publish_tf);
-  EXPECT_EQ(o.TfOptions().odom_frame, "vio_odom");
-  EXPECT_FALSE(o.TfOptions().publish_tf);
+  EXPECT_FALSE(o.tf.publish_tf);
+  EXPECT_EQ(o.tf.odom_frame, "vio_odom");
   EXPECT_DOUBLE_EQ(o.max_rate, 2.5);
   EXPECT_TRUE(o.skip_hard_queries);
   EXPECT_NO_THROW(o.Check());
@@ -76,8 +75,8 @@ TEST(NodeOptions, ReadsEveryGroup) {
 TEST(NodeOptions, GateAndBaseFrameParameters) {
   NodeOptions defaults;
   EXPECT_EQ(defaults.base_frame, "base_link");
-  EXPECT_EQ(defaults.gate.dof, 6);
-  EXPECT_EQ(defaults.gate.agreement_frames, 2);
+  EXPECT_EQ(defaults.tf.gate.dof, 6);
+  EXPECT_EQ(defaults.tf.gate.agreement_frames, 2);
   XmlRpc::XmlRpcValue p = Params();
   p["base_frame"] = std::string("");
   p["correction_dof"] = 4;
@@ -89,20 +88,20 @@ TEST(NodeOptions, GateAndBaseFrameParameters) {
   std::string error;
   ASSERT_TRUE(NodeOptionsFromXmlRpc(p, &o, nullptr, &error)) << error;
   EXPECT_TRUE(o.base_frame.empty());
-  EXPECT_EQ(o.TfOptions().gate.dof, 4);
-  EXPECT_EQ(o.TfOptions().gate.agreement_frames, 3);
-  EXPECT_DOUBLE_EQ(o.TfOptions().gate.first_correction_confidence, 2.0);
-  EXPECT_DOUBLE_EQ(o.TfOptions().gate.vio_drift_rate, 0.05);
-  EXPECT_DOUBLE_EQ(o.TfOptions().blend_time, 0.5);
+  EXPECT_EQ(o.tf.gate.dof, 4);
+  EXPECT_EQ(o.tf.gate.agreement_frames, 3);
+  EXPECT_DOUBLE_EQ(o.tf.gate.first_correction_confidence, 2.0);
+  EXPECT_DOUBLE_EQ(o.tf.gate.vio_drift_rate, 0.05);
+  EXPECT_DOUBLE_EQ(o.tf.blend_time, 0.5);
   EXPECT_NO_THROW(o.Check());
-  o.gate.dof = 5;
+  o.tf.gate.dof = 5;
   try {
     o.Check();
     ADD_FAILURE() << "correction_dof 5 accepted";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("correction_dof"), std::string::npos) << e.what();
   }
-  o.gate.dof = 6;
+  o.tf.gate.dof = 6;
   o.base_frame = "odom";
   EXPECT_THROW(o.Check(), std::invalid_argument);
 }

@@ -44,7 +44,7 @@ LocaliserNode::LocaliserNode(ros::NodeHandle nh, ros::NodeHandle private_nh,
   localiser_ = std::make_unique<Localiser>(*map_, options_.localiser);
 
   tf_listener_ = std::make_unique<tf2_ros::TransformListener>(tf_buffer_, nh_);
-  tf_bridge_ = std::make_unique<TfBridge>(nh_, options_.TfOptions(), &tf_buffer_);
+  tf_bridge_ = std::make_unique<TfBridge>(nh_, options_.tf, &tf_buffer_);
 
   pose_pub_ = private_nh_.advertise<geometry_msgs::PoseWithCovarianceStamped>("pose", 10);
   result_pub_ = private_nh_.advertise<air_hloc::LocalisationResult>("result", 10);
@@ -301,7 +301,7 @@ CorrectionVerdict LocaliserNode::GateResult(const Attempt& attempt, const std_ms
   input.covariance_valid = IsUsableCovariance(r.covariance);
   input.confidence = r.confidence;
   verdict = tf_bridge_->Gate(input, header.frame_id, header.stamp, timeline, force);
-  if (verdict.no_vio && r.confidence >= options_.gate.first_correction_confidence) {
+  if (verdict.no_vio && r.confidence >= options_.tf.gate.first_correction_confidence) {
     // Without a VIO there is nothing to gate against and no correction to move: a pose as
     // confident as a first correction may go out alone (~pose), like the service's.
     verdict.status = CorrectionVerdict::kAccepted;
@@ -322,7 +322,7 @@ bool LocaliserNode::PublishPose(const LocaliseResult& r, const std_msgs::Header&
     // camera_from_base, and the covariance moved to the base origin.
     Rigid3d camera_from_base;
     if (!LookupRigid(tf_buffer_, camera_frame, options_.base_frame, header.stamp,
-                     ros::Duration(options_.tf_timeout), &camera_from_base, error)) {
+                     ros::Duration(options_.tf.tf_timeout), &camera_from_base, error)) {
       return false;
     }
     pose.pose = ToPoseWithCovariance(
@@ -339,7 +339,7 @@ CorrectionVerdict LocaliserNode::Publish(const Attempt& attempt,
   const LocaliseResult& r = attempt.result;
   std_msgs::Header header;
   header.stamp = image_header.stamp;
-  header.frame_id = options_.map_frame;
+  header.frame_id = options_.tf.map_frame;
   CorrectionVerdict verdict = GateResult(attempt, image_header, timeline, force);
   if (verdict.status == CorrectionVerdict::kAccepted) {
     std::string error;
@@ -353,7 +353,7 @@ CorrectionVerdict LocaliserNode::Publish(const Attempt& attempt,
                               : SecondsBetween(ros::Time::now(), image_header.stamp) * 1e3;
   air_hloc::LocalisationResult msg = ToResultMsg(r, header, delay_ms);
   msg.child_frame_id = image_header.frame_id;
-  msg.corrected = verdict.corrected && options_.publish_tf;
+  msg.corrected = verdict.corrected && options_.tf.publish_tf;
   msg.status = static_cast<uint8_t>(verdict.status);
   msg.status_reason = verdict.reason;
   msg.gate_mahalanobis2 = verdict.mahalanobis2;
@@ -379,7 +379,7 @@ void LocaliserNode::Process(const Frame& frame) {
   const CorrectionVerdict verdict = Publish(attempt, header, frame.timeline, false);
   const bool corrected = verdict.corrected;
   const bool no_vio = verdict.no_vio;
-  if (no_vio && options_.publish_tf) {
+  if (no_vio && options_.tf.publish_tf) {
     ROS_WARN_THROTTLE(5.0, "localised, but no map->odom correction: %s", verdict.reason.c_str());
   }
   if (verdict.status == CorrectionVerdict::kCandidate) {
@@ -410,7 +410,7 @@ void LocaliserNode::Process(const Frame& frame) {
     ++stats_.localised;
     stats_.last_success = header.stamp;
     if (corrected) stats_.last_tf_error.clear();
-    if (no_vio && options_.publish_tf) stats_.last_tf_error = verdict.reason;
+    if (no_vio && options_.tf.publish_tf) stats_.last_tf_error = verdict.reason;
   }
 }
 
@@ -418,7 +418,7 @@ bool LocaliserNode::RelocaliseService(air_hloc::Relocalise::Request& request,
                                       air_hloc::Relocalise::Response& response) {
   Timer timer;
   response.success = false;
-  response.pose.header.frame_id = options_.map_frame;
+  response.pose.header.frame_id = options_.tf.map_frame;
   response.pose.pose.pose.orientation.w = 1;
   auto finish = [&](const std::string& message) {
     response.message = message;

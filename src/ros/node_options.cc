@@ -130,22 +130,22 @@ const std::vector<std::pair<std::string, Reader>>& Readers() {
       {"map_path", String(&NodeOptions::map_path)},
       {"map_mmap", Bool(&NodeOptions::map_mmap)},
       {"map_verify_checksum", Bool(&NodeOptions::map_verify_checksum)},
-      {"map_frame", String(&NodeOptions::map_frame)},
-      {"odom_frame", String(&NodeOptions::odom_frame)},
-      {"publish_tf", Bool(&NodeOptions::publish_tf)},
-      {"transform_tolerance", Double(AIR_HLOC_FIELD(transform_tolerance))},
-      {"tf_timeout", Double(AIR_HLOC_FIELD(tf_timeout))},
-      {"tf_republish_rate", Double(AIR_HLOC_FIELD(tf_republish_rate))},
+      {"map_frame", StringRef(AIR_HLOC_FIELD(tf.map_frame))},
+      {"odom_frame", StringRef(AIR_HLOC_FIELD(tf.odom_frame))},
+      {"publish_tf", BoolRef(AIR_HLOC_FIELD(tf.publish_tf))},
+      {"transform_tolerance", Double(AIR_HLOC_FIELD(tf.transform_tolerance))},
+      {"tf_timeout", Double(AIR_HLOC_FIELD(tf.tf_timeout))},
+      {"tf_republish_rate", Double(AIR_HLOC_FIELD(tf.republish_rate))},
       {"base_frame", String(&NodeOptions::base_frame)},
-      {"correction_dof", Int(AIR_HLOC_FIELD(gate.dof))},
-      {"gate_probability", Double(AIR_HLOC_FIELD(gate.gate_probability))},
-      {"correction_agreement_frames", Int(AIR_HLOC_FIELD(gate.agreement_frames))},
-      {"first_correction_confidence", Double(AIR_HLOC_FIELD(gate.first_correction_confidence))},
-      {"vio_drift_rate", Double(AIR_HLOC_FIELD(gate.vio_drift_rate))},
-      {"vio_rotation_drift_rate", Double(AIR_HLOC_FIELD(gate.vio_rotation_drift_rate))},
-      {"gate_min_position_sigma", Double(AIR_HLOC_FIELD(gate.min_position_sigma))},
-      {"gate_min_rotation_sigma_deg", Double(AIR_HLOC_FIELD(gate.min_rotation_sigma_deg))},
-      {"correction_blend_time", Double(AIR_HLOC_FIELD(correction_blend_time))},
+      {"correction_dof", Int(AIR_HLOC_FIELD(tf.gate.dof))},
+      {"gate_probability", Double(AIR_HLOC_FIELD(tf.gate.gate_probability))},
+      {"correction_agreement_frames", Int(AIR_HLOC_FIELD(tf.gate.agreement_frames))},
+      {"first_correction_confidence", Double(AIR_HLOC_FIELD(tf.gate.first_correction_confidence))},
+      {"vio_drift_rate", Double(AIR_HLOC_FIELD(tf.gate.vio_drift_rate))},
+      {"vio_rotation_drift_rate", Double(AIR_HLOC_FIELD(tf.gate.vio_rotation_drift_rate))},
+      {"gate_min_position_sigma", Double(AIR_HLOC_FIELD(tf.gate.min_position_sigma))},
+      {"gate_min_rotation_sigma_deg", Double(AIR_HLOC_FIELD(tf.gate.min_rotation_sigma_deg))},
+      {"correction_blend_time", Double(AIR_HLOC_FIELD(tf.blend_time))},
       {"max_rate", Double(AIR_HLOC_FIELD(max_rate))},
       {"skip_hard_queries", Bool(&NodeOptions::skip_hard_queries)},
       {"skip_hard_max_age", Double(AIR_HLOC_FIELD(skip_hard_max_age))},
@@ -235,23 +235,23 @@ std::vector<std::string> NodeParameterNames() {
 
 void NodeOptions::Check() const {
   Require(!map_path.empty(), "parameter ~map_path is required (a map from air_hloc_build_map)");
-  Require(!map_frame.empty(), "parameter ~map_frame must not be empty");
-  Require(!odom_frame.empty(), "parameter ~odom_frame must not be empty");
-  Require(map_frame != odom_frame,
-          "parameters ~map_frame and ~odom_frame must differ (both '" + map_frame + "')");
+  Require(!tf.map_frame.empty(), "parameter ~map_frame must not be empty");
+  Require(!tf.odom_frame.empty(), "parameter ~odom_frame must not be empty");
+  Require(tf.map_frame != tf.odom_frame,
+          "parameters ~map_frame and ~odom_frame must differ (both '" + tf.map_frame + "')");
   // Durations are bounded, not only signed: stamp arithmetic and condition-variable waits
   // on them must stay far inside ros::Time's and std::chrono's ranges.
-  Require(transform_tolerance >= 0 && transform_tolerance <= 60,
+  Require(tf.transform_tolerance >= 0 && tf.transform_tolerance <= 60,
           "parameter ~transform_tolerance must be in [0, 60] s");
-  Require(tf_timeout >= 0 && tf_timeout <= 10, "parameter ~tf_timeout must be in [0, 10] s");
-  Require(tf_republish_rate >= 0 && tf_republish_rate <= 1000,
+  Require(tf.tf_timeout >= 0 && tf.tf_timeout <= 10, "parameter ~tf_timeout must be in [0, 10] s");
+  Require(tf.republish_rate >= 0 && tf.republish_rate <= 1000,
           "parameter ~tf_republish_rate must be in [0, 1000] Hz");
-  Require(base_frame != map_frame && base_frame != odom_frame,
+  Require(base_frame != tf.map_frame && base_frame != tf.odom_frame,
           "parameter ~base_frame must differ from ~map_frame and ~odom_frame");
-  Require(correction_blend_time >= 0 && correction_blend_time <= 3600,
+  Require(tf.blend_time >= 0 && tf.blend_time <= 3600,
           "parameter ~correction_blend_time must be in [0, 3600] s");
   try {
-    gate.Check();
+    tf.gate.Check();
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(std::string("bad correction gate parameter: ") + e.what());
   }
@@ -270,19 +270,6 @@ void NodeOptions::Check() const {
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(std::string("bad localiser parameter: ") + e.what());
   }
-}
-
-TfBridgeOptions NodeOptions::TfOptions() const {
-  TfBridgeOptions tf;
-  tf.map_frame = map_frame;
-  tf.odom_frame = odom_frame;
-  tf.publish_tf = publish_tf;
-  tf.transform_tolerance = transform_tolerance;
-  tf.tf_timeout = tf_timeout;
-  tf.republish_rate = tf_republish_rate;
-  tf.gate = gate;
-  tf.blend_time = correction_blend_time;
-  return tf;
 }
 
 bool NodeOptionsFromXmlRpc(const XmlRpc::XmlRpcValue& params, NodeOptions* options,

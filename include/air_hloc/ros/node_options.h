@@ -24,26 +24,17 @@ struct NodeOptions {
   // sections and the keypoints and 3D ids (about 12 ms for a 600-image map), but a corrupted
   // descriptor goes unnoticed. A truncated or structurally damaged file fails either way.
   bool map_verify_checksum = true;
-  // REP-105 frames: the correction is published as map_frame -> odom_frame.
-  std::string map_frame = "map";
-  std::string odom_frame = "odom";
-  // Broadcast map->odom; off: only ~pose and ~result are published.
-  bool publish_tf = true;
-  double transform_tolerance = 0.1;  // s, future-dating of map->odom
-  double tf_timeout = 0.1;           // s, wait for odom->camera at the image stamp
-  double tf_republish_rate = 20.0;   // Hz, republication of the last correction; 0: off
+  // REP-105 frames, rates and the gating of map->odom corrections: the tf bridge's own
+  // options (tf_bridge.h), read from map_frame, odom_frame, publish_tf,
+  // transform_tolerance, tf_timeout, tf_republish_rate, correction_blend_time and the gate's
+  // parameters (correction_dof, gate_probability, correction_agreement_frames,
+  // first_correction_confidence, vio_drift_rate, vio_rotation_drift_rate,
+  // gate_min_position_sigma, gate_min_rotation_sigma_deg).
+  TfBridgeOptions tf;
   // ~pose is map_from_base for this frame (base_from_camera from tf at the image stamp), as
   // robot_localization, amcl and rviz read a PoseWithCovarianceStamped; empty: the camera's
   // own frame (~result always carries the camera pose).
   std::string base_frame = "base_link";
-  // Gating of map->odom corrections (tracking/correction_gate.h): correction_dof,
-  // gate_probability, correction_agreement_frames, first_correction_confidence,
-  // vio_drift_rate, vio_rotation_drift_rate, gate_min_position_sigma,
-  // gate_min_rotation_sigma_deg.
-  CorrectionGateOptions gate;
-  // Small accepted changes of map->odom are blended in over this time; 0: at once. Jumps
-  // (first correction, agreeing candidates, ~relocalise) are never blended.
-  double correction_blend_time = 0.0;  // s
   // Localise at most this often, by image stamp; 0: as fast as the pipeline goes.
   double max_rate = 0.0;  // Hz
   // Skip hard queries (after retrieval, before matching) while the VIO is healthy: odom->
@@ -71,7 +62,6 @@ struct NodeOptions {
 
   // Throws std::invalid_argument with a message naming the parameter.
   void Check() const;
-  TfBridgeOptions TfOptions() const;
 };
 
 // Fills options from a parameter struct (the private namespace as one XmlRpc value), keeping
