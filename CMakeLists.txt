@@ -118,6 +118,9 @@ add_library(air_hloc_core
   src/core/retrieval/index.cc
   src/core/map/map.cc
   src/core/map/map_file.cc
+  src/core/map/map_file_layout.cc
+  src/core/map/map_file_sections.cc
+  src/core/map/map_file_features.cc
   src/core/map/descriptor_codec.cc
   src/core/map/builder.cc
   src/core/map/triangulation.cc
@@ -134,7 +137,9 @@ add_library(air_hloc_core
   src/core/eval/trust_calibration.cc
   src/core/sim/scene_generator.cc
   src/core/tracking/correction_gate.cc
+  src/core/util/byte_io.cc
   src/core/util/file_util.cc
+  src/core/util/mapped_file.cc
   src/core/util/mapping_guard.cc
   src/core/io/colmap_model.cc
   src/core/io/colmap_binary.cc
