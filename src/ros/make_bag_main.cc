@@ -144,45 +144,187 @@ std::string PoseCsv(const Rigid3d& t) {
   return buf;
 }
 
-int Run(const Options& o) {
-  PosedImageSet set;
+using Sequences = std::map<int, std::vector<const PosedImage*>>;
+
+// The split's posed images by sequence, in order, frames in name order (at most
+// o.max_frames each), and the pictures to inject; false after printing why.
+bool ReadSequences(const Options& o, PosedImageSet* set, PosedImageSet* foreign,
+                   Sequences* sequences) {
   std::string error;
   const Split split = o.split == "train" ? Split::kTrain : Split::kTest;
-  if (!ReadSevenScenes(o.dataset, split, &set, &error)) {
+  if (!ReadSevenScenes(o.dataset, split, set, &error) ||
+      (!o.inject_dataset.empty() &&
+       !ReadSevenScenes(o.inject_dataset, Split::kTest, foreign, &error))) {
     std::cerr << "air_hloc_make_bag: " << error << "\n";
-    return 1;
+    return false;
   }
-  PosedImageSet foreign;
-  if (!o.inject_dataset.empty() &&
-      !ReadSevenScenes(o.inject_dataset, Split::kTest, &foreign, &error)) {
-    std::cerr << "air_hloc_make_bag: " << error << "\n";
-    return 1;
-  }
-  int injected_count = 0;
-  // Sequences in order, frames in name order.
-  std::map<int, std::vector<const PosedImage*>> sequences;
-  for (const PosedImage& image : set.images) {
+  for (const PosedImage& image : set->images) {
     if (!image.has_pose) continue;
     int seq = 0;
     const std::string prefix = image.name.substr(0, image.name.find('/'));
     if (!ParseSequenceName(prefix, &seq)) {
       std::cerr << "air_hloc_make_bag: cannot tell the sequence of " << image.name << "\n";
-      return 1;
+      return false;
     }
-    sequences[seq].push_back(&image);
+    (*sequences)[seq].push_back(&image);
   }
-  if (sequences.empty()) {
+  if (sequences->empty()) {
     std::cerr << "air_hloc_make_bag: no posed images in the " << o.split << " split of "
               << o.dataset << "\n";
-    return 1;
+    return false;
   }
-  for (auto& s : sequences) {
+  for (auto& s : *sequences) {
     std::sort(s.second.begin(), s.second.end(),
               [](const PosedImage* a, const PosedImage* b) { return a->name < b->name; });
     if (o.max_frames > 0 && static_cast<int>(s.second.size()) > o.max_frames) {
       s.second.resize(o.max_frames);
     }
   }
+  return true;
+}
+
+// The robot's journey so far, carried from frame to frame.
+struct Journey {
+  Journey(double drift, uint64_t seed) : vio(drift, seed) {}
+  VioDrift vio;
+  int frames = 0;
+  int injected_count = 0;
+  double distance = 0;  // m travelled
+  double max_vio_error = 0;
+  std::ostringstream csv;  // the ground truth file
+};
+
+// One frame's messages at time t: the VIO's /tf, the camera info, the picture (raw or
+// compressed) and the ground truth. Throws on failure.
+void WriteFrameMessages(const Options& o, const Camera& camera, const cv::Mat& mat,
+                        const ros::Time& t, const Rigid3d& odom_from_base,
+                        const Rigid3d& map_from_camera, rosbag::Bag* bag) {
+  tf2_msgs::TFMessage tf;
+  tf.transforms.push_back(Stamped(odom_from_base, t, o.odom_frame, o.base_frame));
+  bag->write("/tf", t, tf);
+  sensor_msgs::CameraInfo info = CameraInfoFromCamera(camera);
+  info.header.stamp = t;
+  info.header.frame_id = o.camera_frame;
+  bag->write("/camera/camera_info", t, info);
+  if (o.compressed.empty()) {
+    sensor_msgs::Image msg = MatToImage(mat, o.camera_frame);
+    msg.header.stamp = t;
+    bag->write("/camera/image_raw", t, msg);
+  } else {
+    sensor_msgs::CompressedImage msg;
+    std::string error;
+    if (!EncodeCompressedImage(mat, o.compressed, o.jpeg_quality, &msg, &error)) {
+      throw std::runtime_error(error);
+    }
+    msg.header.stamp = t;
+    msg.header.frame_id = o.camera_frame;
+    bag->write("/camera/image_raw/compressed", t, msg);
+  }
+  geometry_msgs::PoseStamped gt;
+  gt.header.stamp = t;
+  gt.header.frame_id = o.map_frame;
+  gt.pose = ToPoseMsg(map_from_camera);
+  bag->write("/ground_truth/camera_pose", t, gt);
+}
+
+// Frame i of sequence `seq` (number seq_id) at t_sec, robot at map_from_base: the VIO's
+// pose (with the jump), the picture shown (injected or not), the messages and the ground
+// truth line. Throws on failure.
+void WriteFrame(const Options& o, const PosedImageSet& set, const PosedImageSet& foreign,
+                int seq_id, const std::vector<const PosedImage*>& seq, size_t i, double t_sec,
+                const Rigid3d& map_from_base, Journey* journey, rosbag::Bag* bag) {
+  const PosedImage* image = seq[i];
+  const Rigid3d base_from_camera = BaseFromCamera();
+  const Rigid3d map_from_camera = image->cam_from_world.Inverse();
+  const Rigid3d jump(
+      Eigen::Quaterniond::Identity(),
+      Eigen::Vector3d(o.vio_jump_at > 0 && journey->frames >= o.vio_jump_at ? o.vio_jump : 0.0, 0,
+                      0));
+  const Rigid3d odom_from_base = jump * journey->vio.odom_from_map() * map_from_base;
+  const bool injected =
+      o.inject_every > 0 && journey->frames % o.inject_every == o.inject_every - 1;
+  const PosedImage* shown = image;
+  if (injected && !foreign.images.empty()) {
+    shown = &foreign.images[journey->injected_count++ % foreign.images.size()];
+  } else if (injected) {
+    shown = seq[(i + seq.size() / 2) % seq.size()];
+  }
+  const Rigid3d odom_from_camera = odom_from_base * base_from_camera;
+  journey->max_vio_error = std::max(
+      journey->max_vio_error, (odom_from_camera.translation - map_from_camera.translation).norm());
+
+  const cv::Mat mat = cv::imread(shown->image_path, cv::IMREAD_COLOR);
+  if (mat.empty()) throw std::runtime_error("cannot read " + shown->image_path);
+  const Camera& camera = set.cameras.at(image->camera_id);
+  if (mat.cols != camera.width || mat.rows != camera.height) {
+    throw std::runtime_error(shown->image_path + " is " + std::to_string(mat.cols) + "x" +
+                             std::to_string(mat.rows) + ", intrinsics say " +
+                             std::to_string(camera.width) + "x" + std::to_string(camera.height));
+  }
+  const ros::Time t(t_sec);
+  WriteFrameMessages(o, camera, mat, t, odom_from_base, map_from_camera, bag);
+
+  char stamp[32];
+  snprintf(stamp, sizeof(stamp), "%.6f", t.toSec());
+  journey->csv << stamp << "," << seq_id << "," << image->name << "," << PoseCsv(map_from_camera)
+               << "," << PoseCsv(odom_from_camera) << "," << journey->distance << ","
+               << (injected ? 1 : 0) << "\n";
+  ++journey->frames;
+}
+
+// The whole bag at `path`: the static transform, then every sequence's frames, the VIO
+// drifting along the motion between them. Throws on failure.
+void WriteBag(const Options& o, const PosedImageSet& set, const PosedImageSet& foreign,
+              const Sequences& sequences, const std::string& path, Journey* journey) {
+  const Rigid3d base_from_camera = BaseFromCamera();
+  const Rigid3d camera_from_base = base_from_camera.Inverse();
+  rosbag::Bag bag;
+  bag.open(path, rosbag::bagmode::Write);
+  if (o.compression == "lz4") {
+    bag.setCompression(rosbag::compression::LZ4);
+  } else if (o.compression == "bz2") {
+    bag.setCompression(rosbag::compression::BZ2);
+  }
+  const ros::Time t0(o.start);
+  tf2_msgs::TFMessage tf_static;
+  tf_static.transforms.push_back(Stamped(base_from_camera, t0, o.base_frame, o.camera_frame));
+  bag.write("/tf_static", t0, tf_static, ConnectionHeader<tf2_msgs::TFMessage>(true));
+
+  double t_sec = o.start;
+  bool first = true;
+  Eigen::Vector3d previous_base;
+  for (const auto& s : sequences) {
+    if (!first) t_sec += o.gap;
+    const std::vector<const PosedImage*>& seq = s.second;
+    for (size_t i = 0; i < seq.size(); ++i) {
+      const Rigid3d map_from_base = seq[i]->cam_from_world.Inverse() * camera_from_base;
+      if (!first) {
+        // Between sequences the robot moves unobserved; its VIO keeps drifting.
+        const double d = (map_from_base.translation - previous_base).norm();
+        journey->vio.Advance(d, map_from_base.translation);
+        journey->distance += d;
+      }
+      first = false;
+      previous_base = map_from_base.translation;
+      WriteFrame(o, set, foreign, s.first, seq, i, t_sec, map_from_base, journey, &bag);
+      t_sec += 1.0 / o.rate;
+      // The VIO drifts over the motion up to the next frame.
+      if (i + 1 < seq.size()) {
+        const Rigid3d next_base = seq[i + 1]->cam_from_world.Inverse() * camera_from_base;
+        const double d = (next_base.translation - map_from_base.translation).norm();
+        journey->vio.Advance(d, next_base.translation);
+        journey->distance += d;
+        previous_base = next_base.translation;
+      }
+    }
+  }
+  bag.close();
+}
+
+int Run(const Options& o) {
+  PosedImageSet set, foreign;
+  Sequences sequences;
+  if (!ReadSequences(o, &set, &foreign, &sequences)) return 1;
 
   const std::string tmp = o.out + ".tmp";
   const std::string csv_path = !o.ground_truth_csv.empty()
@@ -191,121 +333,18 @@ int Run(const Options& o) {
                                           ? o.out.substr(0, o.out.size() - 4)
                                           : o.out) +
                                          ".ground_truth.csv";
-  const Rigid3d base_from_camera = BaseFromCamera();
-  const Rigid3d camera_from_base = base_from_camera.Inverse();
-  VioDrift vio(o.drift, o.seed);
-  std::ostringstream csv;
-  csv << "# stamp,sequence,image,map_from_camera (tx,ty,tz,qx,qy,qz,qw),"
-         "vio odom_from_camera (tx,ty,tz,qx,qy,qz,qw),distance_m,injected\n";
-  int frames = 0;
-  double distance = 0;
-  double max_vio_error = 0;
+  Journey journey(o.drift, o.seed);
+  journey.csv << "# stamp,sequence,image,map_from_camera (tx,ty,tz,qx,qy,qz,qw),"
+                 "vio odom_from_camera (tx,ty,tz,qx,qy,qz,qw),distance_m,injected\n";
+  std::string error;
   try {
-    rosbag::Bag bag;
-    bag.open(tmp, rosbag::bagmode::Write);
-    if (o.compression == "lz4") {
-      bag.setCompression(rosbag::compression::LZ4);
-    } else if (o.compression == "bz2") {
-      bag.setCompression(rosbag::compression::BZ2);
-    }
-    const ros::Time t0(o.start);
-    tf2_msgs::TFMessage tf_static;
-    tf_static.transforms.push_back(Stamped(base_from_camera, t0, o.base_frame, o.camera_frame));
-    bag.write("/tf_static", t0, tf_static, ConnectionHeader<tf2_msgs::TFMessage>(true));
-
-    double t_sec = o.start;
-    bool first = true;
-    Eigen::Vector3d previous_base;
-    for (const auto& s : sequences) {
-      if (!first) t_sec += o.gap;
-      const std::vector<const PosedImage*>& seq = s.second;
-      for (size_t i = 0; i < seq.size(); ++i) {
-        const PosedImage* image = seq[i];
-        const Rigid3d map_from_camera = image->cam_from_world.Inverse();
-        const Rigid3d map_from_base = map_from_camera * camera_from_base;
-        if (!first) {
-          // Between sequences the robot moves unobserved; its VIO keeps drifting.
-          const double d = (map_from_base.translation - previous_base).norm();
-          vio.Advance(d, map_from_base.translation);
-          distance += d;
-        }
-        first = false;
-        previous_base = map_from_base.translation;
-        const Rigid3d jump(
-            Eigen::Quaterniond::Identity(),
-            Eigen::Vector3d(o.vio_jump_at > 0 && frames >= o.vio_jump_at ? o.vio_jump : 0.0, 0, 0));
-        const Rigid3d odom_from_base = jump * vio.odom_from_map() * map_from_base;
-        const bool injected = o.inject_every > 0 && frames % o.inject_every == o.inject_every - 1;
-        const PosedImage* shown = image;
-        if (injected && !foreign.images.empty()) {
-          shown = &foreign.images[injected_count++ % foreign.images.size()];
-        } else if (injected) {
-          shown = seq[(i + seq.size() / 2) % seq.size()];
-        }
-        const Rigid3d odom_from_camera = odom_from_base * base_from_camera;
-        max_vio_error = std::max(
-            max_vio_error, (odom_from_camera.translation - map_from_camera.translation).norm());
-
-        const cv::Mat mat = cv::imread(shown->image_path, cv::IMREAD_COLOR);
-        if (mat.empty()) throw std::runtime_error("cannot read " + shown->image_path);
-        const Camera& camera = set.cameras.at(image->camera_id);
-        if (mat.cols != camera.width || mat.rows != camera.height) {
-          throw std::runtime_error(shown->image_path + " is " + std::to_string(mat.cols) + "x" +
-                                   std::to_string(mat.rows) + ", intrinsics say " +
-                                   std::to_string(camera.width) + "x" +
-                                   std::to_string(camera.height));
-        }
-        const ros::Time t(t_sec);
-        tf2_msgs::TFMessage tf;
-        tf.transforms.push_back(Stamped(odom_from_base, t, o.odom_frame, o.base_frame));
-        bag.write("/tf", t, tf);
-        sensor_msgs::CameraInfo info = CameraInfoFromCamera(camera);
-        info.header.stamp = t;
-        info.header.frame_id = o.camera_frame;
-        bag.write("/camera/camera_info", t, info);
-        if (o.compressed.empty()) {
-          sensor_msgs::Image msg = MatToImage(mat, o.camera_frame);
-          msg.header.stamp = t;
-          bag.write("/camera/image_raw", t, msg);
-        } else {
-          sensor_msgs::CompressedImage msg;
-          if (!EncodeCompressedImage(mat, o.compressed, o.jpeg_quality, &msg, &error)) {
-            throw std::runtime_error(error);
-          }
-          msg.header.stamp = t;
-          msg.header.frame_id = o.camera_frame;
-          bag.write("/camera/image_raw/compressed", t, msg);
-        }
-        geometry_msgs::PoseStamped gt;
-        gt.header.stamp = t;
-        gt.header.frame_id = o.map_frame;
-        gt.pose = ToPoseMsg(map_from_camera);
-        bag.write("/ground_truth/camera_pose", t, gt);
-
-        char stamp[32];
-        snprintf(stamp, sizeof(stamp), "%.6f", t.toSec());
-        csv << stamp << "," << s.first << "," << image->name << "," << PoseCsv(map_from_camera)
-            << "," << PoseCsv(odom_from_camera) << "," << distance << "," << (injected ? 1 : 0)
-            << "\n";
-        ++frames;
-        t_sec += 1.0 / o.rate;
-        // The VIO drifts over the motion up to the next frame.
-        if (i + 1 < seq.size()) {
-          const Rigid3d next_base = seq[i + 1]->cam_from_world.Inverse() * camera_from_base;
-          const double d = (next_base.translation - map_from_base.translation).norm();
-          vio.Advance(d, next_base.translation);
-          distance += d;
-          previous_base = next_base.translation;
-        }
-      }
-    }
-    bag.close();
+    WriteBag(o, set, foreign, sequences, tmp, &journey);
   } catch (const std::exception& e) {
     std::remove(tmp.c_str());
     std::cerr << "air_hloc_make_bag: " << e.what() << "\n";
     return 1;
   }
-  if (!WriteFileAtomically(csv_path, csv.str(), &error)) {
+  if (!WriteFileAtomically(csv_path, journey.csv.str(), &error)) {
     std::remove(tmp.c_str());
     std::cerr << "air_hloc_make_bag: " << error << "\n";
     return 1;
@@ -318,7 +357,8 @@ int Run(const Options& o) {
   printf(
       "wrote %s: %d frames in %zu sequence(s), %.1f m travelled, VIO drift up to %.3f m; "
       "ground truth in %s\n",
-      o.out.c_str(), frames, sequences.size(), distance, max_vio_error, csv_path.c_str());
+      o.out.c_str(), journey.frames, sequences.size(), journey.distance, journey.max_vio_error,
+      csv_path.c_str());
   return 0;
 }
 

@@ -188,16 +188,31 @@ bool BuildVladDatabase(const VladOptions& options, int num_threads, Map* map, st
   return true;
 }
 
-bool BuildMap(const MapBuilderOptions& options, const PosedImageSet& images, Map* map,
-              std::string* error, const ProgressCallback& progress) {
+namespace {
+
+// Keypoints lifted to 3D (world) by their depth, per image and keypoint.
+struct LiftedKeypoints {
+  std::vector<std::vector<Eigen::Vector3d>> xyz;
+  std::vector<std::vector<char>> has;
+};
+
+// Tracks over all keypoints of all images, a keypoint named by its global index
+// offset[image] + keypoint.
+struct Tracks {
+  std::vector<size_t> offset;              // NumImages() + 1
+  std::vector<int> image_of;               // global index -> image
+  std::vector<std::vector<size_t>> lists;  // global indices of each track
+};
+
+bool CheckBuildInputs(const MapBuilderOptions& options, const PosedImageSet& images,
+                      std::string* error) {
   try {
     options.Check();
   } catch (const std::invalid_argument& e) {
     *error = e.what();
     return false;
   }
-  const int n = static_cast<int>(images.images.size());
-  if (n == 0) {
+  if (images.images.empty()) {
     *error = "no mapping images in " + images.root;
     return false;
   }
@@ -211,22 +226,41 @@ bool BuildMap(const MapBuilderOptions& options, const PosedImageSet& images, Map
       return false;
     }
   }
-  // Images and pairs are processed in parallel on our own threads (see Localiser).
-  SetMatcherBlasThreads(1);
-  *map = Map();
-  map->cameras = images.cameras;
-  map->sift = options.sift;
-  map->images.resize(n);
+  return true;
+}
 
-  std::unique_ptr<LocalFeatureExtractor> extractor;
-  std::unique_ptr<GlobalDescriptor> global;
-  if (!MakeBuilderBackends(options, &map->backends, &extractor, &global, error)) return false;
-  if (global) map->global_descriptors.resize(n, global->Dim());
+// Lifts an image's keypoints with its 16-bit depth map (millimetres).
+bool LiftKeypoints(const MapBuilderOptions& options, const PosedImage& src, const Camera& camera,
+                   const LocalFeatures& features, std::vector<Eigen::Vector3d>* lifted,
+                   std::vector<char>* has_lifted, std::string* error) {
+  const cv::Mat depth = cv::imread(src.depth_path, cv::IMREAD_ANYDEPTH);
+  if (depth.empty() || depth.type() != CV_16UC1) {
+    *error = "cannot read 16-bit depth " + src.depth_path;
+    return false;
+  }
+  const double sx = static_cast<double>(camera.width) / depth.cols;
+  const double sy = static_cast<double>(camera.height) / depth.rows;
+  const Rigid3d world_from_cam = src.cam_from_world.Inverse();
+  for (int k = 0; k < features.size(); ++k) {
+    const double x = features.keypoints(k, 0), y = features.keypoints(k, 1);
+    const double d = LookupDepth(options, depth, sx, sy, x, y);
+    if (d <= 0) continue;
+    const Eigen::Vector2d nrm = camera.ImageToNormalized(Eigen::Vector2d(x, y));
+    (*lifted)[k] = world_from_cam * Eigen::Vector3d(nrm.x() * d, nrm.y() * d, d);
+    (*has_lifted)[k] = 1;
+  }
+  return true;
+}
 
-  // 1. Local features (and a learned global descriptor) and depth lifting, in parallel
-  // over images.
-  std::vector<std::vector<Eigen::Vector3d>> lifted(n);
-  std::vector<std::vector<char>> has_lifted(n);
+// Stage 1: local features (and a learned global descriptor) and depth lifting, in parallel
+// over images.
+bool ExtractAndLift(const MapBuilderOptions& options, const PosedImageSet& images,
+                    const LocalFeatureExtractor& extractor, const GlobalDescriptor* global,
+                    Map* map, LiftedKeypoints* lifted, std::string* error,
+                    const ProgressCallback& progress) {
+  const int n = static_cast<int>(images.images.size());
+  lifted->xyz.assign(n, {});
+  lifted->has.assign(n, {});
   std::mutex mutex;
   std::string first_error;
   int done = 0;
@@ -240,32 +274,17 @@ bool BuildMap(const MapBuilderOptions& options, const PosedImageSet& images, Map
     const Camera& camera = images.cameras[src.camera_id];
     Eigen::VectorXf global_row;
     bool ok =
-        ExtractImageFeatures(*extractor, src.image_path, camera, options.sift.descriptor_precision,
-                             &dst.features, &err, global.get(), &global_row);
+        ExtractImageFeatures(extractor, src.image_path, camera, options.sift.descriptor_precision,
+                             &dst.features, &err, global, &global_row);
     if (ok && global) map->global_descriptors.row(i) = global_row.transpose();
     if (ok) {
       const int m = dst.features.size();
       dst.point3d_ids.assign(m, kNoPoint3D);
-      lifted[i].assign(m, Eigen::Vector3d::Zero());
-      has_lifted[i].assign(m, 0);
+      lifted->xyz[i].assign(m, Eigen::Vector3d::Zero());
+      lifted->has[i].assign(m, 0);
       if (options.use_depth && !src.depth_path.empty()) {
-        const cv::Mat depth = cv::imread(src.depth_path, cv::IMREAD_ANYDEPTH);
-        if (depth.empty() || depth.type() != CV_16UC1) {
-          ok = false;
-          err = "cannot read 16-bit depth " + src.depth_path;
-        } else {
-          const double sx = static_cast<double>(camera.width) / depth.cols;
-          const double sy = static_cast<double>(camera.height) / depth.rows;
-          const Rigid3d world_from_cam = src.cam_from_world.Inverse();
-          for (int k = 0; k < m; ++k) {
-            const double x = dst.features.keypoints(k, 0), y = dst.features.keypoints(k, 1);
-            const double d = LookupDepth(options, depth, sx, sy, x, y);
-            if (d <= 0) continue;
-            const Eigen::Vector2d nrm = camera.ImageToNormalized(Eigen::Vector2d(x, y));
-            lifted[i][k] = world_from_cam * Eigen::Vector3d(nrm.x() * d, nrm.y() * d, d);
-            has_lifted[i][k] = 1;
-          }
-        }
+        ok = LiftKeypoints(options, src, camera, dst.features, &lifted->xyz[i], &lifted->has[i],
+                           &err);
       }
     }
     std::lock_guard<std::mutex> lock(mutex);
@@ -275,6 +294,234 @@ bool BuildMap(const MapBuilderOptions& options, const PosedImageSet& images, Map
   });
   if (!first_error.empty()) {
     *error = first_error;
+    return false;
+  }
+  return true;
+}
+
+// The matches of a covisible pair that agree with the known poses: near their epipolar
+// lines (Sampson distance, the cheap equivalent of COLMAP's two-view verification) and,
+// with depth on both sides, with lifted points that agree.
+std::vector<std::pair<int, int>> VerifiedMatches(const MapBuilderOptions& options, const Map& map,
+                                                 const LiftedKeypoints& lifted,
+                                                 const ImagePair& pair) {
+  const int a = pair.a, b = pair.b;
+  const MapImage& ia = map.images[a];
+  const MapImage& ib = map.images[b];
+  std::vector<FeatureMatch> matches;
+  MatchDescriptors(options.matcher, ia.features.descriptors, ib.features.descriptors, &matches);
+  const Camera& ca = map.cameras[ia.camera_id];
+  const Camera& cb = map.cameras[ib.camera_id];
+  const Rigid3d b_from_a = ib.cam_from_world * ia.cam_from_world.Inverse();
+  const Eigen::Matrix3d E = Skew(b_from_a.translation) * b_from_a.rotation.toRotationMatrix();
+  const double focal = 0.5 * (ca.FocalX() + cb.FocalX());
+  const double thr = options.max_epipolar_error / focal;
+  std::vector<std::pair<int, int>> kept;
+  for (const FeatureMatch& m : matches) {
+    const Eigen::Vector2d pa = ca.ImageToNormalized(Eigen::Vector2d(
+        ia.features.keypoints(m.query_idx, 0), ia.features.keypoints(m.query_idx, 1)));
+    const Eigen::Vector2d pb = cb.ImageToNormalized(
+        Eigen::Vector2d(ib.features.keypoints(m.db_idx, 0), ib.features.keypoints(m.db_idx, 1)));
+    const Eigen::Vector3d xa = pa.homogeneous(), xb = pb.homogeneous();
+    const Eigen::Vector3d Exa = E * xa, Etxb = E.transpose() * xb;
+    const double num = xb.dot(Exa);
+    const double den = Exa.head<2>().squaredNorm() + Etxb.head<2>().squaredNorm();
+    if (den <= 0 || num * num / den > thr * thr) continue;
+    if (lifted.has[a][m.query_idx] && lifted.has[b][m.db_idx]) {
+      const Eigen::Vector3d& Xa = lifted.xyz[a][m.query_idx];
+      const Eigen::Vector3d& Xb = lifted.xyz[b][m.db_idx];
+      const double depth = (Xa - ProjectionCenter(ia.cam_from_world)).norm();
+      if ((Xa - Xb).norm() > std::max(options.merge_distance, 0.02 * depth)) continue;
+    }
+    kept.emplace_back(m.query_idx, m.db_idx);
+  }
+  return kept;
+}
+
+// Stage 3: tracks from geometrically verified matches between covisible pairs. Every
+// keypoint is in one track; only tracks with a match or a lifted point matter.
+Tracks MatchTracks(const MapBuilderOptions& options, const Map& map, const LiftedKeypoints& lifted,
+                   const ProgressCallback& progress) {
+  const int n = map.NumImages();
+  std::vector<Rigid3d> poses(n);
+  for (int i = 0; i < n; ++i) poses[i] = map.images[i].cam_from_world;
+  const std::vector<ImagePair> pairs = SelectPairs(poses, options.pairs_per_image);
+  Tracks tracks;
+  tracks.offset.assign(n + 1, 0);
+  for (int i = 0; i < n; ++i)
+    tracks.offset[i + 1] = tracks.offset[i] + map.images[i].features.size();
+  const std::vector<size_t>& offset = tracks.offset;
+  std::vector<std::vector<std::pair<int, int>>> pair_matches(pairs.size());
+  std::mutex mutex;
+  int done = 0;
+  ParallelFor(static_cast<int>(pairs.size()), options.num_threads, [&](int p) {
+    pair_matches[p] = VerifiedMatches(options, map, lifted, pairs[p]);
+    std::lock_guard<std::mutex> lock(mutex);
+    ++done;
+    if (progress && (done % 16 == 0 || done == static_cast<int>(pairs.size())))
+      progress(done, static_cast<int>(pairs.size()), "matching");
+  });
+  UnionFind uf(offset[n]);
+  for (size_t p = 0; p < pairs.size(); ++p) {
+    for (const auto& m : pair_matches[p]) {
+      uf.Union(offset[pairs[p].a] + m.first, offset[pairs[p].b] + m.second);
+    }
+  }
+  // Group observations by track root.
+  tracks.image_of.resize(offset[n]);
+  for (int i = 0; i < n; ++i)
+    for (size_t g = offset[i]; g < offset[i + 1]; ++g) tracks.image_of[g] = i;
+  std::vector<int64_t> track_of_root(offset[n], -1);
+  for (size_t g = 0; g < offset[n]; ++g) {
+    const size_t root = uf.Find(g);
+    if (track_of_root[root] < 0) {
+      track_of_root[root] = static_cast<int64_t>(tracks.lists.size());
+      tracks.lists.emplace_back();
+    }
+    tracks.lists[track_of_root[root]].push_back(g);
+  }
+  return tracks;
+}
+
+// A track's 3D point from depth where available (robust mean of the lifted observations:
+// a per-axis median start, then the mean of the lifts close to it), else triangulated when
+// long enough. *from_depth: whether it came from depth.
+bool TrackPoint(const MapBuilderOptions& options, const Map& map, const LiftedKeypoints& lifted,
+                const Tracks& tracks, const std::vector<size_t>& track, Eigen::Vector3d* xyz,
+                bool* from_depth) {
+  std::vector<Eigen::Vector3d> lifts;
+  for (size_t g : track) {
+    const int i = tracks.image_of[g];
+    const int k = static_cast<int>(g - tracks.offset[i]);
+    if (lifted.has[i][k]) lifts.push_back(lifted.xyz[i][k]);
+  }
+  *from_depth = !lifts.empty();
+  if (!lifts.empty()) {
+    Eigen::Vector3d median;
+    for (int c = 0; c < 3; ++c) {
+      std::vector<double> v;
+      for (const auto& l : lifts) v.push_back(l[c]);
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      median[c] = v[v.size() / 2];
+    }
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    int count = 0;
+    for (const auto& l : lifts) {
+      if ((l - median).norm() <= options.merge_distance + 0.02 * median.norm()) {
+        sum += l;
+        ++count;
+      }
+    }
+    *xyz = count > 0 ? Eigen::Vector3d(sum / count) : median;
+    return true;
+  }
+  if (static_cast<int>(track.size()) < options.triangulation.min_track_length) return false;
+  std::vector<TrackObservation> obs;
+  for (size_t g : track) {
+    const int i = tracks.image_of[g];
+    const int k = static_cast<int>(g - tracks.offset[i]);
+    const MapImage& im = map.images[i];
+    obs.push_back({&map.cameras[im.camera_id], im.cam_from_world,
+                   Eigen::Vector2d(im.features.keypoints(k, 0), im.features.keypoints(k, 1))});
+  }
+  TriangulationResult tri;
+  if (!TriangulateTrack(options.triangulation, obs, &tri)) return false;
+  *xyz = tri.xyz;
+  return true;
+}
+
+// Per image, the track's observation that reprojects best onto xyz, if within the
+// threshold: (image, (squared error, global index)).
+std::vector<std::pair<int, std::pair<double, size_t>>> BestObservations(
+    const MapBuilderOptions& options, const Map& map, const Tracks& tracks,
+    const std::vector<size_t>& track, const Eigen::Vector3d& xyz) {
+  const double max_err2 =
+      options.triangulation.max_reprojection_error * options.triangulation.max_reprojection_error;
+  std::vector<std::pair<int, std::pair<double, size_t>>> best;
+  for (size_t g : track) {
+    const int i = tracks.image_of[g];
+    const int k = static_cast<int>(g - tracks.offset[i]);
+    const MapImage& im = map.images[i];
+    const Eigen::Vector3d pc = im.cam_from_world * xyz;
+    if (pc.z() <= 0) continue;
+    const Eigen::Vector2d px = map.cameras[im.camera_id].NormalizedToImage(pc.hnormalized());
+    const double e2 =
+        (px - Eigen::Vector2d(im.features.keypoints(k, 0), im.features.keypoints(k, 1)))
+            .squaredNorm();
+    if (e2 > max_err2) continue;
+    auto it = std::find_if(best.begin(), best.end(), [i](const auto& b) { return b.first == i; });
+    if (it == best.end()) {
+      best.push_back({i, {e2, g}});
+    } else if (e2 < it->second.first) {
+      it->second = {e2, g};
+    }
+  }
+  return best;
+}
+
+// Stage 4: one 3D point per track, its observations kept by reprojection error, added to
+// the map with the ids of the keypoints that observe it.
+bool MakePoints(const MapBuilderOptions& options, const LiftedKeypoints& lifted,
+                const Tracks& tracks, Map* map, std::string* error) {
+  const size_t num_tracks = tracks.lists.size();
+  std::vector<MapPoint> points(num_tracks);
+  std::vector<char> point_ok(num_tracks, 0);
+  std::vector<std::vector<size_t>> point_obs(num_tracks);
+  ParallelFor(static_cast<int>(num_tracks), options.num_threads, [&](int t) {
+    const std::vector<size_t>& track = tracks.lists[t];
+    Eigen::Vector3d xyz;
+    bool from_depth = false;
+    if (!TrackPoint(options, *map, lifted, tracks, track, &xyz, &from_depth)) return;
+    const auto best = BestObservations(options, *map, tracks, track, xyz);
+    if (best.empty()) return;
+    if (!from_depth && static_cast<int>(best.size()) < options.triangulation.min_track_length)
+      return;
+    double err = 0;
+    for (const auto& b : best) {
+      point_obs[t].push_back(b.second.second);
+      err += std::sqrt(b.second.first);
+    }
+    points[t].xyz = xyz;
+    points[t].error = static_cast<float>(err / best.size());
+    points[t].track_length = static_cast<int32_t>(best.size());
+    point_ok[t] = 1;
+  });
+  for (size_t t = 0; t < num_tracks; ++t) {
+    if (!point_ok[t]) continue;
+    const int64_t id = static_cast<int64_t>(map->points3d.size());
+    map->points3d.push_back(points[t]);
+    for (size_t g : point_obs[t]) {
+      const int i = tracks.image_of[g];
+      map->images[i].point3d_ids[g - tracks.offset[i]] = id;
+    }
+  }
+  if (map->points3d.empty()) {
+    *error = "no 3D points could be made: no depth and no triangulable matches";
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+bool BuildMap(const MapBuilderOptions& options, const PosedImageSet& images, Map* map,
+              std::string* error, const ProgressCallback& progress) {
+  if (!CheckBuildInputs(options, images, error)) return false;
+  const int n = static_cast<int>(images.images.size());
+  // Images and pairs are processed in parallel on our own threads (see Localiser).
+  SetMatcherBlasThreads(1);
+  *map = Map();
+  map->cameras = images.cameras;
+  map->sift = options.sift;
+  map->images.resize(n);
+
+  std::unique_ptr<LocalFeatureExtractor> extractor;
+  std::unique_ptr<GlobalDescriptor> global;
+  if (!MakeBuilderBackends(options, &map->backends, &extractor, &global, error)) return false;
+  if (global) map->global_descriptors.resize(n, global->Dim());
+
+  LiftedKeypoints lifted;
+  if (!ExtractAndLift(options, images, *extractor, global.get(), map, &lifted, error, progress)) {
     return false;
   }
 
@@ -288,177 +535,8 @@ bool BuildMap(const MapBuilderOptions& options, const PosedImageSet& images, Map
     if (progress) progress(1, 1, "vlad");
   }
 
-  // 3. Tracks from geometrically verified matches between covisible pairs.
-  std::vector<Rigid3d> poses(n);
-  for (int i = 0; i < n; ++i) poses[i] = map->images[i].cam_from_world;
-  const std::vector<ImagePair> pairs = SelectPairs(poses, options.pairs_per_image);
-  std::vector<size_t> offset(n + 1, 0);
-  for (int i = 0; i < n; ++i) offset[i + 1] = offset[i] + map->images[i].features.size();
-  UnionFind uf(offset[n]);
-  std::vector<std::vector<std::pair<int, int>>> pair_matches(pairs.size());
-  done = 0;
-  ParallelFor(static_cast<int>(pairs.size()), options.num_threads, [&](int p) {
-    const int a = pairs[p].a, b = pairs[p].b;
-    const MapImage& ia = map->images[a];
-    const MapImage& ib = map->images[b];
-    std::vector<FeatureMatch> matches;
-    MatchDescriptors(options.matcher, ia.features.descriptors, ib.features.descriptors, &matches);
-    const Camera& ca = map->cameras[ia.camera_id];
-    const Camera& cb = map->cameras[ib.camera_id];
-    // Known poses give the essential matrix; keep matches near their epipolar lines
-    // (Sampson distance), the cheap equivalent of COLMAP's two-view verification.
-    const Rigid3d b_from_a = ib.cam_from_world * ia.cam_from_world.Inverse();
-    const Eigen::Matrix3d E = Skew(b_from_a.translation) * b_from_a.rotation.toRotationMatrix();
-    const double focal = 0.5 * (ca.FocalX() + cb.FocalX());
-    const double thr = options.max_epipolar_error / focal;
-    auto& kept = pair_matches[p];
-    for (const FeatureMatch& m : matches) {
-      const Eigen::Vector2d pa = ca.ImageToNormalized(Eigen::Vector2d(
-          ia.features.keypoints(m.query_idx, 0), ia.features.keypoints(m.query_idx, 1)));
-      const Eigen::Vector2d pb = cb.ImageToNormalized(
-          Eigen::Vector2d(ib.features.keypoints(m.db_idx, 0), ib.features.keypoints(m.db_idx, 1)));
-      const Eigen::Vector3d xa = pa.homogeneous(), xb = pb.homogeneous();
-      const Eigen::Vector3d Exa = E * xa, Etxb = E.transpose() * xb;
-      const double num = xb.dot(Exa);
-      const double den = Exa.head<2>().squaredNorm() + Etxb.head<2>().squaredNorm();
-      if (den <= 0 || num * num / den > thr * thr) continue;
-      // With depth on both sides, the lifted points must also agree.
-      if (has_lifted[a][m.query_idx] && has_lifted[b][m.db_idx]) {
-        const Eigen::Vector3d& Xa = lifted[a][m.query_idx];
-        const Eigen::Vector3d& Xb = lifted[b][m.db_idx];
-        const double depth = (Xa - ProjectionCenter(ia.cam_from_world)).norm();
-        if ((Xa - Xb).norm() > std::max(options.merge_distance, 0.02 * depth)) continue;
-      }
-      kept.emplace_back(m.query_idx, m.db_idx);
-    }
-    std::lock_guard<std::mutex> lock(mutex);
-    ++done;
-    if (progress && (done % 16 == 0 || done == static_cast<int>(pairs.size())))
-      progress(done, static_cast<int>(pairs.size()), "matching");
-  });
-  for (size_t p = 0; p < pairs.size(); ++p) {
-    for (const auto& m : pair_matches[p]) {
-      uf.Union(offset[pairs[p].a] + m.first, offset[pairs[p].b] + m.second);
-    }
-  }
-
-  // Group observations by track root; only tracks with a match or a lifted point matter.
-  std::vector<int> image_of(offset[n]);
-  for (int i = 0; i < n; ++i)
-    for (size_t g = offset[i]; g < offset[i + 1]; ++g) image_of[g] = i;
-  std::vector<std::vector<size_t>> tracks;
-  {
-    std::vector<int64_t> track_of_root(offset[n], -1);
-    for (size_t g = 0; g < offset[n]; ++g) {
-      const size_t root = uf.Find(g);
-      if (track_of_root[root] < 0) {
-        track_of_root[root] = static_cast<int64_t>(tracks.size());
-        tracks.emplace_back();
-      }
-      tracks[track_of_root[root]].push_back(g);
-    }
-  }
-
-  // 4. One 3D point per track: from depth where available (robust mean of the lifted
-  // observations), else triangulated; then observations are kept by reprojection error.
-  const double max_err2 =
-      options.triangulation.max_reprojection_error * options.triangulation.max_reprojection_error;
-  std::vector<MapPoint> points(tracks.size());
-  std::vector<char> point_ok(tracks.size(), 0);
-  std::vector<std::vector<size_t>> point_obs(tracks.size());
-  done = 0;
-  ParallelFor(static_cast<int>(tracks.size()), options.num_threads, [&](int t) {
-    const std::vector<size_t>& track = tracks[t];
-    Eigen::Vector3d xyz;
-    bool have = false;
-    std::vector<Eigen::Vector3d> lifts;
-    for (size_t g : track) {
-      const int i = image_of[g];
-      const int k = static_cast<int>(g - offset[i]);
-      if (has_lifted[i][k]) lifts.push_back(lifted[i][k]);
-    }
-    if (!lifts.empty()) {
-      // Medoid-like start, then the mean of the lifts close to it.
-      Eigen::Vector3d median;
-      for (int c = 0; c < 3; ++c) {
-        std::vector<double> v;
-        for (const auto& l : lifts) v.push_back(l[c]);
-        std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-        median[c] = v[v.size() / 2];
-      }
-      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-      int count = 0;
-      for (const auto& l : lifts) {
-        if ((l - median).norm() <= options.merge_distance + 0.02 * median.norm()) {
-          sum += l;
-          ++count;
-        }
-      }
-      xyz = count > 0 ? Eigen::Vector3d(sum / count) : median;
-      have = true;
-    } else if (static_cast<int>(track.size()) >= options.triangulation.min_track_length) {
-      std::vector<TrackObservation> obs;
-      for (size_t g : track) {
-        const int i = image_of[g];
-        const int k = static_cast<int>(g - offset[i]);
-        const MapImage& im = map->images[i];
-        obs.push_back({&map->cameras[im.camera_id], im.cam_from_world,
-                       Eigen::Vector2d(im.features.keypoints(k, 0), im.features.keypoints(k, 1))});
-      }
-      TriangulationResult tri;
-      if (TriangulateTrack(options.triangulation, obs, &tri)) {
-        xyz = tri.xyz;
-        have = true;
-      }
-    }
-    if (!have) return;
-    // Keep, per image, the observation that reprojects best, if within the threshold.
-    std::vector<std::pair<int, std::pair<double, size_t>>> best;  // image -> (err2, g)
-    for (size_t g : track) {
-      const int i = image_of[g];
-      const int k = static_cast<int>(g - offset[i]);
-      const MapImage& im = map->images[i];
-      const Eigen::Vector3d pc = im.cam_from_world * xyz;
-      if (pc.z() <= 0) continue;
-      const Eigen::Vector2d px = map->cameras[im.camera_id].NormalizedToImage(pc.hnormalized());
-      const double e2 =
-          (px - Eigen::Vector2d(im.features.keypoints(k, 0), im.features.keypoints(k, 1)))
-              .squaredNorm();
-      if (e2 > max_err2) continue;
-      auto it = std::find_if(best.begin(), best.end(), [i](const auto& b) { return b.first == i; });
-      if (it == best.end()) {
-        best.push_back({i, {e2, g}});
-      } else if (e2 < it->second.first) {
-        it->second = {e2, g};
-      }
-    }
-    if (best.empty()) return;
-    if (lifts.empty() && static_cast<int>(best.size()) < options.triangulation.min_track_length)
-      return;
-    double err = 0;
-    for (const auto& b : best) {
-      point_obs[t].push_back(b.second.second);
-      err += std::sqrt(b.second.first);
-    }
-    points[t].xyz = xyz;
-    points[t].error = static_cast<float>(err / best.size());
-    points[t].track_length = static_cast<int32_t>(best.size());
-    point_ok[t] = 1;
-  });
-
-  for (size_t t = 0; t < tracks.size(); ++t) {
-    if (!point_ok[t]) continue;
-    const int64_t id = static_cast<int64_t>(map->points3d.size());
-    map->points3d.push_back(points[t]);
-    for (size_t g : point_obs[t]) {
-      const int i = image_of[g];
-      map->images[i].point3d_ids[g - offset[i]] = id;
-    }
-  }
-  if (map->points3d.empty()) {
-    *error = "no 3D points could be made: no depth and no triangulable matches";
-    return false;
-  }
+  const Tracks tracks = MatchTracks(options, *map, lifted, progress);
+  if (!MakePoints(options, lifted, tracks, map, error)) return false;
   if (progress) progress(1, 1, "points");
   return map->Validate(error);
 }

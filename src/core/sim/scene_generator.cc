@@ -1002,27 +1002,17 @@ Camera SceneQueryCamera(const SceneGeneratorOptions& options) {
   return camera;
 }
 
-bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_dir,
-                   std::string* error) {
-  Camera query_camera;
-  try {
-    options.Check();
-    query_camera = SceneQueryCamera(options);
-  } catch (const std::invalid_argument& e) {
-    if (error) *error = e.what();
-    return false;
-  }
-  if (!MakeDirectories(out_dir, error)) return false;
+namespace {
 
-  const Scene scene = MakeScene(options);
-
-  // Paths.
+// The mapping loops, then the query paths, from the layout's path stream.
+void MakePaths(const SceneGeneratorOptions& options, std::vector<LoopPath>* loops,
+               std::vector<QueryPath>* queries) {
   Rng path_rng(LayoutSeed(options), kStreamPaths);
   const double margin = PathMargin(options);
   const double inner_x = options.room_x / 2 - margin, inner_y = options.room_y / 2 - margin;
-  std::vector<LoopPath> loops(options.num_db_sequences);
+  loops->assign(options.num_db_sequences, LoopPath());
   for (int i = 0; i < options.num_db_sequences; ++i) {
-    LoopPath& l = loops[i];
+    LoopPath& l = (*loops)[i];
     // Loops at different radii, so mapping sequences see the walls from different distances.
     const double fraction = std::clamp(
         0.45 + 0.5 * (i + 0.5) / options.num_db_sequences + path_rng.Uniform(-0.05, 0.05), 0.3,
@@ -1040,12 +1030,12 @@ bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_
     l.height_phase = path_rng.Uniform(0, 2 * kPi);
     l.wobble_phase = path_rng.Uniform(0, 2 * kPi);
   }
-  std::vector<QueryPath> queries(options.num_query_sequences);
+  queries->assign(options.num_query_sequences, QueryPath());
   for (int q = 0; q < options.num_query_sequences; ++q) {
-    QueryPath& p = queries[q];
+    QueryPath& p = (*queries)[q];
     p.reference = q % options.num_db_sequences;
     p.start = path_rng.Uniform(0, 2 * kPi);
-    p.span = path_rng.Uniform(0.6, 0.9) * 2 * kPi * loops[p.reference].direction;
+    p.span = path_rng.Uniform(0.6, 0.9) * 2 * kPi * (*loops)[p.reference].direction;
     p.offset_sign = path_rng.Chance(0.5) ? 1 : -1;
     p.offset_phase = path_rng.Uniform(0, 2 * kPi);
     p.yaw_bias = path_rng.Uniform(-8, 8) * kDeg;
@@ -1053,25 +1043,33 @@ bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_
     p.pitch_phase = path_rng.Uniform(0, 2 * kPi);
     p.height_phase = path_rng.Uniform(0, 2 * kPi);
   }
+}
 
-  std::vector<std::vector<CameraPose>> db_poses(options.num_db_sequences);
+// Every frame's pose along the paths, per sequence; false if a camera runs into a box.
+bool MakePoses(const SceneGeneratorOptions& options, const Scene& scene,
+               std::vector<std::vector<CameraPose>>* db_poses,
+               std::vector<std::vector<CameraPose>>* query_poses, std::string* error) {
+  std::vector<LoopPath> loops;
+  std::vector<QueryPath> queries;
+  MakePaths(options, &loops, &queries);
+  db_poses->assign(options.num_db_sequences, {});
   for (int i = 0; i < options.num_db_sequences; ++i) {
     const LoopPath& l = loops[i];
     for (int j = 0; j < options.db_frames_per_sequence; ++j) {
       const double theta = l.phase + l.direction * 2 * kPi * j / options.db_frames_per_sequence;
-      db_poses[i].push_back(MappingPose(options, l, theta));
+      (*db_poses)[i].push_back(MappingPose(options, l, theta));
     }
   }
-  std::vector<std::vector<CameraPose>> query_poses(options.num_query_sequences);
+  query_poses->assign(options.num_query_sequences, {});
   for (int q = 0; q < options.num_query_sequences; ++q) {
     const QueryPath& p = queries[q];
     const int n = options.query_frames_per_sequence;
     for (int j = 0; j < n; ++j) {
       const double theta = p.start + p.span * j / std::max(1, n - 1);
-      query_poses[q].push_back(QueryPose(options, loops[p.reference], p, theta));
+      (*query_poses)[q].push_back(QueryPose(options, loops[p.reference], p, theta));
     }
   }
-  for (const auto* set : {&db_poses, &query_poses}) {
+  for (const auto* set : {db_poses, query_poses}) {
     for (const auto& seq : *set) {
       for (const CameraPose& pose : seq) {
         if (InsideAnyBox(scene, pose.centre, 0.2)) {
@@ -1081,22 +1079,27 @@ bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_
       }
     }
   }
+  return true;
+}
 
-  // Hard queries: an exact share of all query frames, chosen at random.
+// Hard queries: an exact share of all query frames, chosen at random.
+std::vector<Condition> QueryConditions(const SceneGeneratorOptions& options) {
   const int total_queries = options.num_query_sequences * options.query_frames_per_sequence;
   std::vector<Condition> conditions(total_queries, Condition::kDay);
-  {
-    Rng hard_rng(options.seed, kStreamHard);
-    std::vector<int> order(total_queries);
-    for (int i = 0; i < total_queries; ++i) order[i] = i;
-    for (int i = total_queries - 1; i > 0; --i) std::swap(order[i], order[hard_rng.Int(i + 1)]);
-    const int num_hard = static_cast<int>(std::lround(options.hard_query_fraction * total_queries));
-    for (int i = 0; i < num_hard; ++i) {
-      conditions[order[i]] = hard_rng.Chance(0.5) ? Condition::kNight : Condition::kBlur;
-    }
+  Rng hard_rng(options.seed, kStreamHard);
+  std::vector<int> order(total_queries);
+  for (int i = 0; i < total_queries; ++i) order[i] = i;
+  for (int i = total_queries - 1; i > 0; --i) std::swap(order[i], order[hard_rng.Int(i + 1)]);
+  const int num_hard = static_cast<int>(std::lround(options.hard_query_fraction * total_queries));
+  for (int i = 0; i < num_hard; ++i) {
+    conditions[order[i]] = hard_rng.Chance(0.5) ? Condition::kNight : Condition::kBlur;
   }
+  return conditions;
+}
 
-  // Metadata.
+// intrinsics.txt and the train and test splits.
+bool WriteMetadata(const SceneGeneratorOptions& options, const std::string& out_dir,
+                   std::string* error) {
   char line[512];
   std::snprintf(line, sizeof(line),
                 "# width height fx fy cx cy (pinhole, no distortion)\n%d %d %.6f %.6f %.6f %.6f\n",
@@ -1109,35 +1112,49 @@ bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_
   for (int q = 0; q < options.num_query_sequences; ++q) {
     test_split += "sequence" + std::to_string(options.num_db_sequences + q + 1) + "\n";
   }
-  std::string queries_txt = "# frame condition distance_to_nearest_mapping_camera_m\n";
-  std::string query_list = "# hloc query list: image MODEL width height params\n";
-  if (!WriteFileAtomically(JoinPath(out_dir, "intrinsics.txt"), line, error) ||
-      !WriteFileAtomically(JoinPath(out_dir, "TrainSplit.txt"), train_split, error) ||
-      !WriteFileAtomically(JoinPath(out_dir, "TestSplit.txt"), test_split, error)) {
-    return false;
-  }
+  return WriteFileAtomically(JoinPath(out_dir, "intrinsics.txt"), line, error) &&
+         WriteFileAtomically(JoinPath(out_dir, "TrainSplit.txt"), train_split, error) &&
+         WriteFileAtomically(JoinPath(out_dir, "TestSplit.txt"), test_split, error);
+}
 
-  // Frames.
+// Renders and writes the mapping sequences (with depth), counting frames on from
+// *frame_counter, each frame with its own random stream.
+bool WriteMappingFrames(const SceneGeneratorOptions& options, const Scene& scene,
+                        const std::vector<std::vector<CameraPose>>& db_poses,
+                        const std::string& out_dir, uint64_t* frame_counter, std::string* error) {
   const RayTable mapping_rays(Camera::Pinhole(options.width, options.height, options.focal,
                                               options.focal, (options.width - 1) / 2.0,
                                               (options.height - 1) / 2.0));
-  const RayTable query_rays(query_camera);
-  std::string query_params;
-  for (double p : query_camera.params) {
-    std::snprintf(line, sizeof(line), " %.17g", p);
-    query_params += line;
-  }
-  uint64_t frame_counter = 0;
   for (int i = 0; i < options.num_db_sequences; ++i) {
     const std::string dir = JoinPath(out_dir, SequenceDir(i + 1));
     if (!PrepareSequenceDir(dir, error)) return false;
     for (int j = 0; j < options.db_frames_per_sequence; ++j) {
-      Rng frame_rng(options.seed, kStreamFrame + frame_counter++);
+      Rng frame_rng(options.seed, kStreamFrame + (*frame_counter)++);
       const Frame frame = Render(scene, mapping_rays, db_poses[i][j]);
       const cv::Mat image = ApplyCamera(frame.color, Condition::kMapping, &frame_rng);
       if (!WriteFrame(dir, j, options, db_poses[i][j], frame, image, true, error)) return false;
     }
   }
+  return true;
+}
+
+// Renders and writes the query sequences (no depth, as in the shared benchmark datasets),
+// then queries.txt and the hloc query list.
+bool WriteQueryFrames(const SceneGeneratorOptions& options, const Scene& scene,
+                      const Camera& query_camera,
+                      const std::vector<std::vector<CameraPose>>& db_poses,
+                      const std::vector<std::vector<CameraPose>>& query_poses,
+                      const std::string& out_dir, uint64_t* frame_counter, std::string* error) {
+  const std::vector<Condition> conditions = QueryConditions(options);
+  const RayTable query_rays(query_camera);
+  char line[512];
+  std::string query_params;
+  for (double p : query_camera.params) {
+    std::snprintf(line, sizeof(line), " %.17g", p);
+    query_params += line;
+  }
+  std::string queries_txt = "# frame condition distance_to_nearest_mapping_camera_m\n";
+  std::string query_list = "# hloc query list: image MODEL width height params\n";
   for (int q = 0; q < options.num_query_sequences; ++q) {
     const int sequence = options.num_db_sequences + q + 1;
     const std::string dir = JoinPath(out_dir, SequenceDir(sequence));
@@ -1145,10 +1162,9 @@ bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_
     for (int j = 0; j < options.query_frames_per_sequence; ++j) {
       const CameraPose& pose = query_poses[q][j];
       const Condition condition = conditions[q * options.query_frames_per_sequence + j];
-      Rng frame_rng(options.seed, kStreamFrame + frame_counter++);
+      Rng frame_rng(options.seed, kStreamFrame + (*frame_counter)++);
       const Frame frame = Render(scene, query_rays, pose);
       const cv::Mat image = ApplyCamera(frame.color, condition, &frame_rng);
-      // Query frames get no depth, as in the shared benchmark datasets.
       if (!WriteFrame(dir, j, options, pose, frame, image, false, error)) return false;
       double nearest = 1e30;
       for (const auto& seq : db_poses) {
@@ -1166,6 +1182,32 @@ bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_
   }
   return WriteFileAtomically(JoinPath(out_dir, "queries.txt"), queries_txt, error) &&
          WriteFileAtomically(JoinPath(out_dir, "queries_with_intrinsics.txt"), query_list, error);
+}
+
+}  // namespace
+
+bool GenerateScene(const SceneGeneratorOptions& options, const std::string& out_dir,
+                   std::string* error) {
+  Camera query_camera;
+  try {
+    options.Check();
+    query_camera = SceneQueryCamera(options);
+  } catch (const std::invalid_argument& e) {
+    if (error) *error = e.what();
+    return false;
+  }
+  if (!MakeDirectories(out_dir, error)) return false;
+
+  const Scene scene = MakeScene(options);
+  std::vector<std::vector<CameraPose>> db_poses, query_poses;
+  if (!MakePoses(options, scene, &db_poses, &query_poses, error) ||
+      !WriteMetadata(options, out_dir, error)) {
+    return false;
+  }
+  uint64_t frame_counter = 0;
+  return WriteMappingFrames(options, scene, db_poses, out_dir, &frame_counter, error) &&
+         WriteQueryFrames(options, scene, query_camera, db_poses, query_poses, out_dir,
+                          &frame_counter, error);
 }
 
 }  // namespace air_hloc
