@@ -146,6 +146,8 @@ add_library(air_hloc_core
   src/core/io/colmap_text.cc
   src/core/io/colmap_map.cc
   src/core/io/hloc_features.cc
+  src/core/options/option_registry.cc
+  src/core/options/localiser_options_registry.cc
   src/core/localiser.cc)
 target_include_directories(air_hloc_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> ${OpenCV_INCLUDE_DIRS}
@@ -303,6 +305,7 @@ if(AIR_HLOC_TESTS)
   air_hloc_gtest(calibration_test test/calibration_test.cc)
   air_hloc_gtest(scene_generator_test test/scene_generator_test.cc)
   air_hloc_gtest(localiser_test test/localiser_test.cc)
+  air_hloc_gtest(option_registry_test test/option_registry_test.cc)
   air_hloc_gtest(end_to_end_test test/end_to_end_test.cc)
   air_hloc_gtest(backend_test test/backend_test.cc)
   air_hloc_gtest(colmap_model_test test/colmap_model_test.cc)
@@ -338,6 +341,7 @@ if(AIR_HLOC_TESTS)
     target_link_libraries(time_util_test air_hloc_ros)
     air_hloc_gtest(node_options_test test/node_options_test.cc)
     target_link_libraries(node_options_test air_hloc_ros)
+    add_dependencies(node_options_test air_hloc_localise)  # its --help is checked
     air_hloc_gtest(map_display_test test/map_display_test.cc)
     target_link_libraries(map_display_test air_hloc_ros)
 

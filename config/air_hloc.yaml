@@ -40,12 +40,13 @@ time_jump_threshold: 1.0    # s, a stamp this far before the newest is a clock j
 # --- retrieval and AIR (adaptive k) -----------------------------------------------------
 mode: air                   # air: match the top k* <= k; fixed: match all k (HLoc)
 k: 10                       # images retrieved
-# The map's calibrated thresholds (air_hloc_calibrate) win over preset and gamma_* unless
-# use_calibrated_thresholds is false.
+# The map's calibrated thresholds (air_hloc_calibrate) are used unless
+# use_calibrated_thresholds is false or a preset or gamma_* is given (as in
+# air_hloc_localise): thresholds you name are the ones you get, gamma_* over the preset.
 use_calibrated_thresholds: true
 preset: ""                  # threshold preset: netvlad, netvlad_aachen, eigenplaces, or ""
-gamma_low: 0.4              # S < gamma_low: hard (k* = k)
-gamma_high: 0.6             # S >= gamma_high: easy (k* = ceil(alpha k)); between: medium
+# gamma_low: 0.4            # S < gamma_low: hard (k* = k)
+# gamma_high: 0.6           # S >= gamma_high: easy (k* = ceil(alpha k)); between: medium
 alpha: 0.5                  # fraction of k matched for easy queries
 beta: 0.7                   # fraction of k matched for medium queries
 n: 3                        # retrievals averaged for the score S
@@ -60,6 +61,7 @@ ransac_max_error: 8.0       # px, PnP inlier threshold
 ransac_confidence: 0.9999
 ransac_min_iterations: 50
 ransac_max_iterations: 10000
+ransac_lo_min_inliers: 6    # local optimisation of new best models with this many inliers
 min_inliers: 20             # fewer PnP inliers: not localised
 refine_loss_scale: 1.0      # px, Cauchy loss of the refinement
 refine_max_iterations: 50
@@ -72,6 +74,10 @@ early_exit_min_next_inlier_ratio: 0.3  # ...this fraction of the next image's ma
 early_exit_min_next_agreeing: 12       # ...at least this many of them
 early_exit_min_confidence: 0.75        # ...and this confidence (see below)
 early_exit_batch_size: 2               # images matched per early-exit step (not the core count)
+guided: true                # AIR: guided matching of the top-k images' 3D points, then refinement
+guided_radius: 2.0          # px, search radius around each projected point
+guided_ratio: 0.8           # Lowe ratio of a guided match
+guided_min_similarity: 0.7  # descriptor similarity floor of a guided match
 # --- confidence against repeated structure (pose/pose_confidence.h) -----------------------
 distinct_similarity: 0.85   # query keypoints this similar are repeats of one pattern
 min_distinct_support: 4.0   # less distinctive support: not confident, not localised (0: off)
@@ -79,6 +85,12 @@ ambiguity_ratio: 0.7        # a second pose with this share of the support: not 
 min_confidence: 0.5         # support / (support + runner-up + min support) below this: not localised
 ambiguity_min_distance: 0.5 # m, how far apart two poses must be to compete
 ambiguity_min_angle: 10.0   # deg, or this far turned
+# --- trust model and prior (pose/trust_model.h, retrieval with the VIO's prediction) -------
+trust_use_map_model: true   # the map's trust model: in-map score and covariance calibration
+trust_min_score: -1.0       # in-map score below which a pose is rejected (< 0: the map's)
+trust_plane_tolerance: 0.02 # m, inliers this close to a plane (or 1 % of depth) lie on it
+prior_max_distance: 3.0     # m, images farther from the prediction (+3 sigma) are demoted
+prior_max_angle: 60.0       # deg, images whose axis is off by more (+3 sigma) are demoted
 num_threads: 0              # matching threads (0: all cores)
 # --- learned backends (docs/onnx.md): only for maps built with ONNX models ------------------
 local_model: ""             # the map's local-feature ONNX model (SHA-256 checked)

@@ -3,9 +3,15 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
+
+#include "air_hloc/map/map_file.h"
+#include "air_hloc/options/localiser_options_registry.h"
 
 namespace air_hloc {
 namespace {
@@ -197,26 +203,174 @@ TEST(NodeOptions, PresetThenExplicitThreshold) {
   EXPECT_NE(error.find("resnet"), std::string::npos) << error;
 }
 
-TEST(NodeOptions, ShippedConfigNamesOnlyKnownParameters) {
-  // config/air_hloc.yaml is the user's reference: every key in it must be one the node
-  // reads, and every parameter the node reads must be documented there (map_path is set
-  // by the launch file).
+// The node's entries of the option registry, on default-constructed options.
+struct NodeRegistry {
+  NodeOptions options;
+  OptionRegistry registry;
+  NodeRegistry() { RegisterNodeOptions(&options, &registry); }
+};
+
+std::string Trim(const std::string& s) {
+  const size_t b = s.find_first_not_of(" \t");
+  if (b == std::string::npos) return "";
+  return s.substr(b, s.find_last_not_of(" \t") - b + 1);
+}
+
+// Whether a default as the docs, the YAML or --help write it ("8", "0.1", "true", "air",
+// "\"\"") is the registry's.
+bool SameValue(const OptionValue& value, std::string text) {
+  text = Trim(text);
+  if (text.size() >= 2 && text.front() == '"' && text.back() == '"')
+    text = text.substr(1, text.size() - 2);
+  if (const bool* b = std::get_if<bool>(&value)) return text == (*b ? "true" : "false");
+  if (const std::string* str = std::get_if<std::string>(&value)) return text == *str;
+  const double expected =
+      std::holds_alternative<int>(value) ? std::get<int>(value) : std::get<double>(value);
+  char* end = nullptr;
+  const double got = std::strtod(text.c_str(), &end);
+  return end != text.c_str() && *end == '\0' && std::abs(got - expected) <= 1e-12;
+}
+
+TEST(NodeOptions, ShippedConfigMatchesTheRegistry) {
+  // config/air_hloc.yaml is the user's reference: every key in it is one the node reads,
+  // every parameter the node reads is there (map_path is set by the launch file), with the
+  // registry's default. A commented "# key: value" line documents a parameter whose mere
+  // presence changes behaviour (gamma_*: given, they turn calibrated thresholds off).
   std::ifstream in(std::string(AIR_HLOC_SOURCE_DIR) + "/config/air_hloc.yaml");
   ASSERT_TRUE(in.good());
+  const NodeRegistry node;
   std::vector<std::string> keys;
   std::string line;
   while (std::getline(in, line)) {
-    if (line.empty() || line[0] == '#' || line[0] == ' ') continue;
-    const size_t colon = line.find(':');
-    if (colon != std::string::npos) keys.push_back(line.substr(0, colon));
+    if (line.empty() || line[0] == ' ') continue;
+    const bool commented = line[0] == '#';
+    std::string body = commented ? Trim(line.substr(1)) : line;
+    const size_t colon = body.find(':');
+    if (colon == std::string::npos) continue;
+    const std::string key = body.substr(0, colon);
+    const OptionEntry* entry = node.registry.Find(key);
+    if (commented && (!entry || key == "map_path")) continue;  // prose
+    ASSERT_NE(entry, nullptr) << "unknown key " << key;
+    EXPECT_TRUE(entry->front_ends & kNodeOption) << key;
+    keys.push_back(key);
+    std::string value = Trim(body.substr(colon + 1));
+    if (value.empty() || value[0] != '"')
+      value = value.substr(0, value.find('#'));
+    else
+      value = value.substr(0, value.find('"', 1) + 1);
+    EXPECT_TRUE(SameValue(entry->default_value, value))
+        << key << ": " << value << " against " << OptionValueText(entry->default_value);
   }
-  const std::vector<std::string> names = NodeParameterNames();
-  for (const std::string& k : keys) {
-    EXPECT_NE(std::find(names.begin(), names.end(), k), names.end()) << "unknown key " << k;
-  }
-  for (const std::string& n : names) {
+  for (const std::string& n : NodeParameterNames()) {
     if (n == "map_path") continue;
     EXPECT_NE(std::find(keys.begin(), keys.end(), n), keys.end()) << "undocumented " << n;
+  }
+}
+
+// Backquoted tokens of a table cell.
+std::vector<std::string> Quoted(const std::string& cell) {
+  std::vector<std::string> out;
+  for (size_t a = cell.find('`'); a != std::string::npos; a = cell.find('`', a + 1)) {
+    const size_t b = cell.find('`', a + 1);
+    if (b == std::string::npos) break;
+    out.push_back(cell.substr(a + 1, b - a - 1));
+    a = b;
+  }
+  return out;
+}
+
+TEST(NodeOptions, RosDocsParameterTableMatchesTheRegistry) {
+  std::ifstream in(std::string(AIR_HLOC_SOURCE_DIR) + "/docs/ros.md");
+  ASSERT_TRUE(in.good());
+  const NodeRegistry node;
+  std::vector<std::string> documented;
+  std::string line;
+  bool in_table = false;
+  while (std::getline(in, line)) {
+    if (line.rfind("| parameter | default |", 0) == 0) {
+      in_table = true;
+      continue;
+    }
+    if (!in_table || line.rfind("|---", 0) == 0) continue;
+    if (line.empty() || line[0] != '|') break;
+    std::vector<std::string> cells;
+    std::stringstream ss(line.substr(1));
+    std::string cell;
+    while (cells.size() < 2 && std::getline(ss, cell, '|')) cells.push_back(cell);
+    ASSERT_EQ(cells.size(), 2u) << line;
+    const std::vector<std::string> names = Quoted(cells[0]);
+    const std::vector<std::string> defaults = Quoted(cells[1]);
+    for (size_t i = 0; i < names.size(); ++i) {
+      const OptionEntry* entry = node.registry.Find(names[i]);
+      ASSERT_NE(entry, nullptr) << "docs/ros.md names unknown parameter " << names[i];
+      documented.push_back(names[i]);
+      if (names[i] == "map_path") continue;  // (required)
+      ASSERT_FALSE(defaults.empty()) << line;
+      const std::string& d = defaults[defaults.size() == names.size() ? i : 0];
+      EXPECT_TRUE(SameValue(entry->default_value, d))
+          << names[i] << ": docs say " << d << ", the registry "
+          << OptionValueText(entry->default_value);
+    }
+  }
+  for (const std::string& n : NodeParameterNames()) {
+    EXPECT_NE(std::find(documented.begin(), documented.end(), n), documented.end())
+        << "docs/ros.md's parameter table lacks " << n;
+  }
+}
+
+TEST(NodeOptions, LocaliseHelpShowsEveryCliEntryWithItsDefault) {
+  // air_hloc_localise registers the same localiser entries as the node (and the map
+  // loading's, with MapLoadOptions' defaults); --help must show each flag, its older
+  // spellings and its default.
+  LocaliserOptions options;
+  MapLoadOptions load;
+  std::string preset;
+  OptionRegistry registry;
+  RegisterLocaliserOptions(&options, &preset, &registry);
+  RegisterMapLoadOptions(&load.memory_map, &load.verify_checksum, &registry);
+  const std::string command = std::string(AIR_HLOC_BIN_DIR) + "/air_hloc_localise --help 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string help;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof(buf), pipe)) > 0) help.append(buf, n);
+  ASSERT_EQ(pclose(pipe), 0) << help;
+  std::vector<std::string> lines;
+  std::stringstream ss(help);
+  for (std::string line; std::getline(ss, line);) lines.push_back(line);
+  for (const OptionEntry& e : registry.entries()) {
+    if (!(e.front_ends & kCliOption)) continue;
+    // CLI11: "  --name,--alias TYPE=default  help", the help perhaps on the next line.
+    size_t at = 0;
+    std::string names;
+    for (; at < lines.size(); ++at) {
+      std::stringstream tokens(lines[at]);
+      tokens >> names;
+      if ((names + ",").find(e.CliFlag() + ",") == 0 || names.find(e.CliFlag() + "{") == 0) break;
+    }
+    ASSERT_LT(at, lines.size()) << e.CliFlag() << " missing from --help:\n" << help;
+    const std::string& line = lines[at];
+    for (std::string alias : e.cli_aliases) {
+      if (alias[0] == '!') alias = alias.substr(1);
+      EXPECT_NE(names.find(alias), std::string::npos) << alias << " in: " << line;
+    }
+    std::string shown;
+    if (e.IsBool()) {
+      const std::string text = line + (at + 1 < lines.size() ? lines[at + 1] : "");
+      const size_t open = text.find("[default: ");
+      ASSERT_NE(open, std::string::npos) << "no default shown: " << text;
+      shown = text.substr(open + 10, text.find(']', open) - open - 10);
+    } else {
+      std::stringstream tokens(line);
+      std::string type;
+      tokens >> names >> type;
+      const size_t eq = type.find('=');
+      shown = eq == std::string::npos ? "\"\"" : type.substr(eq + 1);
+    }
+    EXPECT_TRUE(SameValue(e.default_value, shown))
+        << e.CliFlag() << ": --help shows " << shown << ", the registry "
+        << OptionValueText(e.default_value);
   }
 }
 

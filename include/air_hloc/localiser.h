@@ -23,8 +23,9 @@
 namespace air_hloc {
 
 struct EarlyExitOptions {
-  // Match retrieved images in rank order and stop once a verified pose exists.
-  bool enabled = false;
+  // Match retrieved images in rank order and stop once a verified pose exists. On by
+  // default, as every front end runs it; the sweep and calibration choose explicitly.
+  bool enabled = true;
   // A pose counts as verified with at least this many RANSAC inliers...
   int min_inliers = 60;
   // ...and when the next image's matches agree with it: at least this fraction of that

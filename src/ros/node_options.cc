@@ -3,9 +3,9 @@
 #include <ros/console.h>
 
 #include <cmath>
-#include <functional>
-#include <map>
 #include <stdexcept>
+
+#include "air_hloc/options/localiser_options_registry.h"
 
 namespace air_hloc {
 namespace {
@@ -29,18 +29,13 @@ std::string TypeName(XmlRpc::XmlRpcValue::Type type) {
   }
 }
 
-// One parameter: how to read it from an XmlRpc value into the options.
-using Reader = std::function<bool(const XmlRpc::XmlRpcValue&, NodeOptions*, std::string*)>;
-
-Reader Bool(bool NodeOptions::*field) {
-  return [field](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
-    if (v.getType() != XmlRpc::XmlRpcValue::TypeBoolean) {
-      *e = "must be a bool (true/false), got " + TypeName(v.getType());
-      return false;
-    }
-    o->*field = static_cast<bool>(const_cast<XmlRpc::XmlRpcValue&>(v));
-    return true;
-  };
+bool ToBool(const XmlRpc::XmlRpcValue& v, bool* out, std::string* e) {
+  if (v.getType() != XmlRpc::XmlRpcValue::TypeBoolean) {
+    *e = "must be a bool (true/false), got " + TypeName(v.getType());
+    return false;
+  }
+  *out = static_cast<bool>(const_cast<XmlRpc::XmlRpcValue&>(v));
+  return true;
 }
 
 bool ToDouble(const XmlRpc::XmlRpcValue& v, double* out, std::string* e) {
@@ -86,134 +81,81 @@ bool ToString(const XmlRpc::XmlRpcValue& v, std::string* out, std::string* e) {
   return true;
 }
 
-template <typename Get>
-Reader Double(Get get) {
-  return [get](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
-    return ToDouble(v, &get(o), e);
-  };
-}
-template <typename Get>
-Reader Int(Get get) {
-  return [get](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
-    return ToInt(v, &get(o), e);
-  };
-}
-template <typename Get>
-Reader BoolRef(Get get) {
-  return [get](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
-    if (v.getType() != XmlRpc::XmlRpcValue::TypeBoolean) {
-      *e = "must be a bool (true/false), got " + TypeName(v.getType());
-      return false;
-    }
-    get(o) = static_cast<bool>(const_cast<XmlRpc::XmlRpcValue&>(v));
-    return true;
-  };
-}
-template <typename Get>
-Reader StringRef(Get get) {
-  return [get](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
-    return ToString(v, &get(o), e);
-  };
-}
-Reader String(std::string NodeOptions::*field) {
-  return [field](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
-    return ToString(v, &(o->*field), e);
-  };
+// An XmlRpc value as the entry's type (an integral double counts as an int, an int as a
+// double).
+bool ToOptionValue(const XmlRpc::XmlRpcValue& v, const OptionEntry& entry, OptionValue* out,
+                   std::string* e) {
+  if (entry.IsBool()) {
+    bool b = false;
+    if (!ToBool(v, &b, e)) return false;
+    *out = b;
+  } else if (entry.IsInt()) {
+    int i = 0;
+    if (!ToInt(v, &i, e)) return false;
+    *out = i;
+  } else if (entry.IsDouble()) {
+    double d = 0;
+    if (!ToDouble(v, &d, e)) return false;
+    *out = d;
+  } else {
+    std::string s;
+    if (!ToString(v, &s, e)) return false;
+    *out = s;
+  }
+  return true;
 }
 
-#define AIR_HLOC_FIELD(expr) \
-  [](NodeOptions * o) -> auto& { return o->expr; }
-
-// In reading order: preset before the thresholds it sets, so explicit values win.
-const std::vector<std::pair<std::string, Reader>>& Readers() {
-  static const std::vector<std::pair<std::string, Reader>> readers = {
-      {"map_path", String(&NodeOptions::map_path)},
-      {"map_mmap", Bool(&NodeOptions::map_mmap)},
-      {"map_verify_checksum", Bool(&NodeOptions::map_verify_checksum)},
-      {"map_frame", StringRef(AIR_HLOC_FIELD(tf.map_frame))},
-      {"odom_frame", StringRef(AIR_HLOC_FIELD(tf.odom_frame))},
-      {"publish_tf", BoolRef(AIR_HLOC_FIELD(tf.publish_tf))},
-      {"transform_tolerance", Double(AIR_HLOC_FIELD(tf.transform_tolerance))},
-      {"tf_timeout", Double(AIR_HLOC_FIELD(tf.tf_timeout))},
-      {"tf_republish_rate", Double(AIR_HLOC_FIELD(tf.republish_rate))},
-      {"base_frame", String(&NodeOptions::base_frame)},
-      {"correction_dof", Int(AIR_HLOC_FIELD(tf.gate.dof))},
-      {"gate_probability", Double(AIR_HLOC_FIELD(tf.gate.gate_probability))},
-      {"correction_agreement_frames", Int(AIR_HLOC_FIELD(tf.gate.agreement_frames))},
-      {"first_correction_confidence", Double(AIR_HLOC_FIELD(tf.gate.first_correction_confidence))},
-      {"vio_drift_rate", Double(AIR_HLOC_FIELD(tf.gate.vio_drift_rate))},
-      {"vio_rotation_drift_rate", Double(AIR_HLOC_FIELD(tf.gate.vio_rotation_drift_rate))},
-      {"gate_min_position_sigma", Double(AIR_HLOC_FIELD(tf.gate.min_position_sigma))},
-      {"gate_min_rotation_sigma_deg", Double(AIR_HLOC_FIELD(tf.gate.min_rotation_sigma_deg))},
-      {"correction_blend_time", Double(AIR_HLOC_FIELD(tf.blend_time))},
-      {"max_rate", Double(AIR_HLOC_FIELD(max_rate))},
-      {"skip_hard_queries", Bool(&NodeOptions::skip_hard_queries)},
-      {"skip_hard_max_age", Double(AIR_HLOC_FIELD(skip_hard_max_age))},
-      {"relocalise_timeout", Double(AIR_HLOC_FIELD(relocalise_timeout))},
-      {"relocalise_max_k", Int(AIR_HLOC_FIELD(relocalise_max_k))},
-      {"time_jump_threshold", Double(AIR_HLOC_FIELD(time_jump_threshold))},
-      {"preset",
-       [](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
-         if (!ToString(v, &o->preset, e)) return false;
-         if (!o->preset.empty() && !ApplyAirPreset(o->preset, &o->localiser.air)) {
-           *e = "unknown preset '" + o->preset + "' (netvlad, netvlad_aachen, eigenplaces)";
-           return false;
-         }
-         return true;
-       }},
-      {"mode",
-       [](const XmlRpc::XmlRpcValue& v, NodeOptions* o, std::string* e) {
-         std::string name;
-         if (!ToString(v, &name, e)) return false;
-         if (!RetrievalModeFromName(name, &o->localiser.air.mode)) {
-           *e = "unknown mode '" + name + "' (air or fixed)";
-           return false;
-         }
-         return true;
-       }},
-      {"k", Int(AIR_HLOC_FIELD(localiser.air.k))},
-      {"gamma_low", Double(AIR_HLOC_FIELD(localiser.air.gamma_low))},
-      {"gamma_high", Double(AIR_HLOC_FIELD(localiser.air.gamma_high))},
-      {"alpha", Double(AIR_HLOC_FIELD(localiser.air.alpha))},
-      {"beta", Double(AIR_HLOC_FIELD(localiser.air.beta))},
-      {"n", Int(AIR_HLOC_FIELD(localiser.air.n))},
-      {"use_calibrated_thresholds", BoolRef(AIR_HLOC_FIELD(localiser.use_calibrated_thresholds))},
-      {"ratio", Double(AIR_HLOC_FIELD(localiser.matcher.ratio))},
-      {"mutual", BoolRef(AIR_HLOC_FIELD(localiser.matcher.mutual))},
-      {"max_distance", Double(AIR_HLOC_FIELD(localiser.matcher.max_distance))},
-      {"ransac_max_error", Double(AIR_HLOC_FIELD(localiser.ransac.max_error))},
-      {"ransac_confidence", Double(AIR_HLOC_FIELD(localiser.ransac.confidence))},
-      {"ransac_min_iterations", Int(AIR_HLOC_FIELD(localiser.ransac.min_iterations))},
-      {"ransac_max_iterations", Int(AIR_HLOC_FIELD(localiser.ransac.max_iterations))},
-      {"refine_loss_scale", Double(AIR_HLOC_FIELD(localiser.refine.loss_scale))},
-      {"refine_max_iterations", Int(AIR_HLOC_FIELD(localiser.refine.max_num_iterations))},
-      {"compute_covariance", BoolRef(AIR_HLOC_FIELD(localiser.refine.compute_covariance))},
-      {"early_exit", BoolRef(AIR_HLOC_FIELD(localiser.early_exit.enabled))},
-      {"escalate_on_failure", BoolRef(AIR_HLOC_FIELD(localiser.escalate_on_failure))},
-      {"min_confidence", Double(AIR_HLOC_FIELD(localiser.min_confidence))},
-      {"escalate_unverified", BoolRef(AIR_HLOC_FIELD(localiser.escalate_unverified))},
-      {"early_exit_min_inliers", Int(AIR_HLOC_FIELD(localiser.early_exit.min_inliers))},
-      {"early_exit_min_next_inlier_ratio",
-       Double(AIR_HLOC_FIELD(localiser.early_exit.min_next_inlier_ratio))},
-      {"early_exit_min_next_agreeing", Int(AIR_HLOC_FIELD(localiser.early_exit.min_next_agreeing))},
-      {"early_exit_min_confidence", Double(AIR_HLOC_FIELD(localiser.early_exit.min_confidence))},
-      {"early_exit_batch_size", Int(AIR_HLOC_FIELD(localiser.early_exit.batch_size))},
-      {"distinct_similarity", Double(AIR_HLOC_FIELD(localiser.distinct_similarity))},
-      {"min_distinct_support", Double(AIR_HLOC_FIELD(localiser.min_distinct_support))},
-      {"ambiguity_ratio", Double(AIR_HLOC_FIELD(localiser.ambiguity_ratio))},
-      {"ambiguity_min_distance", Double(AIR_HLOC_FIELD(localiser.ambiguity_min_distance))},
-      {"ambiguity_min_angle", Double(AIR_HLOC_FIELD(localiser.ambiguity_min_angle))},
-      {"min_inliers", Int(AIR_HLOC_FIELD(localiser.min_inliers))},
-      {"num_threads", Int(AIR_HLOC_FIELD(localiser.num_threads))},
-      {"local_model", StringRef(AIR_HLOC_FIELD(localiser.backends.local_model))},
-      {"global_model", StringRef(AIR_HLOC_FIELD(localiser.backends.global_model))},
-      {"dnn_backend", StringRef(AIR_HLOC_FIELD(localiser.backends.dnn.backend))},
-      {"dnn_target", StringRef(AIR_HLOC_FIELD(localiser.backends.dnn.target))},
-  };
-  return readers;
+// The node's own parameters (map, frames, corrections, scheduling); the localiser's come
+// from RegisterLocaliserOptions.
+void RegisterFrameOptions(NodeOptions* o, OptionRegistry* r) {
+  r->Add("map_path", &o->map_path, "map file from air_hloc_build_map (required)", kNodeOption);
+  RegisterMapLoadOptions(&o->map_mmap, &o->map_verify_checksum, r);
+  TfBridgeOptions* tf = &o->tf;
+  r->Add("map_frame", &tf->map_frame, "REP-105 frame of the map and of ~pose", kNodeOption);
+  r->Add("odom_frame", &tf->odom_frame, "the VIO's frame (map_frame -> odom_frame)", kNodeOption);
+  r->Add("publish_tf", &tf->publish_tf, "broadcast map->odom", kNodeOption);
+  r->Add("transform_tolerance", &tf->transform_tolerance, "s, future-dating of map->odom",
+         kNodeOption);
+  r->Add("tf_timeout", &tf->tf_timeout, "s, wait for odom->camera at the image stamp", kNodeOption);
+  r->Add("tf_republish_rate", &tf->republish_rate, "Hz, republication of the correction (0: off)",
+         kNodeOption);
+  r->Add("base_frame", &o->base_frame, "~pose is map_from_base for this frame (\"\": the camera)",
+         kNodeOption);
 }
 
-#undef AIR_HLOC_FIELD
+void RegisterGateOptions(CorrectionGateOptions* gate, double* blend_time, OptionRegistry* r) {
+  r->Add("correction_dof", &gate->dof, "6: full correction; 4: x, y, z, yaw", kNodeOption);
+  r->Add("gate_probability", &gate->gate_probability, "chi-square mass of the Mahalanobis gate",
+         kNodeOption);
+  r->Add("correction_agreement_frames", &gate->agreement_frames,
+         "consecutive agreeing out-of-gate poses that move map->odom", kNodeOption);
+  r->Add("first_correction_confidence", &gate->first_correction_confidence,
+         "a first pose this confident corrects alone (>1: never)", kNodeOption);
+  r->Add("vio_drift_rate", &gate->vio_drift_rate, "VIO position std per metre travelled",
+         kNodeOption);
+  r->Add("vio_rotation_drift_rate", &gate->vio_rotation_drift_rate,
+         "rad, VIO rotation std per metre travelled", kNodeOption);
+  r->Add("gate_min_position_sigma", &gate->min_position_sigma,
+         "m, floor under a pose's position std in the gate", kNodeOption);
+  r->Add("gate_min_rotation_sigma_deg", &gate->min_rotation_sigma_deg,
+         "deg, floor under a pose's rotation std in the gate", kNodeOption);
+  r->Add("correction_blend_time", blend_time, "s, small accepted changes are blended in",
+         kNodeOption);
+}
+
+void RegisterScheduleOptions(NodeOptions* o, OptionRegistry* r) {
+  r->Add("max_rate", &o->max_rate, "Hz, localise at most this often (0: no limit)", kNodeOption);
+  r->Add("skip_hard_queries", &o->skip_hard_queries, "skip hard queries while the VIO is healthy",
+         kNodeOption);
+  r->Add("skip_hard_max_age", &o->skip_hard_max_age,
+         "s, VIO counts as healthy this long after a correction", kNodeOption);
+  r->Add("relocalise_timeout", &o->relocalise_timeout,
+         "s, ~relocalise with no image waits this long", kNodeOption);
+  r->Add("relocalise_max_k", &o->relocalise_max_k, "largest k a ~relocalise call may ask for",
+         kNodeOption);
+  r->Add("time_jump_threshold", &o->time_jump_threshold,
+         "s, a stamp this far before the newest is a clock jump back", kNodeOption);
+}
 
 // Keys that belong to others in the node's private namespace (image_transport's choice of
 // transport, diagnostic_updater's period): not typos.
@@ -227,9 +169,21 @@ void Require(bool ok, const std::string& message) {
 
 }  // namespace
 
+void RegisterNodeOptions(NodeOptions* o, OptionRegistry* r) {
+  RegisterFrameOptions(o, r);
+  RegisterGateOptions(&o->tf.gate, &o->tf.blend_time, r);
+  RegisterScheduleOptions(o, r);
+  RegisterLocaliserOptions(&o->localiser, &o->preset, r);
+}
+
 std::vector<std::string> NodeParameterNames() {
+  NodeOptions defaults;
+  OptionRegistry registry;
+  RegisterNodeOptions(&defaults, &registry);
   std::vector<std::string> names;
-  for (const auto& r : Readers()) names.push_back(r.first);
+  for (const OptionEntry& e : registry.entries()) {
+    if (e.front_ends & kNodeOption) names.push_back(e.name);
+  }
   return names;
 }
 
@@ -279,20 +233,29 @@ bool NodeOptionsFromXmlRpc(const XmlRpc::XmlRpcValue& params, NodeOptions* optio
     if (error) *error = "the node's parameters are not a dictionary";
     return false;
   }
-  std::map<std::string, bool> known;
-  for (const auto& r : Readers()) known[r.first] = true;
+  OptionRegistry registry;
+  RegisterNodeOptions(options, &registry);
   if (unknown) {
     for (auto it = params.begin(); it != params.end(); ++it) {
-      if (!known.count(it->first) && !IsForeignKey(it->first)) unknown->push_back(it->first);
+      const OptionEntry* entry = registry.Find(it->first);
+      if ((!entry || !(entry->front_ends & kNodeOption)) && !IsForeignKey(it->first))
+        unknown->push_back(it->first);
     }
   }
-  for (const auto& r : Readers()) {
-    if (!params.hasMember(r.first)) continue;
+  for (const OptionEntry& entry : registry.entries()) {
+    if (!(entry.front_ends & kNodeOption) || !params.hasMember(entry.name)) continue;
+    OptionValue value;
     std::string message;
-    if (!r.second(params[r.first], options, &message)) {
-      if (error) *error = "parameter ~" + r.first + ": " + message;
+    if (!ToOptionValue(params[entry.name], entry, &value, &message) ||
+        !registry.Set(entry.name, value, &message)) {
+      if (error) *error = "parameter ~" + entry.name + ": " + message;
       return false;
     }
+  }
+  std::string message;
+  if (!ResolveAirOptions(registry, options->preset, &options->localiser, &message)) {
+    if (error) *error = "parameter ~preset: " + message;
+    return false;
   }
   return true;
 }

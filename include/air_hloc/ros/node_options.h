@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "air_hloc/localiser.h"
+#include "air_hloc/options/option_registry.h"
 #include "air_hloc/ros/tf_bridge.h"
 
 namespace air_hloc {
@@ -54,11 +55,8 @@ struct NodeOptions {
   // AIR threshold preset applied before gamma_low/gamma_high ("", "netvlad",
   // "netvlad_aachen", "eigenplaces").
   std::string preset;
-  // The core pipeline's options (feature extraction settings come from the map). Early
-  // exit is on, as in air_hloc_localise.
+  // The core pipeline's options (feature extraction settings come from the map).
   LocaliserOptions localiser;
-
-  NodeOptions() { localiser.early_exit.enabled = true; }
 
   // Throws std::invalid_argument with a message naming the parameter.
   void Check() const;
@@ -74,6 +72,10 @@ bool NodeOptionsFromXmlRpc(const XmlRpc::XmlRpcValue& params, NodeOptions* optio
 // Reads the node handle's namespace (the private one), warns once about unknown keys and
 // runs Check(). False with one line in *error.
 bool LoadNodeOptions(const ros::NodeHandle& private_nh, NodeOptions* options, std::string* error);
+
+// Binds every parameter of the node to *options (the option registry's node entries: the
+// node's own, the map loading's and the localiser's). options must outlive the registry.
+void RegisterNodeOptions(NodeOptions* options, OptionRegistry* registry);
 
 // Every parameter the node reads, for documentation checks.
 std::vector<std::string> NodeParameterNames();

@@ -1,0 +1,173 @@
+#include "air_hloc/options/localiser_options_registry.h"
+
+namespace air_hloc {
+namespace {
+
+void RegisterAir(AirOptions* air, std::string* preset, bool* use_calibrated, OptionRegistry* r) {
+  r->AddCustom("mode",
+               OptionValue(std::string(air->mode == RetrievalMode::kFixed ? "fixed" : "air")),
+               "air: match the top k* <= k retrieved images; fixed: match all k (HLoc)",
+               [air](const OptionValue& v, std::string* e) {
+                 if (RetrievalModeFromName(std::get<std::string>(v), &air->mode)) return true;
+                 *e = "unknown mode '" + std::get<std::string>(v) + "' (air or fixed)";
+                 return false;
+               });
+  r->Add("k", &air->k, "images retrieved");
+  r->Add("preset", preset,
+         "AIR thresholds: netvlad, netvlad_aachen, eigenplaces (turns the map's calibrated "
+         "ones off)");
+  r->Add("gamma_low", &air->gamma_low,
+         "AIR hard/medium threshold on S (given: the map's calibrated ones are off)");
+  r->Add("gamma_high", &air->gamma_high,
+         "AIR medium/easy threshold on S (given: the map's calibrated ones are off)");
+  r->Add("alpha", &air->alpha, "fraction of k matched for easy queries");
+  r->Add("beta", &air->beta, "fraction of k matched for medium queries");
+  r->Add("n", &air->n, "retrievals averaged for the score S");
+  r->Add("use_calibrated_thresholds", use_calibrated,
+         "use the map's calibrated thresholds unless a preset or gamma_* is given")
+      .cli_aliases = {"!--no-calibrated"};
+}
+
+void RegisterMatching(MatcherOptions* matcher, RansacOptions* ransac, OptionRegistry* r) {
+  r->Add("ratio", &matcher->ratio, "Lowe's ratio test (1: off)");
+  r->Add("mutual", &matcher->mutual, "mutual nearest neighbours only");
+  r->Add("max_distance", &matcher->max_distance,
+         "descriptor distance cap (unit vectors: 2 is off)");
+  r->Add("ransac_max_error", &ransac->max_error, "PnP RANSAC inlier threshold (px)").cli_aliases = {
+      "--ransac-threshold"};
+  r->Add("ransac_confidence", &ransac->confidence, "RANSAC stopping confidence");
+  r->Add("ransac_min_iterations", &ransac->min_iterations, "RANSAC iterations at least");
+  r->Add("ransac_max_iterations", &ransac->max_iterations, "RANSAC iteration cap").cli_aliases = {
+      "--ransac-iterations"};
+  r->Add("ransac_lo_min_inliers", &ransac->lo_min_inliers,
+         "local optimisation runs on new best models with this many inliers");
+}
+
+void RegisterRefinement(PoseRefinementOptions* refine, OptionRegistry* r) {
+  r->Add("refine_loss_scale", &refine->loss_scale, "Cauchy loss scale of the refinement (px)");
+  r->Add("refine_max_iterations", &refine->max_num_iterations, "refinement iteration cap");
+  r->Add("compute_covariance", &refine->compute_covariance,
+         "pose covariance (off: the \"unknown\" diagonal, never zeros)");
+}
+
+void RegisterSchedule(LocaliserOptions* o, OptionRegistry* r) {
+  EarlyExitOptions* ee = &o->early_exit;
+  r->Add("early_exit", &ee->enabled, "AIR: match in rank order, stop at the first verified pose")
+      .cli_aliases = {"!--no-early-exit"};
+  r->Add("escalate_on_failure", &o->escalate_on_failure,
+         "AIR: no pose from the k* images -> match the rest of the top k")
+      .cli_aliases = {"!--no-escalate"};
+  r->Add("escalate_unverified", &o->escalate_unverified,
+         "AIR + early exit: no verified pose by k* -> match the rest of the top k too")
+      .cli_aliases = {"!--no-escalate-unverified"};
+  r->Add("early_exit_min_inliers", &ee->min_inliers,
+         "early exit: a pose counts as verified with this many inliers...");
+  r->Add("early_exit_min_next_inlier_ratio", &ee->min_next_inlier_ratio,
+         "...this fraction of the next image's correspondences agreeing...");
+  r->Add("early_exit_min_next_agreeing", &ee->min_next_agreeing, "...at least this many...");
+  r->Add("early_exit_min_confidence", &ee->min_confidence, "...and this pose confidence");
+  r->Add("early_exit_batch_size", &ee->batch_size,
+         "images matched per early-exit step (fixed, so results do not depend on the cores)")
+      .cli_aliases = {"--early-exit-batch"};
+}
+
+void RegisterGuided(GuidedMatchingOptions* guided, OptionRegistry* r) {
+  r->Add("guided", &guided->enabled,
+         "AIR: guided matching of the top-k images' 3D points before the final refinement")
+      .cli_aliases = {"!--no-guided"};
+  r->Add("guided_radius", &guided->radius_px, "guided matching search radius (px)");
+  r->Add("guided_ratio", &guided->ratio, "guided matching Lowe ratio");
+  r->Add("guided_min_similarity", &guided->min_similarity,
+         "guided matching descriptor similarity floor");
+}
+
+void RegisterConfidence(LocaliserOptions* o, OptionRegistry* r) {
+  r->Add("min_inliers", &o->min_inliers, "fewer PnP inliers: not localised");
+  r->Add("distinct_similarity", &o->distinct_similarity,
+         "query keypoints this similar are repeats of one pattern");
+  r->Add("min_distinct_support", &o->min_distinct_support,
+         "less distinctive support: not confident, not localised (0: off)");
+  r->Add("ambiguity_ratio", &o->ambiguity_ratio,
+         "a competing pose with this share of the support: not localised (0: off)");
+  r->Add("min_confidence", &o->min_confidence,
+         "pose confidence below this: not localised (0: off)");
+  r->Add("ambiguity_min_distance", &o->ambiguity_min_distance,
+         "m, how far apart two poses must be to compete");
+  r->Add("ambiguity_min_angle", &o->ambiguity_min_angle, "deg, or this far turned");
+}
+
+void RegisterTrustAndPrior(TrustOptions* trust, PriorRetrievalOptions* prior, OptionRegistry* r) {
+  r->Add("trust_use_map_model", &trust->use_map_model,
+         "use the map's trust model (in-map score and covariance calibration)")
+      .cli_aliases = {"!--no-trust"};
+  r->Add("trust_min_score", &trust->min_score,
+         "in-map score below which a pose is rejected (< 0: the map's)")
+      .cli_aliases = {"--min-trust-score"};
+  r->Add("trust_plane_tolerance", &trust->plane_tolerance_m,
+         "m, inliers this close to a plane (or 1 % of their depth) lie on it");
+  r->Add("prior_max_distance", &prior->max_distance_m,
+         "prior: demote images farther than this (+3 sigma, m)");
+  r->Add("prior_max_angle", &prior->max_angle_deg,
+         "prior: demote images whose axis is off by more (+3 sigma, deg)");
+}
+
+void RegisterBackends(LocaliserOptions* o, OptionRegistry* r) {
+  r->Add("num_threads", &o->num_threads, "matching threads (0: all cores)").cli_aliases = {
+      "--threads"};
+  r->Add("local_model", &o->backends.local_model,
+         "ONNX model of the map's local features (maps built with one; SHA-256 checked)");
+  r->Add("global_model", &o->backends.global_model,
+         "ONNX model of the map's global descriptor (likewise)");
+  r->Add("dnn_backend", &o->backends.dnn.backend, "cv::dnn backend: opencv, cuda");
+  r->Add("dnn_target", &o->backends.dnn.target, "cv::dnn target: cpu, cuda, cuda_fp16");
+}
+
+}  // namespace
+
+void RegisterLocaliserOptions(LocaliserOptions* options, std::string* preset,
+                              OptionRegistry* registry) {
+  RegisterAir(&options->air, preset, &options->use_calibrated_thresholds, registry);
+  RegisterMatching(&options->matcher, &options->ransac, registry);
+  RegisterRefinement(&options->refine, registry);
+  RegisterSchedule(options, registry);
+  RegisterGuided(&options->guided, registry);
+  RegisterConfidence(options, registry);
+  RegisterTrustAndPrior(&options->trust, &options->prior, registry);
+  RegisterBackends(options, registry);
+}
+
+void RegisterMapLoadOptions(bool* memory_map, bool* verify_checksum, OptionRegistry* registry) {
+  registry->Add("map_mmap", memory_map,
+                "memory-map the map instead of copying it (start-up and memory do not grow "
+                "with the map's features; same results)");
+  registry
+      ->Add("map_verify_checksum", verify_checksum,
+            "CRC over the whole map at load (false: with map_mmap, start-up without reading "
+            "the file; structure and 3D ids are still checked)")
+      .cli_aliases = {"!--map-no-checksum"};
+}
+
+bool ResolveAirOptions(const std::string& preset, bool gamma_low_given, bool gamma_high_given,
+                       LocaliserOptions* options, std::string* error) {
+  if (!preset.empty()) {
+    AirOptions from_preset = options->air;
+    if (!ApplyAirPreset(preset, &from_preset)) {
+      if (error) *error = "unknown preset '" + preset + "' (netvlad, netvlad_aachen, eigenplaces)";
+      return false;
+    }
+    if (!gamma_low_given) options->air.gamma_low = from_preset.gamma_low;
+    if (!gamma_high_given) options->air.gamma_high = from_preset.gamma_high;
+  }
+  if (!preset.empty() || gamma_low_given || gamma_high_given) {
+    options->use_calibrated_thresholds = false;
+  }
+  return true;
+}
+
+bool ResolveAirOptions(const OptionRegistry& registry, const std::string& preset,
+                       LocaliserOptions* options, std::string* error) {
+  return ResolveAirOptions(preset, registry.IsSet("gamma_low"), registry.IsSet("gamma_high"),
+                           options, error);
+}
+
+}  // namespace air_hloc
