@@ -4,6 +4,7 @@
 
 #include <stdexcept>
 
+#include "../src/tools/cli_options.h"
 #include "air_hloc/options/localiser_options_registry.h"
 
 namespace air_hloc {
@@ -114,6 +115,45 @@ TEST(ResolveAirOptions, ExplicitGammaOverPresetOverDefaultsAndCalibratedOnlyWhen
     EXPECT_FALSE(ResolveAirOptions("resnet", false, false, &o, &error));
     EXPECT_NE(error.find("resnet"), std::string::npos) << error;
   }
+}
+
+TEST(CliOptions, CanonicalFlagsAliasesAndBoolValues) {
+  LocaliserOptions options;
+  std::string preset;
+  OptionRegistry r;
+  RegisterLocaliserOptions(&options, &preset, &r);
+  CLI::App app;
+  CliOptions cli(&r, &app);
+  const char* argv[] = {"tool",           "--ransac-threshold", "6",   "--threads",   "3",
+                        "--no-guided",    "--mutual=false",     "--k", "7",           "--mode",
+                        "fixed",          "--early-exit-batch", "4",   "--gamma-low", "0.2",
+                        "--no-early-exit"};
+  ASSERT_NO_THROW(app.parse(static_cast<int>(std::size(argv)), argv));
+  std::string error;
+  ASSERT_TRUE(cli.Apply(&error)) << error;
+  EXPECT_DOUBLE_EQ(options.ransac.max_error, 6.0);
+  EXPECT_EQ(options.num_threads, 3);
+  EXPECT_FALSE(options.guided.enabled);
+  EXPECT_FALSE(options.matcher.mutual);
+  EXPECT_EQ(options.air.k, 7);
+  EXPECT_EQ(options.air.mode, RetrievalMode::kFixed);
+  EXPECT_EQ(options.early_exit.batch_size, 4);
+  EXPECT_FALSE(options.early_exit.enabled);
+  EXPECT_TRUE(r.IsSet("gamma_low"));
+  EXPECT_FALSE(r.IsSet("gamma_high"));
+  EXPECT_TRUE(options.escalate_on_failure);  // not given: the default stays
+  ASSERT_TRUE(ResolveAirOptions(r, preset, &options, &error));
+  EXPECT_FALSE(options.use_calibrated_thresholds);  // an explicit gamma
+
+  LocaliserOptions other;
+  OptionRegistry r2;
+  RegisterLocaliserOptions(&other, &preset, &r2);
+  CLI::App app2;
+  CliOptions cli2(&r2, &app2);
+  const char* bad[] = {"tool", "--mode", "sometimes"};
+  ASSERT_NO_THROW(app2.parse(3, bad));
+  EXPECT_FALSE(cli2.Apply(&error));
+  EXPECT_NE(error.find("--mode"), std::string::npos) << error;
 }
 
 }  // namespace

@@ -121,136 +121,137 @@ int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& q
   return 0;
 }
 
-}  // namespace
+struct CalibrateArgs {
+  std::string map_path, out_path, observations_path, radii_text = "0.25,0.5,0.75,1.0";
+  std::string from_observations, trust_samples_path;
+  air_hloc::CalibrationOptions cal;
+  air_hloc::PseudoQueryOptions pq;
+  air_hloc::TrustCalibrationOptions tc;
+  int n = air_hloc::AirOptions().n, threads = 1, trust_queries = 200;
+  bool dry_run = false, quiet = false, no_trust = false;
+};
 
-int main(int argc, char** argv) {
+void AddThresholdFlags(CLI::App* app, CalibrateArgs* a) {
+  app->add_option("--map", a->map_path, "map file from air_hloc_build_map")->required();
+  app->add_option("--out", a->out_path, "map file to write (default: update --map in place)");
+  app->add_option("--k", a->cal.k, "AIR's k at query time")->capture_default_str();
+  app->add_option("--alpha", a->cal.alpha, "k fraction for easy queries")->capture_default_str();
+  app->add_option("--beta", a->cal.beta, "k fraction for medium queries")->capture_default_str();
+  app->add_option("--n", a->n, "retrievals averaged for the score")->capture_default_str();
+  app->add_option("--pseudo-queries", a->pq.num_pseudo_queries, "mapping images held out")
+      ->capture_default_str();
+  app->add_option("--exclude-frames", a->pq.exclude_frames,
+                  "same-sequence neighbours (+-frames) removed from retrieval")
+      ->capture_default_str();
+  app->add_option("--exclude-radii", a->radii_text,
+                  "radii (m) around the pseudo-query removed from retrieval, cycled; 'none'")
+      ->capture_default_str();
+  app->add_option("--max-position", a->cal.max_position_m, "reliable: position error below (m)")
+      ->capture_default_str();
+  app->add_option("--max-rotation", a->cal.max_rotation_deg, "reliable: rotation error below (deg)")
+      ->capture_default_str();
+  app->add_option("--tolerance", a->cal.tolerance, "allowed failure-rate increase per class")
+      ->capture_default_str();
+  app->add_option("--min-reliable", a->cal.min_reliable,
+                  "reliable pseudo-queries at full k needed, else fall back")
+      ->capture_default_str();
+  app->add_option("--observations", a->observations_path, "write per-pseudo-query outcomes (CSV)");
+  app->add_option("--from-observations", a->from_observations,
+                  "re-run the choice on a saved --observations CSV instead of localising");
+  app->add_option("--threads", a->threads, "matching threads")->capture_default_str();
+}
+
+void AddTrustFlags(CLI::App* app, CalibrateArgs* a) {
+  app->add_flag("--no-trust", a->no_trust,
+                "skip the in-map score and covariance calibration (the map keeps none)");
+  app->add_option("--trust-pseudo-queries", a->trust_queries,
+                  "mapping images localised held out and with their place removed")
+      ->capture_default_str();
+  app->add_option("--trust-false-accept", a->tc.max_false_accept,
+                  "fraction of place-removed (negative) poses the in-map score may accept")
+      ->capture_default_str();
+  app->add_option("--trust-coverage", a->tc.coverage,
+                  "fraction of held-out errors inside their calibrated 95 % ellipsoid")
+      ->capture_default_str();
+  app->add_option("--trust-samples", a->trust_samples_path, "write the trust samples (CSV)");
+  app->add_flag("--dry-run", a->dry_run, "report only, write no map");
+  app->add_flag("--quiet", a->quiet, "no per-pseudo-query output");
+}
+
+// The pseudo-queries' localiser options; -1: go on, otherwise the exit code.
+int ParseArgs(int argc, char** argv, CalibrateArgs* a, air_hloc::LocaliserOptions* options) {
   using namespace air_hloc;
   CLI::App app{"Calibrate AIR's thresholds from the map (pseudo-queries, no ground truth)."};
-  std::string map_path, out_path, observations_path, radii_text = "0.25,0.5,0.75,1.0";
-  CalibrationOptions cal;
-  PseudoQueryOptions pq;
-  int n = AirOptions().n, threads = 1;
-  bool dry_run = false, quiet = false;
-  app.add_option("--map", map_path, "map file from air_hloc_build_map")->required();
-  app.add_option("--out", out_path, "map file to write (default: update --map in place)");
-  app.add_option("--k", cal.k, "AIR's k at query time")->capture_default_str();
-  app.add_option("--alpha", cal.alpha, "k fraction for easy queries")->capture_default_str();
-  app.add_option("--beta", cal.beta, "k fraction for medium queries")->capture_default_str();
-  app.add_option("--n", n, "retrievals averaged for the score")->capture_default_str();
-  app.add_option("--pseudo-queries", pq.num_pseudo_queries, "mapping images held out")
-      ->capture_default_str();
-  app.add_option("--exclude-frames", pq.exclude_frames,
-                 "same-sequence neighbours (+-frames) removed from retrieval")
-      ->capture_default_str();
-  app.add_option("--exclude-radii", radii_text,
-                 "radii (m) around the pseudo-query removed from retrieval, cycled; 'none'")
-      ->capture_default_str();
-  app.add_option("--max-position", cal.max_position_m, "reliable: position error below (m)")
-      ->capture_default_str();
-  app.add_option("--max-rotation", cal.max_rotation_deg, "reliable: rotation error below (deg)")
-      ->capture_default_str();
-  app.add_option("--tolerance", cal.tolerance, "allowed failure-rate increase per class")
-      ->capture_default_str();
-  app.add_option("--min-reliable", cal.min_reliable,
-                 "reliable pseudo-queries at full k needed, else fall back")
-      ->capture_default_str();
-  std::string from_observations;
-  app.add_option("--observations", observations_path, "write per-pseudo-query outcomes (CSV)");
-  app.add_option("--from-observations", from_observations,
-                 "re-run the choice on a saved --observations CSV instead of localising");
-  app.add_option("--threads", threads, "matching threads")->capture_default_str();
-  bool no_trust = false;
-  std::string trust_samples_path;
-  TrustCalibrationOptions tc;
-  int trust_queries = 200;
-  app.add_flag("--no-trust", no_trust,
-               "skip the in-map score and covariance calibration (the map keeps none)");
-  app.add_option("--trust-pseudo-queries", trust_queries,
-                 "mapping images localised held out and with their place removed")
-      ->capture_default_str();
-  app.add_option("--trust-false-accept", tc.max_false_accept,
-                 "fraction of place-removed (negative) poses the in-map score may accept")
-      ->capture_default_str();
-  app.add_option("--trust-coverage", tc.coverage,
-                 "fraction of held-out errors inside their calibrated 95 % ellipsoid")
-      ->capture_default_str();
-  app.add_option("--trust-samples", trust_samples_path, "write the trust samples (CSV)");
-  app.add_flag("--dry-run", dry_run, "report only, write no map");
-  app.add_flag("--quiet", quiet, "no per-pseudo-query output");
-  CLI11_PARSE(app, argc, argv);
-
+  AddThresholdFlags(&app, a);
+  AddTrustFlags(&app, a);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
   std::string error;
-  if (!ParseRadii(radii_text, &pq.exclude_radii, &error)) {
+  if (!ParseRadii(a->radii_text, &a->pq.exclude_radii, &error)) {
     std::cerr << kTool << error << "\n";
     return 2;
   }
-  LocaliserOptions options;
-  options.air.k = cal.k;
-  options.air.alpha = cal.alpha;
-  options.air.beta = cal.beta;
-  options.air.n = n;
-  options.use_calibrated_thresholds = false;
-  options.num_threads = threads;
+  options->air.k = a->cal.k;
+  options->air.alpha = a->cal.alpha;
+  options->air.beta = a->cal.beta;
+  options->air.n = a->n;
+  options->use_calibrated_thresholds = false;
+  options->num_threads = a->threads;
   try {
-    cal.Check();
-    pq.Check();
-    options.Check();
+    a->cal.Check();
+    a->pq.Check();
+    options->Check();
   } catch (const std::invalid_argument& e) {
     std::cerr << kTool << e.what() << "\n";
     return 2;
   }
-  if (out_path.empty()) out_path = map_path;
+  if (a->out_path.empty()) a->out_path = a->map_path;
+  return -1;
+}
 
-  // A full load: the calibrated map is written back, possibly over this file.
-  Map map;
-  std::unique_ptr<Localiser> localiser;
-  if (const int rc =
-          LoadMapAndLocaliser(kTool, map_path, MapLoadOptions(), options, &map, &localiser))
-    return rc;
-
-  std::vector<PseudoQueryObservation> observations;
-  Timer timer;
-  if (!from_observations.empty()) {
-    if (!ReadObservationsCsv(from_observations, &observations, &error)) {
+// From --from-observations, or by localising held-out pseudo-queries; 0 or the exit code.
+int GatherObservations(const CalibrateArgs& a, const air_hloc::Map& map,
+                       const air_hloc::Localiser& localiser,
+                       std::vector<air_hloc::PseudoQueryObservation>* observations) {
+  using namespace air_hloc;
+  std::string error;
+  if (!a.from_observations.empty()) {
+    if (ReadObservationsCsv(a.from_observations, observations, &error)) return 0;
+    std::cerr << kTool << error << "\n";
+    return 1;
+  }
+  const std::vector<int> ids = SelectPseudoQueries(map, a.pq.num_pseudo_queries);
+  for (size_t j = 0; j < ids.size(); ++j) {
+    const std::vector<double>& radii = a.pq.exclude_radii;
+    const double radius = radii.empty() ? 0.0 : radii[j % radii.size()];
+    const std::vector<bool> excluded = ExcludedImages(map, ids[j], a.pq.exclude_frames, radius);
+    PseudoQueryObservation obs;
+    if (!ObservePseudoQuery(localiser, ids[j], excluded, a.cal.k, &obs, &error)) {
       std::cerr << kTool << error << "\n";
       return 1;
     }
-  } else {
-    const std::vector<int> ids = SelectPseudoQueries(map, pq.num_pseudo_queries);
-    for (size_t j = 0; j < ids.size(); ++j) {
-      const double radius =
-          pq.exclude_radii.empty() ? 0.0 : pq.exclude_radii[j % pq.exclude_radii.size()];
-      const std::vector<bool> excluded = ExcludedImages(map, ids[j], pq.exclude_frames, radius);
-      PseudoQueryObservation obs;
-      if (!ObservePseudoQuery(*localiser, ids[j], excluded, cal.k, &obs, &error)) {
-        std::cerr << kTool << error << "\n";
-        return 1;
-      }
-      if (!quiet) {
-        const PseudoQueryOutcome full =
-            obs.outcomes.empty() ? PseudoQueryOutcome() : obs.outcomes.back();
-        std::fprintf(
-            stderr, "[%zu/%zu] %s r=%.2f S=%.3f full k: %s %.3f m %.2f deg\n", j + 1, ids.size(),
-            obs.name.c_str(), radius, obs.score,
-            IsReliable(cal, full) ? "reliable" : (full.localised ? "inaccurate" : "failed"),
-            full.position_m, full.rotation_deg);
-      }
-      observations.push_back(std::move(obs));
+    if (!a.quiet) {
+      const PseudoQueryOutcome full =
+          obs.outcomes.empty() ? PseudoQueryOutcome() : obs.outcomes.back();
+      std::fprintf(
+          stderr, "[%zu/%zu] %s r=%.2f S=%.3f full k: %s %.3f m %.2f deg\n", j + 1, ids.size(),
+          obs.name.c_str(), radius, obs.score,
+          IsReliable(a.cal, full) ? "reliable" : (full.localised ? "inaccurate" : "failed"),
+          full.position_m, full.rotation_deg);
     }
+    observations->push_back(std::move(obs));
   }
-  if (!observations_path.empty() &&
-      !WriteObservationsCsv(observations_path, observations, &error)) {
-    std::cerr << kTool << error << "\n";
-    return 1;
-  }
+  return 0;
+}
 
-  CalibrationResult result;
-  if (!CalibrateThresholds(cal, observations, &result, &error)) {
-    std::cerr << kTool << error << "\n";
-    return 1;
-  }
-
-  // Reliability against S: quartiles of the pseudo-queries' scores.
+// Reliability against S: quartiles of the pseudo-queries' scores.
+void PrintReliability(const air_hloc::CalibrationOptions& cal,
+                      const std::vector<air_hloc::PseudoQueryObservation>& observations,
+                      const air_hloc::CalibrationResult& result) {
+  using namespace air_hloc;
   std::vector<const PseudoQueryObservation*> sorted;
   for (const auto& o : observations) sorted.push_back(&o);
   std::sort(sorted.begin(), sorted.end(),
@@ -259,9 +260,6 @@ int main(int argc, char** argv) {
     if (o.outcomes.empty()) return false;
     return IsReliable(cal, o.outcomes[std::min<size_t>(k, o.outcomes.size()) - 1]);
   };
-  std::printf("pseudo-queries: %zu in %.0f s; reliable = within %.2f m, %.1f deg\n",
-              observations.size(), timer.ElapsedMs() / 1000, cal.max_position_m,
-              cal.max_rotation_deg);
   const std::string ka = "rel@" + std::to_string(result.k_easy);
   const std::string kb = "rel@" + std::to_string(result.k_medium);
   const std::string kf = "rel@" + std::to_string(cal.k);
@@ -283,12 +281,47 @@ int main(int argc, char** argv) {
   std::printf("gamma_low %.4f gamma_high %.4f%s\n%s\n", result.thresholds.gamma_low,
               result.thresholds.gamma_high, result.fallback ? " (FALLBACK)" : "",
               result.reason.c_str());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace air_hloc;
+  CalibrateArgs args;
+  LocaliserOptions options;
+  if (const int rc = ParseArgs(argc, argv, &args, &options); rc >= 0) return rc;
+
+  // A full load: the calibrated map is written back, possibly over this file.
+  Map map;
+  std::unique_ptr<Localiser> localiser;
+  if (const int rc =
+          LoadMapAndLocaliser(kTool, args.map_path, MapLoadOptions(), options, &map, &localiser))
+    return rc;
+
+  std::vector<PseudoQueryObservation> observations;
+  Timer timer;
+  if (const int rc = GatherObservations(args, map, *localiser, &observations)) return rc;
+  std::string error;
+  if (!args.observations_path.empty() &&
+      !WriteObservationsCsv(args.observations_path, observations, &error)) {
+    std::cerr << kTool << error << "\n";
+    return 1;
+  }
+  CalibrationResult result;
+  if (!CalibrateThresholds(args.cal, observations, &result, &error)) {
+    std::cerr << kTool << error << "\n";
+    return 1;
+  }
+  std::printf("pseudo-queries: %zu in %.0f s; reliable = within %.2f m, %.1f deg\n",
+              observations.size(), timer.ElapsedMs() / 1000, args.cal.max_position_m,
+              args.cal.max_rotation_deg);
+  PrintReliability(args.cal, observations, result);
 
   map.calibrated = result.thresholds;
   map.trust = TrustModel();
-  if (!no_trust) {
+  if (!args.no_trust) {
     try {
-      tc.Check();
+      args.tc.Check();
     } catch (const std::invalid_argument& e) {
       std::cerr << kTool << e.what() << "\n";
       return 2;
@@ -299,15 +332,15 @@ int main(int argc, char** argv) {
     query_options.use_calibrated_thresholds = true;
     query_options.early_exit.enabled = true;
     query_options.trust.use_map_model = false;
-    if (const int rc = CalibrateTrust(map, query_options, pq, tc, trust_queries, quiet,
-                                      trust_samples_path, &map.trust))
+    if (const int rc = CalibrateTrust(map, query_options, args.pq, args.tc, args.trust_queries,
+                                      args.quiet, args.trust_samples_path, &map.trust))
       return rc;
   }
-  if (dry_run) return 0;
-  if (!WriteMap(out_path, map, &error)) {
+  if (args.dry_run) return 0;
+  if (!WriteMap(args.out_path, map, &error)) {
     std::cerr << kTool << error << "\n";
     return 1;
   }
-  std::printf("wrote %s\n", out_path.c_str());
+  std::printf("wrote %s\n", args.out_path.c_str());
   return 0;
 }

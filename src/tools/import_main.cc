@@ -5,6 +5,7 @@
 #include "air_hloc/io/colmap_map.h"
 #include "air_hloc/map/map_file.h"
 #include "air_hloc/util/timer.h"
+#include "feature_flags.h"
 
 int main(int argc, char** argv) {
   using namespace air_hloc;
@@ -30,14 +31,7 @@ int main(int argc, char** argv) {
                  "name of the global descriptor stored in the map (default: NAME of "
                  "global-feats-NAME.h5)");
   app.add_option("--images", options.image_dir, "folder the model's image names are relative to");
-  app.add_option("--precision", precision, "descriptor storage: float32, float16, uint8")
-      ->capture_default_str();
-  app.add_option("--max-keypoints", options.sift.max_keypoints, "SIFT keypoint cap")
-      ->capture_default_str();
-  app.add_option("--max-image-size", options.sift.max_image_size, "SIFT: longest image side")
-      ->capture_default_str();
-  app.add_option("--vlad-clusters", options.vlad.num_clusters, "VLAD codebook size")
-      ->capture_default_str();
+  AddFeatureFlags(&app, &options.sift, &options.vlad, &precision, &options.num_threads);
   app.add_option("--association-radius", options.association_radius,
                  "SIFT: a model observation takes the nearest keypoint within this many pixels "
                  "of its 3D point's projection")
@@ -45,17 +39,11 @@ int main(int argc, char** argv) {
   app.add_option("--max-keypoint-offset", options.max_keypoint_offset,
                  "hloc features: largest distance (px) between a keypoint and its point2D")
       ->capture_default_str();
-  app.add_option("--threads", options.num_threads, "worker threads (0: all cores)")
-      ->capture_default_str();
   app.add_flag("--quiet", quiet, "no progress output");
   CLI11_PARSE(app, argc, argv);
 
   const std::string tool_error = "air_hloc_import: error: ";
-  if (!DescriptorPrecisionFromName(precision, &options.sift.descriptor_precision)) {
-    std::cerr << tool_error << "--precision '" << precision
-              << "' is not one of float32, float16, uint8\n";
-    return 2;
-  }
+  if (!ApplyPrecisionFlag(tool_error, precision, &options.sift)) return 2;
   try {
     options.Check();
   } catch (const std::invalid_argument& e) {
