@@ -80,6 +80,7 @@ guided_ratio: 0.8           # Lowe ratio of a guided match
 guided_min_similarity: 0.7  # descriptor similarity floor of a guided match
 # --- confidence against repeated structure (pose/pose_confidence.h) -----------------------
 distinct_similarity: 0.85   # query keypoints this similar are repeats of one pattern
+distinct_min_separation: 8.0 # px, similar keypoints closer than this are one spot, not repeats
 min_distinct_support: 4.0   # less distinctive support: not confident, not localised (0: off)
 ambiguity_ratio: 0.7        # a second pose with this share of the support: not localised (0: off)
 min_confidence: 0.5         # support / (support + runner-up + min support) below this: not localised

@@ -26,7 +26,7 @@ TEST(NodeOptions, DefaultsFollowTheCore) {
   NodeOptions o;
   const LocaliserOptions core;
   EXPECT_EQ(o.localiser.air.k, core.air.k);
-  EXPECT_EQ(o.localiser.min_inliers, core.min_inliers);
+  EXPECT_EQ(o.localiser.confidence.min_inliers, core.confidence.min_inliers);
   EXPECT_EQ(o.tf.map_frame, "map");
   EXPECT_EQ(o.tf.odom_frame, "odom");
   EXPECT_THROW(o.Check(), std::invalid_argument);  // no map_path
@@ -65,11 +65,11 @@ TEST(NodeOptions, ReadsEveryGroup) {
   EXPECT_DOUBLE_EQ(o.localiser.matcher.ratio, 0.9);
   EXPECT_DOUBLE_EQ(o.localiser.ransac.max_error, 6.0);
   EXPECT_EQ(o.localiser.ransac.max_iterations, 500);
-  EXPECT_EQ(o.localiser.min_inliers, 30);
+  EXPECT_EQ(o.localiser.confidence.min_inliers, 30);
   EXPECT_TRUE(o.localiser.early_exit.enabled);
   EXPECT_FALSE(o.localiser.escalate_on_failure);
   EXPECT_FALSE(o.localiser.escalate_unverified);
-  EXPECT_DOUBLE_EQ(o.localiser.min_confidence, 0.6);
+  EXPECT_DOUBLE_EQ(o.localiser.confidence.min_confidence, 0.6);
   EXPECT_EQ(o.localiser.early_exit.batch_size, 3);
   EXPECT_FALSE(o.tf.publish_tf);
   EXPECT_EQ(o.tf.odom_frame, "vio_odom");

@@ -14,6 +14,7 @@
 #include "air_hloc/features/sift.h"
 #include "air_hloc/map/map.h"
 #include "air_hloc/pose/lo_ransac.h"
+#include "air_hloc/pose/pose_confidence.h"
 #include "air_hloc/pose/refine.h"
 #include "air_hloc/pose/trust_model.h"
 #include "air_hloc/retrieval/air.h"
@@ -124,23 +125,12 @@ struct LocaliserOptions {
   // image kept disagreeing) is matched against the rest of the top k too. Such a pose may
   // rest on a repeated structure that only more images expose.
   bool escalate_unverified = true;
-  // Fewer RANSAC inliers than this: not localised.
-  int min_inliers = 20;
-  // Confidence against repeated structure (pose/pose_confidence.h). Support is counted in
-  // distinct appearances: a query keypoint whose descriptor recurs n more times in the
-  // query (similarity >= distinct_similarity) counts 1 / (1 + n). Less distinctive support
-  // than min_distinct_support: not confident (not localised); 0 disables.
-  double distinct_similarity = 0.85;
-  double min_distinct_support = 4.0;
-  // RANSAC runs again on the correspondences the best pose does not explain; of two poses
-  // at least ambiguity_min_distance / _angle apart the one with more distinctive support
-  // is published, and none when the other has at least ambiguity_ratio times its support.
-  // 0 disables the second pose.
-  double ambiguity_ratio = 0.7;
-  double ambiguity_min_distance = 0.5;  // m
-  double ambiguity_min_angle = 10.0;    // deg
-  // Confidence below this: not confident (PoseConfidenceOptions::min_confidence).
-  double min_confidence = 0.5;
+  // Fewer RANSAC inliers than confidence.min_inliers: not localised. The confidence
+  // against repeated structure (pose/pose_confidence.h) counts support in distinct
+  // appearances, and a second pose from the correspondences the first leaves unexplained
+  // competes with it; disabled when both confidence.ambiguity_ratio and
+  // confidence.min_distinct_support are 0.
+  PoseConfidenceOptions confidence;
   TrustOptions trust;
   PriorRetrievalOptions prior;
   // Matching threads for the k* pairs; 0: hardware concurrency.
@@ -188,7 +178,7 @@ struct LocaliseResult {
   int num_guided = 0;  // 2D-3D correspondences added by guided matching
   // Inliers of the best competing pose (ambiguity check), 0 if none or disabled.
   int runner_up_inliers = 0;
-  // Distinctive support (see LocaliserOptions) of the pose and of the competing pose, and
+  // Distinctive support (PoseConfidenceOptions) of the pose and of the competing pose, and
   // confidence = support / (support + runner-up support + min_distinct_support) in [0, 1).
   // Filled when the check ran, also when it made the query "not confident"; then
   // cam_from_world holds the unrefined pose that was rejected.

@@ -57,18 +57,7 @@ void LocaliserOptions::Check() const {
   refine.Check();
   early_exit.Check();
   guided.Check();
-  if (min_inliers < 4) throw std::invalid_argument("LocaliserOptions: min_inliers must be >= 4");
-  if (!(ambiguity_ratio >= 0 && ambiguity_ratio <= 1))
-    throw std::invalid_argument("LocaliserOptions: ambiguity_ratio must be in [0, 1]");
-  if (!(ambiguity_min_distance >= 0 && ambiguity_min_angle >= 0 &&
-        std::isfinite(ambiguity_min_distance) && std::isfinite(ambiguity_min_angle)))
-    throw std::invalid_argument("LocaliserOptions: ambiguity thresholds must be finite and >= 0");
-  if (!(distinct_similarity > -1 && distinct_similarity <= 1))
-    throw std::invalid_argument("LocaliserOptions: distinct_similarity must be in (-1, 1]");
-  if (!(min_distinct_support >= 0 && std::isfinite(min_distinct_support)))
-    throw std::invalid_argument("LocaliserOptions: min_distinct_support must be finite and >= 0");
-  if (!(min_confidence >= 0 && min_confidence < 1))
-    throw std::invalid_argument("LocaliserOptions: min_confidence must be in [0, 1)");
+  confidence.Check();
   if (num_threads < 0) throw std::invalid_argument("LocaliserOptions: num_threads must be >= 0");
   backends.Check();
 }
@@ -401,7 +390,7 @@ void Localiser::EstimatePose(const LocalFeatures& query, const Camera& camera,
   result->confidence = 0;
   result->covariance = Matrix6d::Zero();
   result->covariance_valid = false;
-  if (result->num_correspondences < options_.min_inliers) {
+  if (result->num_correspondences < options_.confidence.min_inliers) {
     result->message =
         "too few 2D-3D correspondences (" + std::to_string(result->num_correspondences) + ")";
     return;
@@ -411,27 +400,19 @@ void Localiser::EstimatePose(const LocalFeatures& query, const Camera& camera,
   RansacStats stats;
   if (!EstimateAbsolutePose(options_.ransac, corr.points2d, corr.points3d, camera, &cam_from_world,
                             &inliers, &stats) ||
-      static_cast<int>(inliers.size()) < options_.min_inliers) {
+      static_cast<int>(inliers.size()) < options_.confidence.min_inliers) {
     result->num_inliers = static_cast<int>(inliers.size());
     result->message = "too few PnP inliers (" + std::to_string(inliers.size()) + " of " +
                       std::to_string(corr.points2d.size()) + ")";
     return;
   }
   result->num_inliers = static_cast<int>(inliers.size());
-  if (options_.ambiguity_ratio > 0 || options_.min_distinct_support > 0) {
+  if (options_.confidence.ambiguity_ratio > 0 || options_.confidence.min_distinct_support > 0) {
     // Repeated structure (tiled textures, the same picture twice) can give a wrong pose
     // as many inliers as the right one; judge poses by their distinctive support.
-    PoseConfidenceOptions confidence_options;
-    confidence_options.distinct_similarity = options_.distinct_similarity;
-    confidence_options.min_distinct_support = options_.min_distinct_support;
-    confidence_options.ambiguity_ratio = options_.ambiguity_ratio;
-    confidence_options.ambiguity_min_distance = options_.ambiguity_min_distance;
-    confidence_options.ambiguity_min_angle = options_.ambiguity_min_angle;
-    confidence_options.min_inliers = options_.min_inliers;
-    confidence_options.min_confidence = options_.min_confidence;
     PoseConfidence confidence;
     std::string error;
-    if (!AssessPoseConfidence(confidence_options, options_.ransac, query, corr.points2d,
+    if (!AssessPoseConfidence(options_.confidence, options_.ransac, query, corr.points2d,
                               corr.points3d, corr.query_idx, camera, cam_from_world, inliers,
                               &confidence, &error)) {
       result->message = error;
@@ -655,7 +636,7 @@ bool Localiser::LocaliseFeatures(
     return true;
   }
 
-  if (query.size() < options_.min_inliers) {
+  if (query.size() < options_.confidence.min_inliers) {
     result->message = "too few query keypoints (" + std::to_string(query.size()) + ")";
     return true;
   }

@@ -160,7 +160,7 @@ int main(int argc, char** argv) {
   app.add_option("--alpha", base.air.alpha, "k fraction for easy queries")->capture_default_str();
   app.add_option("--beta", base.air.beta, "k fraction for medium queries")->capture_default_str();
   app.add_option("--n", base.air.n, "retrievals averaged for the score")->capture_default_str();
-  app.add_option("--min-inliers", base.min_inliers, "PnP inliers to count as localised")
+  app.add_option("--min-inliers", base.confidence.min_inliers, "PnP inliers to count as localised")
       ->capture_default_str();
   app.add_option("--timing-queries", timing_queries,
                  "queries (evenly spread) timed with the real Localise per setting; -1: all")
@@ -320,7 +320,7 @@ int main(int argc, char** argv) {
     const std::vector<RetrievalHit> hits = localiser->Retrieve(global);
     const AirDecision class_decision = localiser->Decide(hits, air);
     const int num_pairs = std::min<int>(max_k, static_cast<int>(hits.size()));
-    const bool enough_keypoints = features.size() >= base.min_inliers;
+    const bool enough_keypoints = features.size() >= base.confidence.min_inliers;
 
     // Match each of the top num_pairs images once, timing each pair.
     std::vector<PairMatches> pairs;
@@ -486,7 +486,7 @@ int main(int argc, char** argv) {
   meta +=
       "alpha," + Num(air.alpha) + "\nbeta," + Num(air.beta) + "\nn," + std::to_string(air.n) + "\n";
   meta += "hloc_ks," + join(hloc_ks) + "\nair_ks," + join(air_ks) + "\n";
-  meta += "min_inliers," + std::to_string(base.min_inliers) + "\n";
+  meta += "min_inliers," + std::to_string(base.confidence.min_inliers) + "\n";
   meta += "early_exit_min_inliers," + std::to_string(base.early_exit.min_inliers) + "\n";
   meta += "early_exit_min_next_inlier_ratio," + Num(base.early_exit.min_next_inlier_ratio) + "\n";
   meta +=

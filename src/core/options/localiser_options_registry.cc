@@ -81,19 +81,21 @@ void RegisterGuided(GuidedMatchingOptions* guided, OptionRegistry* r) {
          "guided matching descriptor similarity floor");
 }
 
-void RegisterConfidence(LocaliserOptions* o, OptionRegistry* r) {
-  r->Add("min_inliers", &o->min_inliers, "fewer PnP inliers: not localised");
-  r->Add("distinct_similarity", &o->distinct_similarity,
+void RegisterConfidence(PoseConfidenceOptions* c, OptionRegistry* r) {
+  r->Add("min_inliers", &c->min_inliers, "fewer PnP inliers: not localised");
+  r->Add("distinct_similarity", &c->distinct_similarity,
          "query keypoints this similar are repeats of one pattern");
-  r->Add("min_distinct_support", &o->min_distinct_support,
+  r->Add("distinct_min_separation", &c->min_separation_px,
+         "px, similar keypoints closer than this are one spot, not repeats");
+  r->Add("min_distinct_support", &c->min_distinct_support,
          "less distinctive support: not confident, not localised (0: off)");
-  r->Add("ambiguity_ratio", &o->ambiguity_ratio,
+  r->Add("ambiguity_ratio", &c->ambiguity_ratio,
          "a competing pose with this share of the support: not localised (0: off)");
-  r->Add("min_confidence", &o->min_confidence,
+  r->Add("min_confidence", &c->min_confidence,
          "pose confidence below this: not localised (0: off)");
-  r->Add("ambiguity_min_distance", &o->ambiguity_min_distance,
+  r->Add("ambiguity_min_distance", &c->ambiguity_min_distance,
          "m, how far apart two poses must be to compete");
-  r->Add("ambiguity_min_angle", &o->ambiguity_min_angle, "deg, or this far turned");
+  r->Add("ambiguity_min_angle", &c->ambiguity_min_angle, "deg, or this far turned");
 }
 
 void RegisterTrustAndPrior(TrustOptions* trust, PriorRetrievalOptions* prior, OptionRegistry* r) {
