@@ -25,6 +25,11 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   add_compile_options(-Wno-maybe-uninitialized)
 endif()
+# Lock annotations (util/mutex.h) are checked wherever clang builds: the sanitizer and fuzz
+# builds, and scripts/check_thread_safety.sh for the ROS layer.
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  add_compile_options(-Werror=thread-safety)
+endif()
 if(AIR_HLOC_FUZZ)
   set(AIR_HLOC_SANITIZE ON)
   add_compile_options(-fsanitize=fuzzer-no-link)
@@ -110,6 +115,7 @@ add_library(air_hloc_core
   src/core/features/sift.cc
   src/core/features/descriptor_precision.cc
   src/core/features/matcher.cc
+  src/core/features/guided_matching.cc
   src/core/features/backend.cc
   src/core/features/onnx_config.cc
   src/core/features/onnx_features.cc
@@ -135,6 +141,8 @@ add_library(air_hloc_core
   src/core/eval/localise_log.cc
   src/core/eval/calibration.cc
   src/core/eval/trust_calibration.cc
+  src/core/eval/csv_table.cc
+  src/core/eval/sweep.cc
   src/core/sim/scene_generator.cc
   src/core/tracking/correction_gate.cc
   src/core/util/byte_io.cc
@@ -148,6 +156,9 @@ add_library(air_hloc_core
   src/core/io/hloc_features.cc
   src/core/options/option_registry.cc
   src/core/options/localiser_options_registry.cc
+  src/core/localise/options.cc
+  src/core/localise/correspondences.cc
+  src/core/localise/match_schedule.cc
   src/core/localiser.cc)
 target_include_directories(air_hloc_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> ${OpenCV_INCLUDE_DIRS}

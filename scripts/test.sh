@@ -11,6 +11,8 @@ rm -rf "$results"
 # binary / rostest and does not fail on test failures: the summary does.
 air_hloc_build tests
 air_hloc_build run_tests -j1 || true
+# Static checks: clang's lock analysis of the files that take locks.
+bash "$AIR_HLOC_ROOT/scripts/check_thread_safety.sh" "$results/lint" || true
 # The package as installed, run without the devel space (JUnit XML into the same folder).
 bash "$AIR_HLOC_ROOT/scripts/install_space_check.sh" "$results/install_space"
 # aarch64 smoke: the SIMD kernels (float16 codec, matcher) and their gtests cross-compiled

@@ -56,7 +56,7 @@ int LocalisedThroughMessages(const Localiser& localiser, const PosedImageSet& qu
     EXPECT_TRUE(ImageToMat(msg, camera, &image, &error)) << error;
     LocaliseResult r;
     localiser.Localise(image, camera, &r);
-    if (r.success && PositionErrorMeters(q.cam_from_world, r.cam_from_world) < 0.05) ++good;
+    if (r.localised() && PositionErrorMeters(q.cam_from_world, r.pose.cam_from_world) < 0.05) ++good;
   }
   return good;
 }

@@ -37,7 +37,7 @@ class EndToEndTest : public ::testing::Test {
       EXPECT_TRUE(localiser.Localise(image, queries_->cameras[q.camera_id], &r)) << r.message;
       stats.retrieved_ratio += static_cast<double>(r.k_star) / r.k / queries_->images.size();
       stats.scores.push_back(r.score);
-      if (r.success) results.push_back({q.name, r.cam_from_world});
+      if (r.localised()) results.push_back({q.name, r.pose.cam_from_world});
     }
     std::vector<PoseError> errors;
     std::string error;
@@ -95,9 +95,9 @@ TEST_F(EndToEndTest, AfterRetrievalHookCanStopAQuery) {
     return false;
   }));
   EXPECT_EQ(calls, 1);
-  EXPECT_FALSE(r.success);
+  EXPECT_FALSE(r.localised());
   EXPECT_EQ(r.pairs_matched, 0);
-  EXPECT_EQ(r.num_matches, 0);
+  EXPECT_EQ(r.pose.num_matches, 0);
   EXPECT_FALSE(r.message.empty());
   // The hook saw the retrieval stage's outcome.
   EXPECT_EQ(seen.k, 6);
@@ -106,7 +106,7 @@ TEST_F(EndToEndTest, AfterRetrievalHookCanStopAQuery) {
   EXPECT_NEAR(seen.score, r.score, 1e-12);
   // Continuing: the same query localises as without a hook.
   ASSERT_TRUE(localiser.Localise(image, camera, &r, [](const LocaliseResult&) { return true; }));
-  EXPECT_TRUE(r.success) << r.message;
+  EXPECT_TRUE(r.localised()) << r.message;
   EXPECT_GT(r.pairs_matched, 0);
 }
 
@@ -119,11 +119,11 @@ TEST_F(EndToEndTest, OutOfMapImageIsNotLocalised) {
   rng.fill(noise, cv::RNG::UNIFORM, 0, 255);
   LocaliseResult r;
   ASSERT_TRUE(localiser.Localise(noise, camera, &r));
-  EXPECT_FALSE(r.success);
+  EXPECT_FALSE(r.localised());
   EXPECT_FALSE(r.message.empty());
   cv::Mat blank(camera.height, camera.width, CV_8UC3, cv::Scalar(128, 128, 128));
   ASSERT_TRUE(localiser.Localise(blank, camera, &r));
-  EXPECT_FALSE(r.success);
+  EXPECT_FALSE(r.localised());
   // A size mismatch is bad input, not a failed localisation.
   cv::Mat small(10, 10, CV_8UC3, cv::Scalar(0, 0, 0));
   EXPECT_FALSE(localiser.Localise(small, camera, &r));

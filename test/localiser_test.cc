@@ -42,21 +42,20 @@ class LocaliserTest : public ::testing::Test {
     AirDecision decision;
     decision.k = k;
     decision.k_star = k_star;
-    std::vector<PairMatches> pairs;
-    std::map<int, LocaliseResult> poses;
+    std::map<int, PoseAttempt> poses;
     *matched = 0;
-    LocalFeatures query;
-    return localiser.RunMatchSchedule(
-        query, map_->cameras[0], decision, pairs,
-        [&](int n) {
-          *matched = std::max(*matched, n);
-          pairs.resize(std::max<size_t>(pairs.size(), n));
-        },
-        [&](int n) -> const LocaliseResult& {
-          LocaliseResult& r = poses[n];
-          r.success = n >= succeed_from;
-          return r;
-        });
+    ScheduleSteps steps;
+    steps.match_first = [&](int n) { *matched = std::max(*matched, n); };
+    steps.pose_of_first = [&](int n) -> const PoseAttempt& {
+      PoseAttempt& r = poses[n];
+      r.success = n >= succeed_from;
+      return r;
+    };
+    steps.count_agreeing = [](int, const Rigid3d&, int* total) {
+      *total = 0;
+      return 0;
+    };
+    return RunMatchSchedule(localiser.options(), localiser.effective_air().mode, decision, steps);
   }
 
   static const Map* map_;
@@ -117,7 +116,7 @@ TEST_F(LocaliserTest, EarlyExitStopsBeforeKStarOnAVerifiedPose) {
     LocaliseResult r;
     ASSERT_TRUE(localiser.Localise(image, camera, &r)) << r.message;
     ASSERT_LE(r.pairs_matched, r.k_star);
-    if (r.success && r.pairs_matched < r.k_star) ++stopped_early;
+    if (r.localised() && r.pairs_matched < r.k_star) ++stopped_early;
 
     // A confidence gate nothing passes turns early exit off in effect...
     LocaliserOptions strict = options;
@@ -150,9 +149,10 @@ TEST_F(LocaliserTest, ResultsDoNotDependOnTheThreadCount) {
     ASSERT_TRUE(a.Localise(image, camera, &ra));
     ASSERT_TRUE(b.Localise(image, camera, &rb));
     EXPECT_EQ(ra.pairs_matched, rb.pairs_matched) << q.name;
-    EXPECT_EQ(ra.success, rb.success) << q.name;
-    if (ra.success && rb.success) {
-      EXPECT_LT(PositionErrorMeters(ra.cam_from_world, rb.cam_from_world), 1e-9) << q.name;
+    EXPECT_EQ(ra.localised(), rb.localised()) << q.name;
+    if (ra.localised() && rb.localised()) {
+      EXPECT_LT(PositionErrorMeters(ra.pose.cam_from_world, rb.pose.cam_from_world), 1e-9)
+          << q.name;
     }
   }
 }
@@ -170,13 +170,13 @@ TEST_F(LocaliserTest, GuidedMatchingAddsInliersAndKeepsThePoseAccurate) {
     LocaliseResult a, b;
     ASSERT_TRUE(guided.Localise(image, camera, &a));
     ASSERT_TRUE(plain.Localise(image, camera, &b));
-    ASSERT_EQ(a.success, b.success) << q.name;  // guided matching never decides success
-    EXPECT_EQ(b.num_guided, 0);
-    if (!a.success) continue;
-    EXPECT_GE(a.num_inliers, b.num_inliers) << q.name;
-    added += a.num_guided > 0;
-    err_guided.push_back(PositionErrorMeters(q.cam_from_world, a.cam_from_world));
-    err_plain.push_back(PositionErrorMeters(q.cam_from_world, b.cam_from_world));
+    ASSERT_EQ(a.localised(), b.localised()) << q.name;  // guided matching never decides success
+    EXPECT_EQ(b.pose.num_guided, 0);
+    if (!a.localised()) continue;
+    EXPECT_GE(a.pose.num_inliers, b.pose.num_inliers) << q.name;
+    added += a.pose.num_guided > 0;
+    err_guided.push_back(PositionErrorMeters(q.cam_from_world, a.pose.cam_from_world));
+    err_plain.push_back(PositionErrorMeters(q.cam_from_world, b.pose.cam_from_world));
   }
   ASSERT_FALSE(err_guided.empty());
   EXPECT_GT(added, static_cast<int>(err_guided.size()) / 2);
@@ -186,47 +186,75 @@ TEST_F(LocaliserTest, GuidedMatchingAddsInliersAndKeepsThePoseAccurate) {
   EXPECT_LE(Percentile(err_guided, 50), 1.1 * Percentile(err_plain, 50) + 5e-4);
 }
 
-TEST_F(LocaliserTest, PolishLeavesAnUnlocalisedResultAlone) {
-  Localiser localiser(*map_, AirOptionsFor(true, true));
-  const PosedImage& q = queries_->images.front();
-  LocalFeatures features;
-  Eigen::VectorXf global;
-  std::string error;
-  ASSERT_TRUE(localiser.ExtractQuery(cv::imread(q.image_path), &features, &global, &error));
-  LocaliseResult r;
-  r.success = false;
-  r.cam_from_world.translation = Eigen::Vector3d(1, 2, 3);
-  localiser.PolishPose(features, queries_->cameras[q.camera_id], {0, 1, 2}, {}, &r);
-  EXPECT_FALSE(r.success);
-  EXPECT_EQ(r.num_guided, 0);
-  EXPECT_EQ(r.cam_from_world.translation, Eigen::Vector3d(1, 2, 3));
+// Two keypoints of a 640 x 480 pinhole query under the identity pose, with unit
+// descriptors along the first two axes.
+struct GuidedScene {
+  Camera camera;
+  LocalFeatures query;
+  DescriptorMatrix db = DescriptorMatrix::Identity(2, 4);
+  GuidedScene() {
+    camera.model = CameraModel::kPinhole;
+    camera.width = 640;
+    camera.height = 480;
+    camera.params = {500, 500, 320, 240};
+    query.keypoints.resize(2, 2);
+    query.keypoints << 100, 100, 300, 200;
+    query.descriptors = DescriptorMatrix::Identity(2, 4);
+  }
+  // The world point (at depth 1) that projects to pixel (x, y).
+  Eigen::Vector3d PointAt(double x, double y) const {
+    return Eigen::Vector3d((x - 320) / 500, (y - 240) / 500, 1);
+  }
+};
+
+TEST_F(LocaliserTest, GuidedMatcherTakesTheSimilarKeypointNearTheProjectionOnly) {
+  GuidedScene g;
+  const GuidedMatcher matcher(GuidedMatchingOptions(), g.query, g.camera, Rigid3d());
+  EXPECT_EQ(matcher.Match(g.PointAt(100.5, 100), g.db, 0), 0);
+  EXPECT_EQ(matcher.Match(g.PointAt(300, 201), g.db, 1), 1);
+  EXPECT_EQ(matcher.Match(g.PointAt(100, 100), g.db, 1), -1);        // dissimilar descriptor
+  EXPECT_EQ(matcher.Match(g.PointAt(110, 100), g.db, 0), -1);        // beyond the 2 px radius
+  EXPECT_EQ(matcher.Match(Eigen::Vector3d(0, 0, -1), g.db, 0), -1);  // behind the camera
 }
 
-TEST_F(LocaliserTest, PolishSurvivesATinyRadiusAndANonFinitePose) {
+TEST_F(LocaliserTest, GuidedMatcherRefusesAnAmbiguousMatch) {
+  GuidedScene g;
+  // A second keypoint a pixel away, as similar to the point as the first: the ratio test
+  // fails.
+  g.query.keypoints.conservativeResize(3, 2);
+  g.query.keypoints.row(2) << 101, 100;
+  g.query.descriptors.conservativeResize(3, 4);
+  g.query.descriptors.row(0) << 0.999f, -0.0447f, 0, 0;
+  g.query.descriptors.row(2) << 0.999f, 0.0447f, 0, 0;
+  const GuidedMatcher matcher(GuidedMatchingOptions(), g.query, g.camera, Rigid3d());
+  EXPECT_EQ(matcher.Match(g.PointAt(100.5, 100), g.db, 0), -1);
+}
+
+TEST_F(LocaliserTest, GuidedMatcherSurvivesATinyRadiusAndANonFinitePose) {
   // A radius of 1e-7 px made the grid width overflow int (undefined), and projections of a
   // NaN pose were cast to int unchecked.
+  GuidedScene g;
+  GuidedMatchingOptions options;
+  options.radius_px = 1e-7;
+  const GuidedMatcher tiny(options, g.query, g.camera, Rigid3d());
+  EXPECT_EQ(tiny.Match(g.PointAt(100, 100), g.db, 0), 0);
+  for (double bad : {std::numeric_limits<double>::quiet_NaN(), 1e300}) {
+    Rigid3d pose;
+    pose.translation = Eigen::Vector3d(bad, 0, 1);
+    const GuidedMatcher matcher(GuidedMatchingOptions(), g.query, g.camera, pose);
+    EXPECT_EQ(matcher.Match(g.PointAt(100, 100), g.db, 0), -1);
+  }
+}
+
+TEST_F(LocaliserTest, TinyGuidedRadiusStillLocalises) {
   LocaliserOptions options = AirOptionsFor(true, true);
   options.guided.radius_px = 1e-7;
   Localiser localiser(*map_, options);
   const PosedImage& q = queries_->images.front();
-  const Camera& camera = queries_->cameras[q.camera_id];
-  const cv::Mat image = cv::imread(q.image_path);
   LocaliseResult r;
-  ASSERT_TRUE(localiser.Localise(image, camera, &r));
-  EXPECT_TRUE(r.success) << r.message;
-
-  LocalFeatures features;
-  Eigen::VectorXf global;
-  std::string error;
-  ASSERT_TRUE(localiser.ExtractQuery(image, &features, &global, &error));
-  for (double bad : {std::numeric_limits<double>::quiet_NaN(), 1e300}) {
-    LocaliseResult nan_pose;
-    nan_pose.success = true;
-    nan_pose.num_inliers = 1000000;  // nothing to gain: refinement is not tried
-    nan_pose.cam_from_world.translation = Eigen::Vector3d(bad, 0, 1);
-    localiser.PolishPose(features, camera, {0, 1, 2}, {}, &nan_pose);
-    EXPECT_EQ(nan_pose.num_guided, 0);
-  }
+  ASSERT_TRUE(localiser.Localise(cv::imread(q.image_path), queries_->cameras[q.camera_id], &r));
+  EXPECT_TRUE(r.localised()) << r.message;
+  EXPECT_EQ(r.status, LocaliseStatus::kLocalised);
 }
 
 TEST_F(LocaliserTest, PerCallKOverrideLeavesTheLocaliserAlone) {
@@ -274,8 +302,8 @@ TEST_F(LocaliserTest, OutOfRange3DIdsAreSkippedNotRead) {
   const PosedImage& q = queries_->images.front();
   LocaliseResult r;
   ASSERT_TRUE(localiser.Localise(cv::imread(q.image_path), queries_->cameras[q.camera_id], &r));
-  EXPECT_FALSE(r.success);
-  EXPECT_EQ(r.num_correspondences, 0);
+  EXPECT_FALSE(r.localised());
+  EXPECT_EQ(r.pose.num_correspondences, 0);
 }
 
 TEST_F(LocaliserTest, PriorDemotesImagesFarFromThePrediction) {
@@ -291,7 +319,7 @@ TEST_F(LocaliserTest, PriorDemotesImagesFarFromThePrediction) {
   LocaliseOverrides overrides;
   overrides.prior = PosePrior{q.cam_from_world, Matrix6d::Identity() * 1e-6};
   ASSERT_TRUE(localiser.Localise(image, camera, overrides, &near));
-  EXPECT_TRUE(near.success) << near.message;
+  EXPECT_TRUE(near.localised()) << near.message;
   // Every image ranked before a demoted one lies inside the gate.
   const Eigen::Vector3d centre = ProjectionCenter(q.cam_from_world);
   const int kept = near.k - std::min(near.k, near.prior_demoted);
@@ -318,10 +346,10 @@ TEST_F(LocaliserTest, CovarianceIsFlaggedValidOnlyWhenComputed) {
   LocaliseResult ra, rb;
   ASSERT_TRUE(a.Localise(image, camera, &ra));
   ASSERT_TRUE(b.Localise(image, camera, &rb));
-  ASSERT_TRUE(ra.success && rb.success) << ra.message << rb.message;
-  EXPECT_TRUE(ra.covariance_valid);
-  EXPECT_GT(ra.covariance.ldlt().vectorD().minCoeff(), 0);
-  EXPECT_FALSE(rb.covariance_valid);
+  ASSERT_TRUE(ra.localised() && rb.localised()) << ra.message << rb.message;
+  EXPECT_TRUE(ra.pose.covariance_valid);
+  EXPECT_GT(ra.pose.covariance.ldlt().vectorD().minCoeff(), 0);
+  EXPECT_FALSE(rb.pose.covariance_valid);
 }
 
 TEST_F(LocaliserTest, MapTrustModelRejectsLowScoresAndCalibratesTheCovariance) {
@@ -334,7 +362,7 @@ TEST_F(LocaliserTest, MapTrustModelRejectsLowScoresAndCalibratesTheCovariance) {
     Localiser localiser(map, AirOptionsFor(true, true));
     ASSERT_TRUE(localiser.Localise(image, camera, &plain));
   }
-  ASSERT_TRUE(plain.success) << plain.message;
+  ASSERT_TRUE(plain.localised()) << plain.message;
   EXPECT_EQ(plain.trust_score, -1);  // no model in the map
   EXPECT_GT(plain.trust.inliers, 0);
   EXPECT_GT(plain.trust.image_coverage, 0);
@@ -348,9 +376,9 @@ TEST_F(LocaliserTest, MapTrustModelRejectsLowScoresAndCalibratesTheCovariance) {
     Localiser localiser(map, AirOptionsFor(true, true));
     ASSERT_TRUE(localiser.Localise(image, camera, &accepted));
   }
-  EXPECT_TRUE(accepted.success) << accepted.message;
+  EXPECT_TRUE(accepted.localised()) << accepted.message;
   EXPECT_DOUBLE_EQ(accepted.trust_score, 0.5);
-  EXPECT_NEAR(accepted.covariance(3, 3), plain.covariance(3, 3) + 1e-2, 1e-9);
+  EXPECT_NEAR(accepted.pose.covariance(3, 3), plain.pose.covariance(3, 3) + 1e-2, 1e-9);
   map.trust.min_score = 0.6;
   {
     Localiser localiser(map, AirOptionsFor(true, true));
@@ -360,11 +388,11 @@ TEST_F(LocaliserTest, MapTrustModelRejectsLowScoresAndCalibratesTheCovariance) {
     Localiser without(map, off);
     ASSERT_TRUE(without.Localise(image, camera, &ignored));
   }
-  EXPECT_FALSE(rejected.success);
+  EXPECT_FALSE(rejected.localised());
   EXPECT_NE(rejected.message.find("in-map score"), std::string::npos) << rejected.message;
-  EXPECT_TRUE(ignored.success);
+  EXPECT_TRUE(ignored.localised());
   EXPECT_DOUBLE_EQ(ignored.trust_score, 0.5);  // scored, not applied
-  EXPECT_EQ(ignored.covariance, plain.covariance);
+  EXPECT_EQ(ignored.pose.covariance, plain.pose.covariance);
 }
 
 TEST_F(LocaliserTest, ExcludedImagesAreNeverRetrievedAndABadMaskIsAnError) {

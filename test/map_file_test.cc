@@ -937,14 +937,14 @@ TEST(MappedMapLocaliserTest, SameResultsAsAFullLoad) {
     LocaliseResult ra, rb;
     ASSERT_TRUE(a.Localise(image, camera, &ra)) << ra.message;
     ASSERT_TRUE(b.Localise(image, camera, &rb)) << rb.message;
-    EXPECT_EQ(ra.success, rb.success) << query.name;
+    EXPECT_EQ(ra.localised(), rb.localised()) << query.name;
     EXPECT_EQ(ra.retrieved, rb.retrieved);
-    EXPECT_EQ(ra.num_matches, rb.num_matches);
-    EXPECT_EQ(ra.num_correspondences, rb.num_correspondences);
-    EXPECT_EQ(ra.num_inliers, rb.num_inliers);
-    EXPECT_EQ(ra.cam_from_world.rotation.coeffs(), rb.cam_from_world.rotation.coeffs());
-    EXPECT_EQ(ra.cam_from_world.translation, rb.cam_from_world.translation);
-    localised += ra.success;
+    EXPECT_EQ(ra.pose.num_matches, rb.pose.num_matches);
+    EXPECT_EQ(ra.pose.num_correspondences, rb.pose.num_correspondences);
+    EXPECT_EQ(ra.pose.num_inliers, rb.pose.num_inliers);
+    EXPECT_EQ(ra.pose.cam_from_world.rotation.coeffs(), rb.pose.cam_from_world.rotation.coeffs());
+    EXPECT_EQ(ra.pose.cam_from_world.translation, rb.pose.cam_from_world.translation);
+    localised += ra.localised();
   }
   EXPECT_GT(localised, 0);  // the comparison covered real poses
 }

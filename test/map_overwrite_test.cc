@@ -103,7 +103,7 @@ TEST_F(MapOverwriteTest, GarbageWrittenInPlaceIsNotSeenAndTheMapStillLocalises) 
   Localiser localiser(map_, options);
   LocaliseResult r;
   ASSERT_TRUE(localiser.Localise(cv::imread(q.image_path), queries.cameras[q.camera_id], &r));
-  EXPECT_TRUE(r.success) << r.message;
+  EXPECT_TRUE(r.localised()) << r.message;
 }
 
 TEST_F(MapOverwriteTest, ACopyOfTheMapSurvivesTheOriginalAndTheOverwrite) {

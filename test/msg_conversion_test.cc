@@ -72,14 +72,14 @@ TEST(MsgConversion, CovarianceBlocksSwapToRosOrder) {
 
 TEST(MsgConversion, PoseWithCovarianceIsMapFromCamera) {
   LocaliseResult result;
-  result.success = true;
+  result.status = LocaliseStatus::kLocalised;
   std::mt19937 rng(5);
-  result.cam_from_world = RandomRigid(&rng);
-  result.covariance = Matrix6d::Identity();
-  result.covariance(0, 0) = 1e-4;  // rotation about world x
-  result.covariance(3, 3) = 4e-4;  // camera centre x
+  result.pose.cam_from_world = RandomRigid(&rng);
+  result.pose.covariance = Matrix6d::Identity();
+  result.pose.covariance(0, 0) = 1e-4;  // rotation about world x
+  result.pose.covariance(3, 3) = 4e-4;  // camera centre x
   const geometry_msgs::PoseWithCovariance p = ToPoseWithCovariance(result);
-  const Eigen::Vector3d c = ProjectionCenter(result.cam_from_world);
+  const Eigen::Vector3d c = ProjectionCenter(result.pose.cam_from_world);
   EXPECT_NEAR(p.pose.position.x, c.x(), 1e-9);
   EXPECT_NEAR(p.pose.position.y, c.y(), 1e-9);
   EXPECT_NEAR(p.pose.position.z, c.z(), 1e-9);
@@ -89,7 +89,8 @@ TEST(MsgConversion, PoseWithCovarianceIsMapFromCamera) {
 
 TEST(MsgConversion, ZeroCovarianceGoesOutAsUnknownNeverAsZeros) {
   LocaliseResult result;
-  result.success = true;  // a pose whose covariance was not computed (compute_covariance off)
+  result.status = LocaliseStatus::kLocalised;  // a pose whose covariance was not computed
+                                               // (compute_covariance off)
   const air_hloc::LocalisationResult msg = ToResultMsg(result, std_msgs::Header(), 0);
   EXPECT_FALSE(msg.covariance_valid);
   const Matrix6d published = CovarianceFromRos(msg.pose.covariance);
@@ -97,7 +98,7 @@ TEST(MsgConversion, ZeroCovarianceGoesOutAsUnknownNeverAsZeros) {
   EXPECT_TRUE(IsUsableCovariance(published));  // positive definite, so no perfect measurement
   EXPECT_DOUBLE_EQ(msg.pose.covariance[0], kUnknownPositionSigma * kUnknownPositionSigma);
   EXPECT_DOUBLE_EQ(msg.pose.covariance[35], kUnknownRotationSigma * kUnknownRotationSigma);
-  result.covariance = Matrix6d::Identity() * 1e-6;
+  result.pose.covariance = Matrix6d::Identity() * 1e-6;
   EXPECT_TRUE(ToResultMsg(result, std_msgs::Header(), 0).covariance_valid);
 }
 
@@ -448,8 +449,8 @@ TEST(MsgConversion, BadCompressedImagesFailClearly) {
 
 TEST(MsgConversion, ResultMessage) {
   LocaliseResult r;
-  r.success = true;
-  r.cam_from_world = Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(1, 2, 3));
+  r.status = LocaliseStatus::kLocalised;
+  r.pose.cam_from_world = Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(1, 2, 3));
   r.score = 0.55;
   r.difficulty = Difficulty::kMedium;
   r.k = 10;
@@ -457,11 +458,11 @@ TEST(MsgConversion, ResultMessage) {
   r.pairs_matched = 7;
   r.retrieved = {4, 2, 9};
   r.retrieved_similarities = {0.7f, 0.6f, 0.5f};
-  r.num_matches = 900;
-  r.num_correspondences = 600;
-  r.num_inliers = 321;
-  r.runner_up_inliers = 12;
-  r.confidence = 0.9;
+  r.pose.num_matches = 900;
+  r.pose.num_correspondences = 600;
+  r.pose.num_inliers = 321;
+  r.pose.runner_up_inliers = 12;
+  r.pose.confidence = 0.9;
   r.times.features_ms = 11;
   r.times.retrieval_ms = 1;
   r.times.matching_ms = 22;

@@ -93,7 +93,7 @@ geometry_msgs::PoseWithCovariance ToPoseWithCovariance(const Rigid3d& a_from_b,
 }
 
 geometry_msgs::PoseWithCovariance ToPoseWithCovariance(const LocaliseResult& result) {
-  return ToPoseWithCovariance(result.cam_from_world.Inverse(), result.covariance);
+  return ToPoseWithCovariance(result.pose.cam_from_world.Inverse(), result.pose.covariance);
 }
 
 namespace {
@@ -213,11 +213,7 @@ bool CameraFromCameraInfo(const sensor_msgs::CameraInfo& info, Camera* camera, s
   out.height = height;
   out.params = {fx / bx, fy / by, (cx - x0) / bx, (cy - y0) / by};
   out.params.insert(out.params.end(), distortion.begin(), distortion.end());
-  try {
-    out.Check();
-  } catch (const std::exception& e) {
-    return fail(e.what());
-  }
+  if (!out.IsValid(&why)) return fail(why);
   *camera = out;
   return true;
 }
@@ -396,11 +392,11 @@ air_hloc::LocalisationResult ToResultMsg(const LocaliseResult& result,
                                          const std_msgs::Header& header, double delay_ms) {
   air_hloc::LocalisationResult msg;
   msg.header = header;
-  msg.success = result.success;
+  msg.success = result.localised();
   msg.message = result.message;
-  if (result.success) {
+  if (result.localised()) {
     msg.pose = ToPoseWithCovariance(result);
-    msg.covariance_valid = IsUsableCovariance(result.covariance);
+    msg.covariance_valid = IsUsableCovariance(result.pose.covariance);
   } else {
     msg.pose.pose.orientation.w = 1;  // a valid quaternion even when there is no pose
   }
@@ -422,12 +418,12 @@ air_hloc::LocalisationResult ToResultMsg(const LocaliseResult& result,
   msg.retrieved_ids.assign(result.retrieved.begin(), result.retrieved.end());
   msg.retrieved_similarities.assign(result.retrieved_similarities.begin(),
                                     result.retrieved_similarities.end());
-  msg.matches = std::max(result.num_matches, 0);
-  msg.correspondences = std::max(result.num_correspondences, 0);
-  msg.inliers = std::max(result.num_inliers, 0);
-  msg.runner_up_inliers = std::max(result.runner_up_inliers, 0);
-  msg.distinct_support = result.distinct_support;
-  msg.confidence = result.confidence;
+  msg.matches = std::max(result.pose.num_matches, 0);
+  msg.correspondences = std::max(result.pose.num_correspondences, 0);
+  msg.inliers = std::max(result.pose.num_inliers, 0);
+  msg.runner_up_inliers = std::max(result.pose.runner_up_inliers, 0);
+  msg.distinct_support = result.pose.distinct_support;
+  msg.confidence = result.pose.confidence;
   msg.t_features_ms = result.times.features_ms;
   msg.t_retrieval_ms = result.times.retrieval_ms;
   msg.t_matching_ms = result.times.matching_ms;

@@ -80,7 +80,7 @@ LocaliserNode::~LocaliserNode() {
   camera_info_sub_.shutdown();
   diagnostics_timer_.stop();
   {
-    std::lock_guard<std::mutex> lock(mutex_);
+    MutexLock lock(&mutex_);
     stop_ = true;
   }
   frame_cv_.notify_all();
@@ -97,7 +97,7 @@ void LocaliserNode::CameraInfoCallback(const sensor_msgs::CameraInfoConstPtr& in
   std::string why;
   bool offered = false;
   {
-    std::lock_guard<std::mutex> lock(mutex_);
+    MutexLock lock(&mutex_);
     have_camera_ = ok;
     if (ok) {
       camera_ = camera;
@@ -179,7 +179,7 @@ void LocaliserNode::ImageCallback(const sensor_msgs::ImageConstPtr& image) {
   bool jumped = false;
   ros::Time jumped_from;
   {
-    std::lock_guard<std::mutex> lock(mutex_);
+    MutexLock lock(&mutex_);
     ++stats_.received;
     if (IsClockJumpBack(last_stamp_, stamp, options_.time_jump_threshold)) {
       jumped = true;
@@ -235,8 +235,8 @@ void LocaliserNode::WorkerLoop() {
   while (true) {
     std::unique_ptr<Frame> frame;
     {
-      std::unique_lock<std::mutex> lock(mutex_);
-      frame_cv_.wait(lock, [this] { return stop_ || pending_ != nullptr; });
+      MutexLock lock(&mutex_);
+      while (!stop_ && pending_ == nullptr) frame_cv_.wait(mutex_);
       if (stop_) return;
       frame = std::move(pending_);
     }
@@ -253,7 +253,7 @@ void LocaliserNode::WorkerLoop() {
 bool LocaliserNode::VioHealthy(const std::string& camera_frame, const ros::Time& stamp) const {
   if (!tf_bridge_->HasCorrection()) return false;
   {
-    std::lock_guard<std::mutex> lock(mutex_);
+    MutexLock lock(&mutex_);
     if (stats_.last_success.isZero() ||
         SecondsBetween(stamp, stats_.last_success) > options_.skip_hard_max_age) {
       return false;
@@ -275,12 +275,11 @@ LocaliserNode::Attempt LocaliserNode::Run(const cv::Mat& image, const Camera& ca
   if (allow_skip && options_.skip_hard_queries) {
     // Hard queries cost the most; while the VIO is healthy they can wait (the paper's idea).
     after_retrieval = [&](const LocaliseResult& partial) {
-      attempt.skipped = partial.difficulty == Difficulty::kHard && VioHealthy(camera_frame, stamp);
-      return !attempt.skipped;
+      return !(partial.difficulty == Difficulty::kHard && VioHealthy(camera_frame, stamp));
     };
   }
-  attempt.ran = localiser_->Localise(image, camera, overrides, &r, after_retrieval);
-  if (attempt.skipped)
+  localiser_->Localise(image, camera, overrides, &r, after_retrieval);
+  if (r.status == LocaliseStatus::kSkipped)
     r.message = "hard query skipped while the VIO is healthy (skip_hard_queries)";
   attempt.runtime_ms = total.ElapsedMs();
   return attempt;
@@ -290,18 +289,18 @@ CorrectionVerdict LocaliserNode::GateResult(const Attempt& attempt, const std_ms
                                             uint64_t timeline, bool force) {
   const LocaliseResult& r = attempt.result;
   CorrectionVerdict verdict;
-  if (!r.success) {
+  if (!r.localised()) {
     verdict.reason = r.message.empty() ? "not localised" : r.message;
     return verdict;
   }
   GateInput input;
   input.stamp = header.stamp.toSec();
-  input.map_from_camera = r.cam_from_world.Inverse();
-  input.covariance = r.covariance;
-  input.covariance_valid = IsUsableCovariance(r.covariance);
-  input.confidence = r.confidence;
+  input.map_from_camera = r.pose.cam_from_world.Inverse();
+  input.covariance = r.pose.covariance;
+  input.covariance_valid = IsUsableCovariance(r.pose.covariance);
+  input.confidence = r.pose.confidence;
   verdict = tf_bridge_->Gate(input, header.frame_id, header.stamp, timeline, force);
-  if (verdict.no_vio && r.confidence >= options_.tf.gate.first_correction_confidence) {
+  if (verdict.no_vio && r.pose.confidence >= options_.tf.gate.first_correction_confidence) {
     // Without a VIO there is nothing to gate against and no correction to move: a pose as
     // confident as a first correction may go out alone (~pose), like the service's.
     verdict.status = CorrectionVerdict::kAccepted;
@@ -312,11 +311,11 @@ CorrectionVerdict LocaliserNode::GateResult(const Attempt& attempt, const std_ms
 
 bool LocaliserNode::PublishPose(const LocaliseResult& r, const std_msgs::Header& header,
                                 const std::string& camera_frame, std::string* error) {
-  const Rigid3d map_from_camera = r.cam_from_world.Inverse();
+  const Rigid3d map_from_camera = r.pose.cam_from_world.Inverse();
   geometry_msgs::PoseWithCovarianceStamped pose;
   pose.header = header;
   if (options_.base_frame.empty()) {
-    pose.pose = ToPoseWithCovariance(map_from_camera, r.covariance);
+    pose.pose = ToPoseWithCovariance(map_from_camera, r.pose.covariance);
   } else {
     // The robot's pose, as estimators read it: map_from_base = map_from_camera *
     // camera_from_base, and the covariance moved to the base origin.
@@ -327,7 +326,8 @@ bool LocaliserNode::PublishPose(const LocaliseResult& r, const std_msgs::Header&
     }
     pose.pose = ToPoseWithCovariance(
         map_from_camera * camera_from_base,
-        ComposeCovariance(map_from_camera, PublishedCovariance(r.covariance), camera_from_base));
+        ComposeCovariance(map_from_camera, PublishedCovariance(r.pose.covariance),
+                          camera_from_base));
   }
   pose_pub_.publish(pose);
   return true;
@@ -366,13 +366,15 @@ void LocaliserNode::Process(const Frame& frame) {
   cv::Mat image;
   Attempt attempt;
   if (!ImageToMat(*frame.image, frame.camera, &image, &attempt.result.message)) {
-    std::lock_guard<std::mutex> lock(mutex_);
+    attempt.result.status = LocaliseStatus::kBadInput;
+    MutexLock lock(&mutex_);
     ++stats_.rejected;
     stats_.last_input_error = attempt.result.message;
   } else {
     attempt = Run(image, frame.camera, header.frame_id, header.stamp, 0, true);
   }
-  if (!attempt.ran) {
+  const LocaliseStatus status = attempt.result.status;
+  if (status == LocaliseStatus::kBadInput) {
     ROS_WARN_THROTTLE(5.0, "cannot localise the image at t=%.3f: %s", header.stamp.toSec(),
                       attempt.result.message.c_str());
   }
@@ -386,27 +388,27 @@ void LocaliserNode::Process(const Frame& frame) {
     ROS_DEBUG("pose at t=%.3f held as a candidate: %s", header.stamp.toSec(),
               verdict.reason.c_str());
   }
-  if (attempt.result.success) {
+  if (attempt.result.localised()) {
     ROS_DEBUG("localised t=%.3f: %d inliers, k*=%d, %.0f ms", header.stamp.toSec(),
-              attempt.result.num_inliers, attempt.result.k_star, attempt.runtime_ms);
-  } else if (attempt.ran) {
+              attempt.result.pose.num_inliers, attempt.result.k_star, attempt.runtime_ms);
+  } else if (status == LocaliseStatus::kNotLocalised) {
     ROS_DEBUG("not localised t=%.3f: %s", header.stamp.toSec(), attempt.result.message.c_str());
   }
 
-  std::lock_guard<std::mutex> lock(mutex_);
-  if (!attempt.ran) return;
+  MutexLock lock(&mutex_);
+  if (status == LocaliseStatus::kBadInput) return;
   ++stats_.processed;
   stats_.last_runtime_ms = attempt.runtime_ms;
   stats_.last_delay_ms =
       header.stamp.isZero() ? 0.0 : SecondsBetween(ros::Time::now(), header.stamp) * 1e3;
-  if (attempt.skipped) {
+  if (status == LocaliseStatus::kSkipped) {
     ++stats_.skipped;
     return;
   }
   stats_.recent_k_star.push_back(attempt.result.k_star);
   if (stats_.recent_k_star.size() > kKStarWindow) stats_.recent_k_star.pop_front();
-  stats_.last_inliers = attempt.result.num_inliers;
-  if (attempt.result.success) {
+  stats_.last_inliers = attempt.result.pose.num_inliers;
+  if (attempt.result.localised()) {
     ++stats_.localised;
     stats_.last_success = header.stamp;
     if (corrected) stats_.last_tf_error.clear();
@@ -441,12 +443,15 @@ bool LocaliserNode::RelocaliseService(air_hloc::Relocalise::Request& request,
     // Use the next frame that passes the input checks.
     std::shared_ptr<const Frame> frame;
     {
-      std::unique_lock<std::mutex> lock(mutex_);
+      MutexLock lock(&mutex_);
       const uint64_t after = frame_sequence_;
-      const bool got =
-          frame_cv_.wait_for(lock, std::chrono::duration<double>(options_.relocalise_timeout),
-                             [&] { return stop_ || frame_sequence_ > after; });
-      if (!got || stop_) {
+      const auto deadline = std::chrono::steady_clock::now() +
+                            std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                std::chrono::duration<double>(options_.relocalise_timeout));
+      while (!stop_ && frame_sequence_ <= after &&
+             frame_cv_.wait_until(mutex_, deadline) == std::cv_status::no_timeout) {
+      }
+      if (stop_ || frame_sequence_ <= after) {
         return finish("no usable image on " + image_sub_.getTopic() + " within " +
                       Seconds(options_.relocalise_timeout) +
                       " s (send one in the request, or check the topic and camera_info)");
@@ -464,7 +469,7 @@ bool LocaliserNode::RelocaliseService(air_hloc::Relocalise::Request& request,
         return finish("bad camera_info: " + error);
       }
     } else {
-      std::lock_guard<std::mutex> lock(mutex_);
+      MutexLock lock(&mutex_);
       if (!have_camera_) {
         return finish("no camera_info in the request and none received on " +
                       camera_info_sub_.getTopic());
@@ -484,19 +489,19 @@ bool LocaliserNode::RelocaliseService(air_hloc::Relocalise::Request& request,
   const LocaliseResult& r = attempt.result;
   response.score = r.score;
   response.k_star = std::max(r.k_star, 0);
-  response.inliers = std::max(r.num_inliers, 0);
-  response.confidence = r.confidence;
+  response.inliers = std::max(r.pose.num_inliers, 0);
+  response.confidence = r.pose.confidence;
   response.difficulty = static_cast<uint8_t>(
       r.difficulty == Difficulty::kEasy     ? air_hloc::LocalisationResult::DIFFICULTY_EASY
       : r.difficulty == Difficulty::kMedium ? air_hloc::LocalisationResult::DIFFICULTY_MEDIUM
                                             : air_hloc::LocalisationResult::DIFFICULTY_HARD);
-  if (!attempt.ran) return finish("bad input: " + r.message);
-  if (!r.success) return finish("not localised (out of the map?): " + r.message);
+  if (r.status == LocaliseStatus::kBadInput) return finish("bad input: " + r.message);
+  if (!r.localised()) return finish("not localised (out of the map?): " + r.message);
 
   response.success = true;
   response.pose.header.stamp = image_header.stamp;
   response.pose.pose = ToPoseWithCovariance(r);
-  std::string message = "localised with " + std::to_string(r.num_inliers) + " inliers";
+  std::string message = "localised with " + std::to_string(r.pose.num_inliers) + " inliers";
   if (request.apply_correction) {
     const CorrectionVerdict verdict = Publish(attempt, image_header, timeline, true);
     if (verdict.corrected) {
@@ -511,7 +516,7 @@ bool LocaliserNode::RelocaliseService(air_hloc::Relocalise::Request& request,
 void LocaliserNode::OnDiagnosticsTimer(const ros::TimerEvent&) { diagnostics_.update(); }
 
 void LocaliserNode::Diagnose(diagnostic_updater::DiagnosticStatusWrapper& status) {
-  std::lock_guard<std::mutex> lock(mutex_);
+  MutexLock lock(&mutex_);
   const ros::Time now = ros::Time::now();
   const bool receiving =
       !stats_.arrivals.empty() && SecondsBetween(now, stats_.arrivals.back()) <= kRateWindowSec;

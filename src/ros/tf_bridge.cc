@@ -74,7 +74,7 @@ bool TfBridge::Correct(const Rigid3d& map_from_camera, const std::string& camera
   Rigid3d odom_from_camera;
   if (!LookupOdomFromCamera(camera_frame, stamp, &odom_from_camera, error)) return false;
   const Rigid3d correction = MapFromOdom(map_from_camera, odom_from_camera);
-  std::lock_guard<std::mutex> lock(mutex_);
+  MutexLock lock(&mutex_);
   // Checked under the lock that Reset takes, so that a correction computed on the old
   // timeline can never be installed after the reset.
   if (timeline != timeline_) {
@@ -99,7 +99,7 @@ CorrectionVerdict TfBridge::Gate(const GateInput& pose, const std::string& camer
     verdict.no_vio = true;
     return verdict;
   }
-  std::lock_guard<std::mutex> lock(mutex_);
+  MutexLock lock(&mutex_);
   // Checked under the lock that Reset takes: a pose from before a clock jump back must
   // neither move the new timeline's correction nor feed its gate.
   if (timeline != timeline_) {
@@ -130,12 +130,12 @@ CorrectionVerdict TfBridge::Gate(const GateInput& pose, const std::string& camer
 }
 
 uint64_t TfBridge::Timeline() const {
-  std::lock_guard<std::mutex> lock(mutex_);
+  MutexLock lock(&mutex_);
   return timeline_;
 }
 
 void TfBridge::SetCorrection(const Rigid3d& map_from_odom) {
-  std::lock_guard<std::mutex> lock(mutex_);
+  MutexLock lock(&mutex_);
   map_from_odom_ = map_from_odom;
   has_correction_ = true;
   blend_duration_ = 0;
@@ -143,7 +143,7 @@ void TfBridge::SetCorrection(const Rigid3d& map_from_odom) {
 }
 
 void TfBridge::Reset() {
-  std::lock_guard<std::mutex> lock(mutex_);
+  MutexLock lock(&mutex_);
   has_correction_ = false;
   gate_.Reset();
   blend_duration_ = 0;
@@ -158,7 +158,7 @@ Rigid3d TfBridge::BlendedCorrection(const ros::Time& now) const {
 }
 
 bool TfBridge::HasCorrection() const {
-  std::lock_guard<std::mutex> lock(mutex_);
+  MutexLock lock(&mutex_);
   return has_correction_;
 }
 
@@ -177,7 +177,7 @@ void TfBridge::Broadcast() {
 }
 
 void TfBridge::OnTimer(const ros::TimerEvent&) {
-  std::lock_guard<std::mutex> lock(mutex_);
+  MutexLock lock(&mutex_);
   Broadcast();
 }
 

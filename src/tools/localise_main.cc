@@ -229,8 +229,8 @@ void LocaliseOne(LocaliseArgs* a, const air_hloc::Localiser& localiser,
     std::cerr << "air_hloc_localise: warning: " << q.name << ": " << row.result.message << "\n";
   }
   const LocaliseResult& r = row.result;
-  if (r.success) out->results.push_back({q.name, r.cam_from_world});
-  if (r.success && r.covariance_valid) out->covariances.push_back({q.name, r.covariance});
+  if (r.localised()) out->results.push_back({q.name, r.pose.cam_from_world});
+  if (r.localised() && r.pose.covariance_valid) out->covariances.push_back({q.name, r.pose.covariance});
   if (r.k > 0) out->ratios.push_back(static_cast<double>(r.k_star) / r.k);
   out->pairs.push_back(r.pairs_matched);
   out->t1.push_back(r.times.features_ms);
@@ -240,8 +240,8 @@ void LocaliseOne(LocaliseArgs* a, const air_hloc::Localiser& localiser,
   if (!a->quiet) {
     std::fprintf(stderr, "[%zu/%zu] %s S=%.3f %s k*=%d pairs=%d inliers=%d %s %.0f ms\n", i + 1,
                  queries.size(), q.name.c_str(), r.score, DifficultyName(r.difficulty).c_str(),
-                 r.k_star, r.pairs_matched, r.num_inliers,
-                 r.success ? "ok" : ("FAILED: " + r.message).c_str(), r.times.total_ms());
+                 r.k_star, r.pairs_matched, r.pose.num_inliers,
+                 r.localised() ? "ok" : ("FAILED: " + r.message).c_str(), r.times.total_ms());
   }
   out->rows.push_back(std::move(row));
 }

@@ -27,7 +27,7 @@ inline std::vector<double> SmallSceneRecalls(const Map& map,
     LocaliseResult r;
     EXPECT_TRUE(localiser.Localise(cv::imread(q.image_path), queries.cameras[q.camera_id], &r))
         << r.message;
-    if (r.success) results.push_back({q.name, r.cam_from_world});
+    if (r.localised()) results.push_back({q.name, r.pose.cam_from_world});
   }
   std::vector<PoseError> errors;
   std::string error;

@@ -1,6 +1,7 @@
 // Mutual nearest neighbour matching with Lowe's ratio test, from one matrix product.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -24,6 +25,15 @@ struct MatcherOptions {
 
   void Check() const;
 };
+
+// Squared distance of two unit descriptors from their dot product s: 2 - 2 s, clamped at 0
+// (rounding can put s a little above 1).
+inline float UnitSquaredDistance(float similarity) { return std::max(0.f, 2.f - 2.f * similarity); }
+
+// Lowe's ratio test on squared distances: d1 <= r d2 is d1^2 <= r^2 d2^2.
+inline bool PassesRatioTest(float best_sq, float second_sq, float ratio_sq) {
+  return best_sq <= ratio_sq * second_sq;
+}
 
 // Matches unit-norm descriptors query (Nq x D) against db (Nd x D). Uses one GEMM
 // S = Q * D^T, then a fused row/column scan. distance^2 = 2 - 2 s for unit vectors.

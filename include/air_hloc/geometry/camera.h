@@ -48,7 +48,10 @@ struct Camera {
   // OPENCV, (k1, k2, p1, p2, k3, k4, k5, k6) for FULL_OPENCV (cv::projectPoints), and
   // (k1, k2, k3, k4) for OPENCV_FISHEYE (cv::fisheye::projectPoints).
   std::vector<double> OpenCvDistortion() const;
-  // Validates sizes, positive focal lengths and parameter count; throws std::invalid_argument.
+  // Sizes, positive finite focal lengths, finite parameters and their count: false with
+  // *why (not null) naming the problem. For input from files and messages.
+  bool IsValid(std::string* why) const;
+  // The same for programmer errors: throws std::invalid_argument.
   void Check() const;
 
   // Pixel -> normalised image plane (x/z, y/z), undistorting by Newton's method on the model's

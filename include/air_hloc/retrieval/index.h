@@ -18,4 +18,7 @@ struct RetrievalHit {
 std::vector<RetrievalHit> RetrieveAll(const DescriptorMatrix& database,
                                       const Eigen::VectorXf& query);
 
+// The hits' similarities, in their order (AIR's DecideK reads them).
+std::vector<float> Similarities(const std::vector<RetrievalHit>& hits);
+
 }  // namespace air_hloc

@@ -18,7 +18,6 @@
 #include <cstdint>
 #include <deque>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <thread>
 
@@ -27,6 +26,7 @@
 #include "air_hloc/map/map.h"
 #include "air_hloc/ros/node_options.h"
 #include "air_hloc/ros/tf_bridge.h"
+#include "air_hloc/util/mutex.h"
 
 namespace air_hloc {
 
@@ -53,18 +53,15 @@ class LocaliserNode {
 
   // Outcome of one attempt, for publishing and diagnostics.
   struct Attempt {
-    LocaliseResult result;
-    bool ran = false;      // false: bad input, result.message says why
-    bool skipped = false;  // hard query skipped while the VIO is healthy
+    LocaliseResult result;  // result.status: bad input, skipped, not localised or localised
     double runtime_ms = 0;
   };
 
   enum class Rejection { kNone, kNoCamera, kEncoding, kSize };
 
   void ImageCallback(const sensor_msgs::ImageConstPtr& image);
-  // Checks an image against the current camera and max_rate and makes it the pending frame;
-  // with mutex_ held.
-  Rejection Offer(sensor_msgs::ImageConstPtr image, std::string* why);
+  // Checks an image against the current camera and max_rate and makes it the pending frame.
+  Rejection Offer(sensor_msgs::ImageConstPtr image, std::string* why) REQUIRES(mutex_);
   void LogRejection(Rejection rejection, const std::string& why) const;
   void CameraInfoCallback(const sensor_msgs::CameraInfoConstPtr& info);
   void WorkerLoop();
@@ -114,21 +111,23 @@ class LocaliserNode {
   diagnostic_updater::Updater diagnostics_;
   ros::Timer diagnostics_timer_;
 
-  // Input state, guarded by mutex_.
-  mutable std::mutex mutex_;
-  std::condition_variable frame_cv_;
-  bool stop_ = false;
-  bool have_camera_ = false;
-  Camera camera_;
-  std::string camera_error_;  // why the last camera_info was rejected
-  std::unique_ptr<Frame> pending_;
-  sensor_msgs::ImageConstPtr awaiting_camera_;  // newest image before any camera_info
-  std::shared_ptr<const Frame> latest_;         // newest accepted frame, for the service
-  uint64_t frame_sequence_ = 0;
-  ros::Time last_stamp_;           // newest image stamp seen
-  ros::Time last_accepted_stamp_;  // for max_rate
+  mutable Mutex mutex_;
+  std::condition_variable_any frame_cv_;
+  // Input state.
+  bool stop_ GUARDED_BY(mutex_) = false;
+  bool have_camera_ GUARDED_BY(mutex_) = false;
+  Camera camera_ GUARDED_BY(mutex_);
+  std::string camera_error_ GUARDED_BY(mutex_);  // why the last camera_info was rejected
+  std::unique_ptr<Frame> pending_ GUARDED_BY(mutex_);
+  // The newest image before any camera_info.
+  sensor_msgs::ImageConstPtr awaiting_camera_ GUARDED_BY(mutex_);
+  // The newest accepted frame, for the service.
+  std::shared_ptr<const Frame> latest_ GUARDED_BY(mutex_);
+  uint64_t frame_sequence_ GUARDED_BY(mutex_) = 0;
+  ros::Time last_stamp_ GUARDED_BY(mutex_);           // newest image stamp seen
+  ros::Time last_accepted_stamp_ GUARDED_BY(mutex_);  // for max_rate
 
-  // Statistics for diagnostics, guarded by mutex_.
+  // Statistics for diagnostics.
   struct Stats {
     std::deque<ros::Time> arrivals;  // last few seconds of image arrivals (ROS time)
     uint64_t received = 0;
@@ -145,7 +144,7 @@ class LocaliserNode {
     ros::Time last_success;  // image stamp of the last success
     std::string last_input_error;
     std::string last_tf_error;  // empty after a successful correction
-  } stats_;
+  } stats_ GUARDED_BY(mutex_);
 
   std::thread worker_;
 };

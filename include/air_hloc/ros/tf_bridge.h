@@ -7,11 +7,11 @@
 #include <tf2_ros/transform_broadcaster.h>
 
 #include <cstdint>
-#include <mutex>
 #include <string>
 
 #include "air_hloc/geometry/rigid3.h"
 #include "air_hloc/tracking/correction_gate.h"
+#include "air_hloc/util/mutex.h"
 
 namespace air_hloc {
 
@@ -87,24 +87,24 @@ class TfBridge {
   const TfBridgeOptions& options() const { return options_; }
 
  private:
-  void Broadcast();  // with mutex_ held
+  void Broadcast() REQUIRES(mutex_);
   // The correction to broadcast at `now`: the blend towards map_from_odom_ while one runs.
-  Rigid3d BlendedCorrection(const ros::Time& now) const;
+  Rigid3d BlendedCorrection(const ros::Time& now) const REQUIRES(mutex_);
   void OnTimer(const ros::TimerEvent& event);
 
   TfBridgeOptions options_;
   tf2_ros::Buffer* buffer_;
   tf2_ros::TransformBroadcaster broadcaster_;
   ros::Timer timer_;
-  mutable std::mutex mutex_;
-  bool has_correction_ = false;
-  Rigid3d map_from_odom_;
-  CorrectionGate gate_;
-  Rigid3d blend_from_;  // the correction a blend starts from
-  ros::Time blend_start_;
-  double blend_duration_ = 0;  // s; 0: no blend running
-  ros::Time last_stamp_;
-  uint64_t timeline_ = 0;
+  mutable Mutex mutex_;
+  bool has_correction_ GUARDED_BY(mutex_) = false;
+  Rigid3d map_from_odom_ GUARDED_BY(mutex_);
+  CorrectionGate gate_ GUARDED_BY(mutex_);
+  Rigid3d blend_from_ GUARDED_BY(mutex_);  // the correction a blend starts from
+  ros::Time blend_start_ GUARDED_BY(mutex_);
+  double blend_duration_ GUARDED_BY(mutex_) = 0;  // s; 0: no blend running
+  ros::Time last_stamp_ GUARDED_BY(mutex_);
+  uint64_t timeline_ GUARDED_BY(mutex_) = 0;
 };
 
 }  // namespace air_hloc

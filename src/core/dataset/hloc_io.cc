@@ -68,10 +68,9 @@ bool ParseQueryLine(const std::string& line, QueryEntry* entry, std::string* err
     }
     result.camera.params.push_back(value);
   }
-  try {
-    result.camera.Check();
-  } catch (const std::exception& e) {
-    if (error) *error = std::string("invalid camera: ") + e.what();
+  std::string why;
+  if (!result.camera.IsValid(&why)) {
+    if (error) *error = "invalid camera: " + why;
     return false;
   }
   *entry = std::move(result);

@@ -275,28 +275,25 @@ bool ObservePseudoQuery(const Localiser& localiser, int query_idx,
   AirOptions air = localiser.effective_air();
   air.mode = RetrievalMode::kFixed;
   air.k = k;
-  const AirDecision decision = localiser.Decide(hits, air);
+  const AirDecision decision = DecideK(air, Similarities(hits));
   obs.score = decision.score;
 
   std::vector<int> ids;
   for (int i = 0; i < decision.k; ++i) ids.push_back(hits[i].image_idx);
   obs.retrieved = ids;
-  std::vector<PairMatches> pairs;
   LocalFeatures features;
   map.CopyFeatures(query_idx, &features);
-  localiser.MatchPairs(features, ids, &pairs);
+  QueryMatches matches;
+  localiser.Match(features, ids, decision.k, &matches);
   const Camera& camera = map.cameras[image.camera_id];
-  std::vector<PairMatches> prefix;
-  for (int j = 0; j < decision.k; ++j) {
-    prefix.push_back(pairs[j]);
-    LocaliseResult r;
-    localiser.EstimatePose(features, camera, prefix, &r);
+  for (int j = 1; j <= decision.k; ++j) {
+    const PoseAttempt& r = localiser.EstimatePose(features, camera, j, &matches);
     PseudoQueryOutcome outcome;
     outcome.localised = r.success;
-    outcome.inliers = r.num_inliers;
+    outcome.inliers = r.pose.num_inliers;
     if (r.success) {
-      outcome.position_m = PositionErrorMeters(image.cam_from_world, r.cam_from_world);
-      outcome.rotation_deg = RotationErrorDegrees(image.cam_from_world, r.cam_from_world);
+      outcome.position_m = PositionErrorMeters(image.cam_from_world, r.pose.cam_from_world);
+      outcome.rotation_deg = RotationErrorDegrees(image.cam_from_world, r.pose.cam_from_world);
     }
     obs.outcomes.push_back(outcome);
   }

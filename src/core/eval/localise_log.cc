@@ -46,12 +46,13 @@ bool WriteLocaliseLog(const std::string& path, const std::vector<LocaliseLogRow>
     std::snprintf(buffer, sizeof(buffer),
                   ",%.6f,%s,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%d,%d,%.2f,%.3f,%d,%.4f,%.3f,%.3f,%"
                   "d,%d,%d,%.3f,",
-                  r.score, DifficultyName(r.difficulty).c_str(), r.k, r.k_star, r.num_matches,
-                  r.num_inliers, r.success ? 1 : 0, r.times.features_ms, r.times.retrieval_ms,
-                  r.times.matching_ms, r.times.pose_ms, r.pairs_matched, r.num_correspondences,
-                  r.distinct_support, r.confidence, r.escalated ? 1 : 0, r.trust_score,
-                  r.trust.off_plane, r.trust.image_coverage, r.trust.supporting_images,
-                  r.covariance_valid ? 1 : 0, r.prior_demoted, r.trust.map_agreement);
+                  r.score, DifficultyName(r.difficulty).c_str(), r.k, r.k_star, r.pose.num_matches,
+                  r.pose.num_inliers, r.localised() ? 1 : 0, r.times.features_ms,
+                  r.times.retrieval_ms, r.times.matching_ms, r.times.pose_ms, r.pairs_matched,
+                  r.pose.num_correspondences, r.pose.distinct_support, r.pose.confidence,
+                  r.escalated ? 1 : 0, r.trust_score, r.trust.off_plane, r.trust.image_coverage,
+                  r.trust.supporting_images, r.pose.covariance_valid ? 1 : 0, r.prior_demoted,
+                  r.trust.map_agreement);
     text += CsvField(row.name);
     text += buffer;
     text += CsvQuote(r.message);

@@ -136,14 +136,14 @@ bool ObserveTrustSample(const Localiser& localiser, int idx, const std::vector<b
   TrustSample s;
   s.name = image.name;
   s.kind = kind;
-  s.localised = r.success;
-  if (r.success) {
+  s.localised = r.localised();
+  if (r.localised()) {
     s.evidence = r.trust;
-    s.position_m = PositionErrorMeters(image.cam_from_world, r.cam_from_world);
-    s.rotation_deg = RotationErrorDegrees(image.cam_from_world, r.cam_from_world);
-    s.covariance = r.covariance;
-    s.covariance_valid = r.covariance_valid;
-    s.error = PoseErrorVector(image.cam_from_world, r.cam_from_world);
+    s.position_m = PositionErrorMeters(image.cam_from_world, r.pose.cam_from_world);
+    s.rotation_deg = RotationErrorDegrees(image.cam_from_world, r.pose.cam_from_world);
+    s.covariance = r.pose.covariance;
+    s.covariance_valid = r.pose.covariance_valid;
+    s.error = PoseErrorVector(image.cam_from_world, r.pose.cam_from_world);
   }
   *sample = std::move(s);
   return true;

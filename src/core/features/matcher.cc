@@ -220,7 +220,6 @@ void MatchDescriptors(const MatcherOptions& options, const DescriptorMatrix& que
 
   ScanRows(sim.data(), nq, nd, options.mutual, col_best.data(), col_idx.data(), rows.data());
 
-  // Squared distances d^2 = 2 - 2 s; the ratio test d1 <= r d2 is d1^2 <= r^2 d2^2.
   const float r2 = float(options.ratio * options.ratio);
   const bool use_ratio = options.ratio < 1.0 && nd > 1;
   const float max_d2 = float(options.max_distance * options.max_distance);
@@ -228,12 +227,9 @@ void MatchDescriptors(const MatcherOptions& options, const DescriptorMatrix& que
   for (int i = 0; i < nq; ++i) {
     const RowBest& rb = rows[i];
     if (options.mutual && col_idx[rb.best_idx] != i) continue;
-    const float d1_sq = std::max(0.f, 2.f - 2.f * rb.best);
+    const float d1_sq = UnitSquaredDistance(rb.best);
     if (d1_sq > max_d2) continue;
-    if (use_ratio) {
-      const float d2_sq = std::max(0.f, 2.f - 2.f * rb.second);
-      if (d1_sq > r2 * d2_sq) continue;
-    }
+    if (use_ratio && !PassesRatioTest(d1_sq, UnitSquaredDistance(rb.second), r2)) continue;
     matches->push_back({i, rb.best_idx, rb.best});
   }
 }

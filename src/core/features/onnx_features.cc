@@ -2,15 +2,17 @@
 
 #include <algorithm>
 #include <cmath>
-#include <mutex>
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include "air_hloc/util/mutex.h"
 
 namespace air_hloc {
 
 class OnnxNet {
  public:
   bool Load(const std::string& path, const DnnOptions& dnn, std::string* error) {
+    MutexLock lock(&mutex_);
     try {
       dnn.Check();
       net_ = cv::dnn::readNetFromONNX(path);
@@ -29,7 +31,7 @@ class OnnxNet {
   // The named outputs for one input blob; false with OpenCV's message on failure.
   bool Run(const cv::Mat& blob, const std::vector<std::string>& names, std::vector<cv::Mat>* outs,
            std::string* error) {
-    std::lock_guard<std::mutex> lock(mutex_);
+    MutexLock lock(&mutex_);
     try {
       net_.setInput(blob);
       net_.forward(*outs, names);
@@ -41,8 +43,9 @@ class OnnxNet {
   }
 
  private:
-  std::mutex mutex_;
-  cv::dnn::Net net_;
+  // cv::dnn::Net::forward is not reentrant, and concurrent Localise calls share the net.
+  Mutex mutex_;
+  cv::dnn::Net net_ GUARDED_BY(mutex_);
   std::string path_;
 };
 

@@ -183,24 +183,30 @@ std::vector<double> Camera::OpenCvDistortion() const {
   }
 }
 
-void Camera::Check() const {
+bool Camera::IsValid(std::string* why) const {
   const int n = CameraModelNumParams(model);
-  if (n < 0) throw std::invalid_argument("Camera: unknown camera model");
-  if (width <= 0 || height <= 0) {
-    throw std::invalid_argument("Camera: width and height must be > 0 (got " +
-                                std::to_string(width) + "x" + std::to_string(height) + ")");
+  if (n < 0) {
+    *why = "Camera: unknown camera model";
+  } else if (width <= 0 || height <= 0) {
+    *why = "Camera: width and height must be > 0 (got " + std::to_string(width) + "x" +
+           std::to_string(height) + ")";
+  } else if (static_cast<int>(params.size()) != n) {
+    *why = "Camera: model " + CameraModelName(model) + " takes " + std::to_string(n) +
+           " params, got " + std::to_string(params.size());
+  } else if (!std::all_of(params.begin(), params.end(),
+                          [](double p) { return std::isfinite(p); })) {
+    *why = "Camera: non-finite parameter";
+  } else if (!(FocalX() > 0) || !(FocalY() > 0)) {
+    *why = "Camera: focal lengths must be > 0";
+  } else {
+    return true;
   }
-  if (static_cast<int>(params.size()) != n) {
-    throw std::invalid_argument("Camera: model " + CameraModelName(model) + " takes " +
-                                std::to_string(n) + " params, got " +
-                                std::to_string(params.size()));
-  }
-  for (double p : params) {
-    if (!std::isfinite(p)) throw std::invalid_argument("Camera: non-finite parameter");
-  }
-  if (!(FocalX() > 0) || !(FocalY() > 0)) {
-    throw std::invalid_argument("Camera: focal lengths must be > 0");
-  }
+  return false;
+}
+
+void Camera::Check() const {
+  std::string why;
+  if (!IsValid(&why)) throw std::invalid_argument(why);
 }
 
 Eigen::Vector2d Camera::ImageToNormalized(const Eigen::Vector2d& pixel) const {

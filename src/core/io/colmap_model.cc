@@ -66,10 +66,9 @@ bool ColmapModel::Validate(std::string* error) const {
       *error = "camera id " + std::to_string(c.camera_id) + " appears twice";
       return false;
     }
-    try {
-      c.camera.Check();
-    } catch (const std::invalid_argument& e) {
-      *error = "camera " + std::to_string(c.camera_id) + ": " + e.what();
+    std::string why;
+    if (!c.camera.IsValid(&why)) {
+      *error = "camera " + std::to_string(c.camera_id) + ": " + why;
       return false;
     }
   }

@@ -152,11 +152,8 @@ bool TriangulateTrack(const TriangulationOptions& options,
         t.cam_from_world.rotation.norm() < 1e-12) {
       return false;
     }
-    try {
-      t.camera->Check();
-    } catch (const std::invalid_argument&) {
-      return false;
-    }
+    std::string why;
+    if (!t.camera->IsValid(&why)) return false;
     PreparedObservation o;
     o.index = static_cast<int>(i);
     o.camera = t.camera;

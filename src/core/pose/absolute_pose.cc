@@ -124,11 +124,8 @@ bool EstimateAbsolutePose(const RansacOptions& options,
   if (stats != nullptr) *stats = RansacStats();
   // P3P needs 3 points, but 3 always fit exactly: a 4th is needed to verify anything.
   if (points2d.size() != points3d.size() || points2d.size() < 4) return false;
-  try {
-    camera.Check();
-  } catch (const std::invalid_argument&) {
-    return false;
-  }
+  std::string why;
+  if (!camera.IsValid(&why)) return false;
   // Keypoints that no ray reaches (outside a fisheye's image circle, beyond the fold of a
   // distortion polynomial) take no part; kept maps the rest back to the caller's indices.
   std::vector<Eigen::Vector2d> normalized;

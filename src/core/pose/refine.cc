@@ -66,11 +66,8 @@ bool RefinePose(const PoseRefinementOptions& options, const std::vector<Eigen::V
   if (stats != nullptr) *stats = PoseRefinementStats();
   if (covariance != nullptr) covariance->setZero();
   if (cam_from_world == nullptr || points2d.size() != points3d.size()) return false;
-  try {
-    camera.Check();
-  } catch (const std::invalid_argument&) {
-    return false;
-  }
+  std::string why;
+  if (!camera.IsValid(&why)) return false;
   if (!cam_from_world->rotation.coeffs().allFinite() || !cam_from_world->translation.allFinite() ||
       cam_from_world->rotation.norm() < 1e-12) {
     return false;

@@ -71,11 +71,8 @@ bool ComputeTrustEvidence(const TrustInputs& inputs, const Camera& camera,
   if (inputs.inlier_points2d.size() != inputs.inlier_points3d.size())
     return fail("inlier 2D and 3D points differ in count");
   if (!(plane_tolerance_m >= 0)) return fail("plane tolerance must be >= 0");
-  try {
-    camera.Check();
-  } catch (const std::invalid_argument& e) {
-    return fail(std::string("bad camera: ") + e.what());
-  }
+  std::string why;
+  if (!camera.IsValid(&why)) return fail("bad camera: " + why);
   TrustEvidence ev;
   const int n = static_cast<int>(inputs.inlier_points2d.size());
   ev.inliers = n;

@@ -28,4 +28,10 @@ std::vector<RetrievalHit> RetrieveAll(const DescriptorMatrix& database,
   return hits;
 }
 
+std::vector<float> Similarities(const std::vector<RetrievalHit>& hits) {
+  std::vector<float> sims(hits.size());
+  for (size_t i = 0; i < hits.size(); ++i) sims[i] = hits[i].similarity;
+  return sims;
+}
+
 }  // namespace air_hloc

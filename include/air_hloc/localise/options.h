@@ -1,0 +1,120 @@
+// The options of the localiser (localiser.h), and the per-call overrides of one query.
+#pragma once
+
+#include <optional>
+#include <vector>
+
+#include "air_hloc/features/backend.h"
+#include "air_hloc/features/guided_matching.h"
+#include "air_hloc/features/matcher.h"
+#include "air_hloc/geometry/rigid3.h"
+#include "air_hloc/pose/lo_ransac.h"
+#include "air_hloc/pose/pose_confidence.h"
+#include "air_hloc/pose/refine.h"
+#include "air_hloc/retrieval/air.h"
+
+namespace air_hloc {
+
+struct EarlyExitOptions {
+  // Match retrieved images in rank order and stop once a verified pose exists. On by
+  // default, as every front end runs it; the sweep and calibration choose explicitly.
+  bool enabled = true;
+  // A pose counts as verified with at least this many RANSAC inliers...
+  int min_inliers = 60;
+  // ...and when the next image's matches agree with it: at least this fraction of that
+  // image's correspondences reproject within the RANSAC threshold.
+  double min_next_inlier_ratio = 0.3;
+  // ...and at least this many of them agree.
+  int min_next_agreeing = 12;
+  // ...and the candidate is confident (LocaliseResult::confidence): stopping on a pose
+  // whose runner-up is close would lock in a repeated-structure mistake.
+  double min_confidence = 0.75;
+  // Images matched per step (in parallel). Fixed rather than the thread count, so that the
+  // pairs matched and the pose do not depend on the machine: on an 8-core board a batch
+  // of 8 would match all of k* = 5 before the first check.
+  int batch_size = 2;
+
+  void Check() const;
+};
+
+// Out-of-map rejection and covariance calibration with the map's TrustModel
+// (pose/trust_model.h). Maps without one keep the confidence rule alone.
+struct TrustOptions {
+  // Use the map's model when it has one: a pose scoring below its min_score is not
+  // localised, and the covariance gets the model's scale and floor.
+  bool use_map_model = true;
+  // Overrides the map's min_score when >= 0 (for benchmarks of the trade-off).
+  double min_score = -1;
+  // Inliers within this distance (or 1 % of their depth, if larger) of a plane lie on it.
+  double plane_tolerance_m = 0.02;
+
+  void Check() const;
+};
+
+// Retrieval with a predicted pose (the VIO through the current correction): retrieved
+// images whose camera is far from the prediction are demoted behind the others, keeping
+// their order, so that AIR's score, k* and the matched pairs come from images of the
+// predicted place. Global retrieval when no prior is given.
+struct PriorRetrievalOptions {
+  // Demoted: camera centre farther than max_distance_m + 3 sigma_position from the
+  // predicted centre, or optical axis more than max_angle_deg + 3 sigma_rotation away.
+  // The shared datasets' queries lie up to about 2 m from the nearest mapping camera.
+  double max_distance_m = 3.0;
+  double max_angle_deg = 60.0;
+
+  void Check() const;
+};
+
+// A predicted cam_from_world and its covariance (refine.h's convention).
+struct PosePrior {
+  Rigid3d cam_from_world;
+  Matrix6d covariance = Matrix6d::Zero();
+};
+
+// Per-query changes to the localiser's options, applied to one Localise call without
+// touching the localiser (so that one localiser serves concurrent calls).
+struct LocaliseOverrides {
+  // > 0: retrieve this many images instead of options.air.k (clamped to the map's images,
+  // as k is); AIR then picks k* of them as usual.
+  int k = 0;
+  // The VIO's prediction; re-ranks retrieval (PriorRetrievalOptions).
+  std::optional<PosePrior> prior;
+  // Images left out of retrieval (one flag per map image; empty: none). For
+  // air_hloc_calibrate's held-out pseudo-queries.
+  std::vector<bool> excluded_images;
+};
+
+struct LocaliserOptions {
+  AirOptions air;
+  MatcherOptions matcher;
+  RansacOptions ransac;
+  PoseRefinementOptions refine;
+  EarlyExitOptions early_exit;
+  GuidedMatchingOptions guided;  // AIR mode only; fixed mode stays plain HLoc
+  // Use the map's calibrated thresholds (when it has them) instead of air.gamma_*.
+  bool use_calibrated_thresholds = true;
+  // AIR only (beyond the paper): a query that its k* images do not localise is matched
+  // against the rest of the top k, so AIR loses no query that HLoc's k would localise; only
+  // queries that fail anyway pay for the full k.
+  bool escalate_on_failure = true;
+  // With early exit as well: a query whose candidates never verified before k* (the next
+  // image kept disagreeing) is matched against the rest of the top k too. Such a pose may
+  // rest on a repeated structure that only more images expose.
+  bool escalate_unverified = true;
+  // Fewer RANSAC inliers than confidence.min_inliers: not localised. The confidence
+  // against repeated structure (pose/pose_confidence.h) counts support in distinct
+  // appearances, and a second pose from the correspondences the first leaves unexplained
+  // competes with it; disabled when both confidence.ambiguity_ratio and
+  // confidence.min_distinct_support are 0.
+  PoseConfidenceOptions confidence;
+  TrustOptions trust;
+  PriorRetrievalOptions prior;
+  // Matching threads for the k* pairs; 0: hardware concurrency.
+  int num_threads = 0;
+  // Query-side model files for maps whose backends need them (features/backend.h).
+  BackendOptions backends;
+
+  void Check() const;  // Throws std::invalid_argument.
+};
+
+}  // namespace air_hloc

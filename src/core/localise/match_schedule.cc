@@ -1,0 +1,61 @@
+#include "air_hloc/localise/match_schedule.h"
+
+#include <algorithm>
+
+namespace air_hloc {
+namespace {
+
+// A batch of ee.batch_size images at a time. After each batch but the last, the pose from
+// all but the newest image must have enough inliers, be confident, and explain the newest
+// image's correspondences; then the pose from all matched images is final. A query that
+// needs all k* images is not verified: with escalate_unverified it goes on to k (checking
+// the last batch too was tried: 0.1 pairs fewer on gallery, but a repeated picture then
+// verified a pose 2 m off that k images correct).
+MatchSchedule RunEarlyExit(const EarlyExitOptions& ee, int k_star, const ScheduleSteps& steps) {
+  MatchSchedule schedule;
+  int n = 0;
+  while (n < k_star) {
+    n = std::min(k_star, n + ee.batch_size);
+    steps.match_first(n);
+    if (n < 2 || n == k_star) continue;
+    const PoseAttempt& candidate = steps.pose_of_first(n - 1);
+    if (!candidate.success || candidate.pose.num_inliers < ee.min_inliers ||
+        candidate.pose.confidence < ee.min_confidence) {
+      continue;
+    }
+    int total = 0;
+    const int agree = steps.count_agreeing(n - 1, candidate.pose.cam_from_world, &total);
+    if (agree >= ee.min_next_agreeing && agree >= ee.min_next_inlier_ratio * total) {
+      schedule.verified = true;
+      break;
+    }
+  }
+  schedule.pairs_used = n;
+  return schedule;
+}
+
+}  // namespace
+
+MatchSchedule RunMatchSchedule(const LocaliserOptions& options, RetrievalMode mode,
+                               const AirDecision& decision, const ScheduleSteps& steps) {
+  const bool air = mode == RetrievalMode::kAir;
+  MatchSchedule schedule;
+  if (options.early_exit.enabled && air) {
+    schedule = RunEarlyExit(options.early_exit, decision.k_star, steps);
+  } else {
+    steps.match_first(decision.k_star);
+    schedule.pairs_used = decision.k_star;
+  }
+  const bool unverified =
+      options.early_exit.enabled && options.escalate_unverified && !schedule.verified;
+  if (air && decision.k > schedule.pairs_used &&
+      ((options.escalate_on_failure && !steps.pose_of_first(schedule.pairs_used).success) ||
+       unverified)) {
+    steps.match_first(decision.k);
+    schedule.pairs_used = decision.k;
+    schedule.escalated = true;
+  }
+  return schedule;
+}
+
+}  // namespace air_hloc
