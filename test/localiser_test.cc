@@ -8,6 +8,7 @@
 #include <limits>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
+#include <thread>
 
 #include "air_hloc/eval/metrics.h"
 #include "support/test_scene.h"
@@ -155,6 +156,38 @@ TEST_F(LocaliserTest, ResultsDoNotDependOnTheThreadCount) {
           << q.name;
     }
   }
+}
+
+TEST_F(LocaliserTest, ConcurrentCallsOnOneLocaliserGiveTheSequentialResults) {
+  // The node calls Localise from its image thread and its service thread at once.
+  const Localiser localiser(*map_, AirOptionsFor(true, true));
+  std::vector<cv::Mat> images;
+  std::vector<const Camera*> cameras;
+  for (size_t i = 0; i < queries_->images.size(); i += 5) {
+    images.push_back(cv::imread(queries_->images[i].image_path));
+    cameras.push_back(&queries_->cameras[queries_->images[i].camera_id]);
+  }
+  std::vector<LocaliseResult> sequential(images.size()), concurrent(images.size());
+  for (size_t i = 0; i < images.size(); ++i)
+    ASSERT_TRUE(localiser.Localise(images[i], *cameras[i], &sequential[i]));
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 3; ++t) {
+    threads.emplace_back([&, t] {
+      for (size_t i = t; i < images.size(); i += 3)
+        localiser.Localise(images[i], *cameras[i], &concurrent[i]);
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  int localised = 0;
+  for (size_t i = 0; i < images.size(); ++i) {
+    EXPECT_EQ(concurrent[i].status, sequential[i].status) << i;
+    EXPECT_EQ(concurrent[i].pairs_matched, sequential[i].pairs_matched) << i;
+    EXPECT_EQ(concurrent[i].pose.cam_from_world.translation,
+              sequential[i].pose.cam_from_world.translation)
+        << i;
+    localised += sequential[i].localised();
+  }
+  EXPECT_GT(localised, 0);
 }
 
 TEST_F(LocaliserTest, GuidedMatchingAddsInliersAndKeepsThePoseAccurate) {
