@@ -133,7 +133,7 @@ void RegisterLocaliserOptions(LocaliserOptions* options, std::string* preset,
   RegisterRefinement(&options->refine, registry);
   RegisterSchedule(options, registry);
   RegisterGuided(&options->guided, registry);
-  RegisterConfidence(options, registry);
+  RegisterConfidence(&options->confidence, registry);
   RegisterTrustAndPrior(&options->trust, &options->prior, registry);
   RegisterBackends(options, registry);
 }
