@@ -11,10 +11,11 @@ results="${1:-$AIR_HLOC_SANITIZE_DIR/test_results}"
 mkdir -p "$results"
 results="$(cd "$results" && pwd)"
 # Every gtest of the plain (catkin-free) build: the core and the command-line tools.
-tests=(parallel_test rigid3_test camera_test sift_test matcher_test vlad_test air_test index_test
-  map_file_test triangulation_test builder_test p3p_test absolute_pose_test refine_test
-  pose_confidence_test seven_scenes_test hloc_io_test metrics_test calibration_test
-  scene_generator_test localiser_test end_to_end_test cli_test)
+mapfile -t tests < <(air_hloc_sanitizer_gtests)
+if [ ${#tests[@]} -eq 0 ]; then
+  echo "sanitize: no gtests found (configure log: $AIR_HLOC_SANITIZE_DIR/configure.log)" >&2
+  exit 1
+fi
 # AIR_HLOC_SANITIZE_SET=quick (what scripts/test.sh, and so CI, runs): the binaries whose
 # instrumented runs take seconds, so that CI stays within its time budget; the full set is a
 # separate run recorded in docs/reliability.md.
