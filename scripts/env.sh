@@ -47,6 +47,18 @@ air_hloc_source() {
   set -u
 }
 
+# The replay scripts' DATASET MAP OUT_DIR arguments as absolute paths in $DATASET, $MAP and
+# $OUT (OUT_DIR created); a usage line and exit 2 otherwise.
+air_hloc_replay_args() {
+  if [ $# -ne 3 ]; then
+    echo "usage: $0 DATASET MAP OUT_DIR" >&2
+    exit 2
+  fi
+  DATASET="$(realpath "$1")"
+  MAP="$(realpath "$2")"
+  mkdir -p "$3"
+  OUT="$(realpath "$3")"
+}
 # Starts a private roscore on a free port (so that a running ROS system is not disturbed),
 # exports ROS_MASTER_URI and sets ROSCORE_PID; waits until the master answers. The caller
 # stops it (kill -INT "$ROSCORE_PID").

@@ -6,35 +6,17 @@
 #   scripts/node_memory.sh DATASET MAP OUT_DIR
 # Runs its own roscore on a free port.
 set -euo pipefail
-if [ $# -ne 3 ]; then
-  echo "usage: $0 DATASET MAP OUT_DIR" >&2
-  exit 2
-fi
-DATASET="$(realpath "$1")"
-MAP="$(realpath "$2")"
-mkdir -p "$3"
-OUT="$(realpath "$3")"
 source "$(dirname "$0")/env.sh"
+air_hloc_replay_args "$@"
 air_hloc_source
 BIN="$AIR_HLOC_WS/devel/lib/air_hloc"
 [ -f "$OUT/memory.bag" ] || "$BIN/air_hloc_make_bag" --dataset "$DATASET" \
   --out "$OUT/memory.bag" --rate 4 --drift 0.01 --seed 1 >/dev/null
 
-PORT="$(/usr/bin/python3 -c 'import socket; s=socket.socket(); s.bind(("", 0)); print(s.getsockname()[1])')"
-export ROS_MASTER_URI="http://localhost:$PORT"
-setsid roscore -p "$PORT" >"$OUT/memory_roscore.log" 2>&1 &
-ROSCORE_PID=$!
 LAUNCH_PID=""
-cleanup() {
-  [ -n "$LAUNCH_PID" ] && kill -TERM "$LAUNCH_PID" 2>/dev/null && wait "$LAUNCH_PID" 2>/dev/null
-  kill -TERM "$ROSCORE_PID" 2>/dev/null && wait "$ROSCORE_PID" 2>/dev/null
-  return 0
-}
-trap cleanup EXIT
-master_up() {
-  /usr/bin/python3 -c 'import rosgraph, sys; sys.exit(0 if rosgraph.is_master_online() else 1)'
-}
-for _ in $(seq 100); do master_up && break; sleep 0.2; done
+ROSCORE_PID=""
+trap air_hloc_stop_ros EXIT
+air_hloc_start_roscore "$OUT/memory_roscore.log"
 service_up() {
   /usr/bin/python3 -c "
 import sys, rosgraph.masterapi as m

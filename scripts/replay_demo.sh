@@ -10,15 +10,8 @@
 # default 0.01), AIR_HLOC_CONFIG (node parameters, default config/air_hloc.yaml).
 # Runs its own roscore on a free port, so a running ROS system is not disturbed.
 set -euo pipefail
-if [ $# -ne 3 ]; then
-  echo "usage: $0 DATASET MAP OUT_DIR" >&2
-  exit 2
-fi
-DATASET="$(realpath "$1")"
-MAP="$(realpath "$2")"
-mkdir -p "$3"
-OUT="$(realpath "$3")"
 source "$(dirname "$0")/env.sh"
+air_hloc_replay_args "$@"
 air_hloc_source
 BIN="$AIR_HLOC_WS/devel/lib/air_hloc"
 RATE="${AIR_HLOC_REPLAY_RATE:-1}"
