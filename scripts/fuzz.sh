@@ -8,13 +8,16 @@
 #   usage: scripts/fuzz.sh [SECONDS] [RESULTS_DIR]
 # The corpora persist in build/sanitize/fuzz_work/corpus between runs.
 # AIR_HLOC_FUZZ_PARALLEL=1: all targets at once (same SECONDS each, less CPU each).
+# AIR_HLOC_FUZZ_TARGETS="a b": only those targets.
 set -euo pipefail
 source "$(dirname "$0")/env.sh"
 source "$AIR_HLOC_ROOT/scripts/sanitizer_build.sh"
 seconds="${1:-30}"
 results="${2:-}"
 if [ -n "$results" ]; then mkdir -p "$results" && results="$(cd "$results" && pwd)"; fi
-targets=(map_file_fuzz hloc_io_fuzz seven_scenes_fuzz msg_conversion_fuzz node_options_fuzz)
+all_targets="map_file_fuzz hloc_io_fuzz seven_scenes_fuzz msg_conversion_fuzz node_options_fuzz"
+# AIR_HLOC_FUZZ_TARGETS: a space-separated subset (default: all five).
+read -r -a targets <<<"${AIR_HLOC_FUZZ_TARGETS:-$all_targets}"
 
 bin="$AIR_HLOC_SANITIZE_DIR/fuzz"
 tools="$AIR_HLOC_SANITIZE_DIR/bin"
@@ -30,7 +33,7 @@ if ! air_hloc_sanitizer_build "${targets[@]}" air_hloc_generate_scene air_hloc_b
   echo "fuzz: the build failed (log: $work/logs/build.log)" >&2
   exit 1
 fi
-for t in "${targets[@]}"; do mkdir -p "$seeds/$t" "$work/corpus/$t"; done
+for t in $all_targets; do mkdir -p "$seeds/$t" "$work/corpus/$t"; done
 
 # --- Seeds -------------------------------------------------------------------------------
 # Maps: a 3-image scene at 160 x 120, one map per descriptor precision and one with PCA; the
