@@ -95,7 +95,7 @@ if(AIR_HLOC_WITH_ROS)
   # package's CMake config finds them (cmake/air_hloc-extras.cmake).
   catkin_package(
     INCLUDE_DIRS include
-    LIBRARIES air_hloc_core air_hloc_ros
+    LIBRARIES air_hloc_core air_hloc_eval air_hloc_sim air_hloc_ros
     CATKIN_DEPENDS roscpp std_msgs sensor_msgs geometry_msgs visualization_msgs tf2_ros image_transport
       diagnostic_updater message_runtime
     DEPENDS OpenCV
@@ -107,7 +107,14 @@ else()
 endif()
 
 # ---------------------------------------------------------------------------------------
-# Core library: no ROS includes.
+# Libraries, none with ROS includes (docs/architecture.md):
+# - air_hloc_core: the runtime, all that the node links: geometry, features and their
+#   backends, retrieval, the map model and its file, pose, tracking, util, the option
+#   registry, the localiser.
+# - air_hloc_eval: making and judging maps offline: the map builder and triangulation, the
+#   dataset readers, the COLMAP/hloc importers and exporters, metrics and calibration. The
+#   node only loads maps and never reads a dataset, so none of it is in the runtime.
+# - air_hloc_sim: the scene generator, for tests, fixtures and benchmarks.
 add_library(air_hloc_core
   src/core/geometry/rigid3.cc
   src/core/geometry/camera.cc
@@ -128,32 +135,16 @@ add_library(air_hloc_core
   src/core/map/map_file_sections.cc
   src/core/map/map_file_features.cc
   src/core/map/descriptor_codec.cc
-  src/core/map/builder.cc
-  src/core/map/triangulation.cc
   src/core/pose/p3p.cc
   src/core/pose/absolute_pose.cc
   src/core/pose/refine.cc
   src/core/pose/pose_confidence.cc
   src/core/pose/trust_model.cc
-  src/core/dataset/seven_scenes.cc
-  src/core/dataset/hloc_io.cc
-  src/core/eval/metrics.cc
-  src/core/eval/localise_log.cc
-  src/core/eval/calibration.cc
-  src/core/eval/trust_calibration.cc
-  src/core/eval/csv_table.cc
-  src/core/eval/sweep.cc
-  src/core/sim/scene_generator.cc
   src/core/tracking/correction_gate.cc
   src/core/util/byte_io.cc
   src/core/util/file_util.cc
   src/core/util/mapped_file.cc
   src/core/util/mapping_guard.cc
-  src/core/io/colmap_model.cc
-  src/core/io/colmap_binary.cc
-  src/core/io/colmap_text.cc
-  src/core/io/colmap_map.cc
-  src/core/io/hloc_features.cc
   src/core/options/option_registry.cc
   src/core/options/localiser_options_registry.cc
   src/core/localise/options.cc
@@ -162,14 +153,36 @@ add_library(air_hloc_core
   src/core/localiser.cc)
 target_include_directories(air_hloc_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> ${OpenCV_INCLUDE_DIRS}
-  PRIVATE ${CBLAS_INCLUDE_DIR} ${HDF5_INCLUDE_DIRS})
+  PRIVATE ${CBLAS_INCLUDE_DIR})
 target_link_libraries(air_hloc_core PUBLIC ${OpenCV_LIBS} Eigen3::Eigen Ceres::ceres
-  Threads::Threads PRIVATE ${OPENBLAS_LIBRARY} ZLIB::ZLIB Boost::headers ${HDF5_C_LIBRARIES}
-  OpenSSL::Crypto)
-set_target_properties(air_hloc_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  Threads::Threads PRIVATE ${OPENBLAS_LIBRARY} ZLIB::ZLIB Boost::headers OpenSSL::Crypto)
 # The matcher's 32-byte vector helpers are always inlined, so GCC's notes that passing them
 # without AVX has another ABI never apply.
 set_source_files_properties(src/core/features/matcher.cc PROPERTIES COMPILE_OPTIONS -Wno-psabi)
+
+add_library(air_hloc_eval
+  src/core/map/builder.cc
+  src/core/map/triangulation.cc
+  src/core/dataset/seven_scenes.cc
+  src/core/dataset/hloc_io.cc
+  src/core/eval/metrics.cc
+  src/core/eval/localise_log.cc
+  src/core/eval/calibration.cc
+  src/core/eval/trust_calibration.cc
+  src/core/eval/csv_table.cc
+  src/core/eval/sweep.cc
+  src/core/io/colmap_model.cc
+  src/core/io/colmap_binary.cc
+  src/core/io/colmap_text.cc
+  src/core/io/colmap_map.cc
+  src/core/io/hloc_features.cc)
+target_include_directories(air_hloc_eval PRIVATE ${HDF5_INCLUDE_DIRS})
+target_link_libraries(air_hloc_eval PUBLIC air_hloc_core PRIVATE ${HDF5_C_LIBRARIES})
+
+add_library(air_hloc_sim src/core/sim/scene_generator.cc)
+target_link_libraries(air_hloc_sim PUBLIC air_hloc_core)
+set_target_properties(air_hloc_core air_hloc_eval air_hloc_sim PROPERTIES
+  POSITION_INDEPENDENT_CODE ON)
 
 # ---------------------------------------------------------------------------------------
 # Command-line tools. CLI11 is header-only (libcli11-dev).
@@ -177,20 +190,21 @@ find_path(CLI11_INCLUDE_DIR CLI/CLI.hpp)
 if(NOT CLI11_INCLUDE_DIR)
   message(FATAL_ERROR "CLI11 not found: install libcli11-dev")
 endif()
+# air_hloc_tool(name source [libraries]): links air_hloc_core and the libraries given.
 function(air_hloc_tool name source)
   add_executable(${name} ${source})
   target_include_directories(${name} PRIVATE ${CLI11_INCLUDE_DIR})
-  target_link_libraries(${name} air_hloc_core)
+  target_link_libraries(${name} air_hloc_core ${ARGN})
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${AIR_HLOC_BIN_DIR})
 endfunction()
-air_hloc_tool(air_hloc_generate_scene src/tools/generate_scene_main.cc)
-air_hloc_tool(air_hloc_build_map src/tools/build_map_main.cc)
-air_hloc_tool(air_hloc_localise src/tools/localise_main.cc)
-air_hloc_tool(air_hloc_evaluate src/tools/evaluate_main.cc)
-air_hloc_tool(air_hloc_sweep src/tools/sweep_main.cc)
-air_hloc_tool(air_hloc_calibrate src/tools/calibrate_main.cc)
-air_hloc_tool(air_hloc_import src/tools/import_main.cc)
-air_hloc_tool(air_hloc_export_colmap src/tools/export_colmap_main.cc)
+air_hloc_tool(air_hloc_generate_scene src/tools/generate_scene_main.cc air_hloc_sim)
+air_hloc_tool(air_hloc_build_map src/tools/build_map_main.cc air_hloc_eval)
+air_hloc_tool(air_hloc_localise src/tools/localise_main.cc air_hloc_eval)
+air_hloc_tool(air_hloc_evaluate src/tools/evaluate_main.cc air_hloc_eval)
+air_hloc_tool(air_hloc_sweep src/tools/sweep_main.cc air_hloc_eval)
+air_hloc_tool(air_hloc_calibrate src/tools/calibrate_main.cc air_hloc_eval)
+air_hloc_tool(air_hloc_import src/tools/import_main.cc air_hloc_eval)
+air_hloc_tool(air_hloc_export_colmap src/tools/export_colmap_main.cc air_hloc_eval)
 air_hloc_tool(air_hloc_check_model src/tools/check_model_main.cc)
 
 # Matcher micro-benchmark (Google Benchmark, libbenchmark-dev); optional.
@@ -208,7 +222,7 @@ air_hloc_tool(air_hloc_map_load_bench bench/map_load_bench.cc)
 # Camera models: the core's undistortion and projection against OpenCV's (docs/benchmarks.md).
 air_hloc_tool(air_hloc_camera_bench bench/camera_bench.cc)
 # SIFT/VLAD against ONNX backends, per image (docs/benchmarks.md).
-air_hloc_tool(air_hloc_backend_bench bench/backend_bench.cc)
+air_hloc_tool(air_hloc_backend_bench bench/backend_bench.cc air_hloc_eval)
 
 # ---------------------------------------------------------------------------------------
 # ROS layer: conversion and scheduling only.
@@ -228,9 +242,9 @@ if(AIR_HLOC_WITH_ROS)
 
   add_executable(air_hloc_make_bag src/ros/make_bag_main.cc)
   target_include_directories(air_hloc_make_bag PRIVATE ${CLI11_INCLUDE_DIR})
-  target_link_libraries(air_hloc_make_bag air_hloc_ros)
+  target_link_libraries(air_hloc_make_bag air_hloc_ros air_hloc_eval)
 
-  install(TARGETS air_hloc_core air_hloc_ros
+  install(TARGETS air_hloc_core air_hloc_eval air_hloc_sim air_hloc_ros
     ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
     LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
   # Every executable but the tests: the node, the map workflow's tools and the benches.
@@ -284,7 +298,9 @@ if(AIR_HLOC_TESTS)
       target_link_libraries(${name} GTest::gtest GTest::gtest_main)
       add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
     endif()
-    target_link_libraries(${name} air_hloc_core)
+    # Every library: the shared test support (test/support/) generates scenes and builds
+    # maps from them.
+    target_link_libraries(${name} air_hloc_core air_hloc_eval air_hloc_sim)
     target_compile_definitions(${name} PRIVATE
       AIR_HLOC_BIN_DIR="${AIR_HLOC_TEST_TOOL_DIR}"
       AIR_HLOC_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
@@ -427,7 +443,8 @@ if(AIR_HLOC_TESTS)
       configure_file(test/${name}.test ${CMAKE_CURRENT_BINARY_DIR}/test/${name}.test @ONLY)
       add_rostest_gtest(air_hloc_${name}_check ${CMAKE_CURRENT_BINARY_DIR}/test/${name}.test
         ${checker})
-      target_link_libraries(air_hloc_${name}_check air_hloc_ros)
+      # The checkers read the fixture scene (test/ros_test_util.h): the dataset reader.
+      target_link_libraries(air_hloc_${name}_check air_hloc_ros air_hloc_eval)
       add_dependencies(air_hloc_${name}_check air_hloc_test_fixtures air_hloc_node)
     endfunction()
     air_hloc_rostest(replay)

@@ -15,7 +15,9 @@ endfunction()
 air_hloc_fuzzer(map_file_fuzz map_file_fuzz.cc)
 target_link_libraries(map_file_fuzz ZLIB::ZLIB)
 air_hloc_fuzzer(hloc_io_fuzz hloc_io_fuzz.cc)
+target_link_libraries(hloc_io_fuzz air_hloc_eval)
 air_hloc_fuzzer(seven_scenes_fuzz seven_scenes_fuzz.cc)
+target_link_libraries(seven_scenes_fuzz air_hloc_eval)
 
 # The ROS conversions without catkin: Debian's ROS packages install plain headers and
 # libraries, and gencpp makes the package's message header.

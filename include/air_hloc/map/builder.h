@@ -4,10 +4,10 @@
 #include <functional>
 #include <string>
 
-#include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/features/backend.h"
 #include "air_hloc/features/matcher.h"
 #include "air_hloc/map/map.h"
+#include "air_hloc/map/posed_image.h"
 #include "air_hloc/map/triangulation.h"
 #include "air_hloc/retrieval/vlad.h"
 
