@@ -35,4 +35,13 @@ if [ "${AIR_HLOC_SANITIZE_TESTS:-1}" = 1 ]; then
     bash "$AIR_HLOC_ROOT/scripts/sanitize.sh" "$results/sanitize" || true
   bash "$AIR_HLOC_ROOT/scripts/fuzz.sh" "${AIR_HLOC_FUZZ_SECONDS:-30}" "$results/fuzz" || true
 fi
+# No function in src/ or include/ over 120 lines (the scanner checks itself on made-up
+# code first, so that a scanner that finds nothing fails).
+mkdir -p "$results/style"
+style_log="$results/style/function_length.log"
+style_status=passed
+/usr/bin/python3 "$AIR_HLOC_ROOT/scripts/check_function_length.py" --self-test >"$style_log" 2>&1 ||
+  { style_status=failed; tail -20 "$style_log"; }
+/usr/bin/python3 "$AIR_HLOC_ROOT/scripts/junit_case.py" "$results/style/function_length.xml" \
+  style function_length "$style_status" "$style_log"
 /usr/bin/python3 "$AIR_HLOC_ROOT/scripts/test_summary.py" "$results"
