@@ -203,6 +203,24 @@ TEST(NodeOptions, PresetThenExplicitThreshold) {
   EXPECT_NE(error.find("resnet"), std::string::npos) << error;
 }
 
+TEST(NodeOptions, NoEscalationMeansNoneUnlessUnverifiedIsAskedFor) {
+  // The same rule as air_hloc_localise's --no-escalate: both go through ResolveAirOptions.
+  XmlRpc::XmlRpcValue p = Params();
+  p["escalate_on_failure"] = false;
+  NodeOptions o;
+  std::string error;
+  ASSERT_TRUE(NodeOptionsFromXmlRpc(p, &o, nullptr, &error)) << error;
+  EXPECT_FALSE(o.localiser.escalate_on_failure);
+  EXPECT_FALSE(o.localiser.escalate_unverified);
+  p["escalate_unverified"] = true;
+  NodeOptions asked;
+  ASSERT_TRUE(NodeOptionsFromXmlRpc(p, &asked, nullptr, &error)) << error;
+  EXPECT_TRUE(asked.localiser.escalate_unverified);
+  NodeOptions defaults;
+  ASSERT_TRUE(NodeOptionsFromXmlRpc(Params(), &defaults, nullptr, &error)) << error;
+  EXPECT_TRUE(defaults.localiser.escalate_unverified);
+}
+
 // The node's entries of the option registry, on default-constructed options.
 struct NodeRegistry {
   NodeOptions options;

@@ -144,9 +144,6 @@ int ParseArgs(int argc, char** argv, LocaliseArgs* a) {
     std::cerr << kTool << error << "\n";
     return 2;
   }
-  // The CLI's --no-escalate has always meant no escalation at all.
-  if (!a->options.escalate_on_failure && !registry.IsSet("escalate_unverified"))
-    a->options.escalate_unverified = false;
   return ParseSimPrior(a);
 }
 
@@ -230,7 +227,8 @@ void LocaliseOne(LocaliseArgs* a, const air_hloc::Localiser& localiser,
   }
   const LocaliseResult& r = row.result;
   if (r.localised()) out->results.push_back({q.name, r.pose.cam_from_world});
-  if (r.localised() && r.pose.covariance_valid) out->covariances.push_back({q.name, r.pose.covariance});
+  if (r.localised() && r.pose.covariance_valid)
+    out->covariances.push_back({q.name, r.pose.covariance});
   if (r.k > 0) out->ratios.push_back(static_cast<double>(r.k_star) / r.k);
   out->pairs.push_back(r.pairs_matched);
   out->t1.push_back(r.times.features_ms);

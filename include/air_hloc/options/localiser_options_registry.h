@@ -26,7 +26,8 @@ void RegisterMapLoadOptions(bool* memory_map, bool* verify_checksum, OptionRegis
 // them. False with a message for an unknown preset.
 bool ResolveAirOptions(const std::string& preset, bool gamma_low_given, bool gamma_high_given,
                        LocaliserOptions* options, std::string* error);
-// The same with what the registry saw given (RegisterLocaliserOptions' entries).
+// The same with what the registry saw given (RegisterLocaliserOptions' entries). Also:
+// escalate_on_failure off turns escalate_unverified off too, unless that was given.
 bool ResolveAirOptions(const OptionRegistry& registry, const std::string& preset,
                        LocaliserOptions* options, std::string* error);
 

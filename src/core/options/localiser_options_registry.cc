@@ -168,6 +168,9 @@ bool ResolveAirOptions(const std::string& preset, bool gamma_low_given, bool gam
 
 bool ResolveAirOptions(const OptionRegistry& registry, const std::string& preset,
                        LocaliserOptions* options, std::string* error) {
+  // No escalation means none at all, unless escalate_unverified is asked for by name.
+  if (!options->escalate_on_failure && !registry.IsSet("escalate_unverified"))
+    options->escalate_unverified = false;
   return ResolveAirOptions(preset, registry.IsSet("gamma_low"), registry.IsSet("gamma_high"),
                            options, error);
 }
