@@ -165,6 +165,8 @@ TEST(NodeOptions, BadValuesFailCheckWithOneLine) {
   check_fails("ransac_confidence", 1.5, "confidence");
   check_fails("max_rate", -1.0, "~max_rate");
   check_fails("tf_timeout", -0.1, "~tf_timeout");
+  // A period of 1 / rate beyond ros::Duration's range (found by node_options_fuzz).
+  check_fails("tf_republish_rate", 1e-300, "~tf_republish_rate");
   check_fails("odom_frame", std::string("map"), "must differ");
   // Huge durations overflowed ros::Time in the tf timer and std::chrono in the service wait.
   check_fails("transform_tolerance", 1e12, "~transform_tolerance");

@@ -198,8 +198,9 @@ void NodeOptions::Check() const {
   Require(tf.transform_tolerance >= 0 && tf.transform_tolerance <= 60,
           "parameter ~transform_tolerance must be in [0, 60] s");
   Require(tf.tf_timeout >= 0 && tf.tf_timeout <= 10, "parameter ~tf_timeout must be in [0, 10] s");
-  Require(tf.republish_rate >= 0 && tf.republish_rate <= 1000,
-          "parameter ~tf_republish_rate must be in [0, 1000] Hz");
+  // The timer's period is 1 / rate: a tiny rate would overflow ros::Duration.
+  Require(tf.republish_rate == 0 || (tf.republish_rate >= 1e-3 && tf.republish_rate <= 1000),
+          "parameter ~tf_republish_rate must be 0 (off) or in [0.001, 1000] Hz");
   Require(base_frame != tf.map_frame && base_frame != tf.odom_frame,
           "parameter ~base_frame must differ from ~map_frame and ~odom_frame");
   Require(tf.blend_time >= 0 && tf.blend_time <= 3600,
