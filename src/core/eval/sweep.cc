@@ -313,13 +313,19 @@ void SweepOptions::Check() const {
 bool RunSweep(const SweepOptions& options, const Map& map, const std::vector<SweepQuery>& queries,
               const std::string& out_dir, SweepSummary* summary, std::string* error) {
   *summary = SweepSummary();
+  // Bad options, or a map whose backends the query side cannot build, fail with a message.
+  std::unique_ptr<Localiser> base;
+  std::vector<Setting> settings, grid;
   try {
     options.Check();
+    base = std::make_unique<Localiser>(map, options.base);
+    settings = MakeSettings(options, map, base->effective_air());
+    grid = MakeGrid(options, map, base->effective_air());
   } catch (const std::invalid_argument& e) {
     *error = e.what();
     return false;
   }
-  const Localiser localiser(map, options.base);
+  const Localiser& localiser = *base;
   const AirOptions air = localiser.effective_air();
   const bool calibrated = options.base.use_calibrated_thresholds && map.calibrated.valid;
   const int max_k = std::max(*std::max_element(options.hloc_ks.begin(), options.hloc_ks.end()),
@@ -331,8 +337,6 @@ bool RunSweep(const SweepOptions& options, const Map& map, const std::vector<Swe
                  map.NumImages(), queries.size(), air.gamma_low, air.gamma_high,
                  calibrated ? " (calibrated)" : "", air.alpha, air.beta, air.n, max_k);
   }
-  const std::vector<Setting> settings = MakeSettings(options, map, air);
-  const std::vector<Setting> grid = MakeGrid(options, map, air);
   summary->num_settings = static_cast<int>(settings.size());
   Tables tables;
   std::map<std::pair<int, int>, Emulated> emulated;  // (query, setting)
