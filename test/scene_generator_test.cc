@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <map>
 #include <opencv2/features2d.hpp>
@@ -320,10 +321,72 @@ TEST(SceneGeneratorOptionsTest, RendersQueriesThroughAFisheyeModel) {
   EXPECT_EQ(train.cameras[0].model, CameraModel::kPinhole);
 }
 
+// Wide-baseline queries: every one lies about the offset from its nearest mapping camera,
+// travels the other way round than that camera's sequence, and looks elsewhere.
+TEST(SceneGeneratorOptionsTest, WideBaselineQueriesRunTheOffsetOffTheMappingPaths) {
+  SceneGeneratorOptions o = SmallOptions();
+  o.width = 64;  // only the poses matter here
+  o.height = 48;
+  o.focal = 52.5;
+  o.room_x = 12;
+  o.room_y = 10;
+  o.db_frames_per_sequence = 30;
+  o.query_frames_per_sequence = 10;
+  o.hard_query_fraction = 0;
+  o.query_path_offset_m = 1.2;
+  TempDir dir;
+  std::string error;
+  ASSERT_TRUE(GenerateScene(o, dir.path(), &error)) << error;
+  PosedImageSet train, test;
+  ASSERT_TRUE(ReadSevenScenes(dir.path(), Split::kTrain, &train, &error)) << error;
+  ASSERT_TRUE(ReadSevenScenes(dir.path(), Split::kTest, &test, &error)) << error;
+  ASSERT_EQ(test.images.size(), 10u);
+  auto centre = [](const PosedImage& im) { return im.cam_from_world.Inverse().translation; };
+  auto axis = [](const PosedImage& im) {
+    return Eigen::Vector3d(im.cam_from_world.rotation.inverse() * Eigen::Vector3d::UnitZ());
+  };
+  double mean_angle = 0;
+  for (size_t q = 0; q < test.images.size(); ++q) {
+    const PosedImage& query = test.images[q];
+    size_t nearest = 0;
+    for (size_t i = 1; i < train.images.size(); ++i) {
+      if ((centre(train.images[i]) - centre(query)).norm() <
+          (centre(train.images[nearest]) - centre(query)).norm())
+        nearest = i;
+    }
+    const double distance = (centre(train.images[nearest]) - centre(query)).norm();
+    EXPECT_NEAR(query.distance_to_map_m, distance, 1e-3);
+    // The offset along the loop's normal; the mapping frames' spacing and the heights add.
+    EXPECT_GE(distance, 0.95 * o.query_path_offset_m) << query.name;
+    EXPECT_LE(distance, o.query_path_offset_m + 0.45) << query.name;
+    // Travel: the query's step and its nearest mapping camera's step point apart.
+    const PosedImage& next_query = test.images[std::min(q + 1, test.images.size() - 1)];
+    const PosedImage& prev_query = test.images[q == 0 ? 0 : q - 1];
+    const size_t seq_start = nearest - nearest % o.db_frames_per_sequence;
+    const size_t next_db = seq_start + (nearest + 1 - seq_start) % o.db_frames_per_sequence;
+    const Eigen::Vector3d query_step = centre(next_query) - centre(prev_query);
+    const Eigen::Vector3d db_step = centre(train.images[next_db]) - centre(train.images[nearest]);
+    EXPECT_LT(query_step.dot(db_step), 0) << query.name;
+    mean_angle += std::acos(std::clamp(axis(query).dot(axis(train.images[nearest])), -1.0, 1.0));
+  }
+  mean_angle *= 180 / M_PI / test.images.size();
+  EXPECT_GT(mean_angle, 45.0);
+  std::printf("mean angle to the nearest mapping camera's axis: %.1f deg\n", mean_angle);
+  // The default keeps queries near the paths.
+  double max_default = 0;
+  o.query_path_offset_m = 0;
+  TempDir near_dir;
+  ASSERT_TRUE(GenerateScene(o, near_dir.path(), &error)) << error;
+  ASSERT_TRUE(ReadSevenScenes(near_dir.path(), Split::kTest, &test, &error)) << error;
+  for (const PosedImage& query : test.images)
+    max_default = std::max(max_default, query.distance_to_map_m);
+  EXPECT_LT(max_default, 0.75);
+}
+
 TEST(SceneGeneratorOptionsTest, RejectsBadOptions) {
   SceneGeneratorOptions o;
   EXPECT_NO_THROW(o.Check());
-  std::vector<SceneGeneratorOptions> bad(11, o);
+  std::vector<SceneGeneratorOptions> bad(13, o);
   bad[0].width = 0;
   bad[1].focal = -1;
   bad[2].num_db_sequences = 0;
@@ -336,6 +399,8 @@ TEST(SceneGeneratorOptionsTest, RejectsBadOptions) {
   bad[9].query_model = "OPENCV_FISHEYE";  // takes k1-k4
   bad[9].query_distortion = {0.1, 0.0};
   bad[10].query_focal = -300;
+  bad[11].query_path_offset_m = -1;
+  bad[12].query_path_offset_m = 2.5;  // no room left in the default 8 x 6 m room
   for (const SceneGeneratorOptions& b : bad) {
     EXPECT_THROW(b.Check(), std::invalid_argument);
     std::string error;

@@ -49,6 +49,10 @@ int main(int argc, char** argv) {
                  "e.g. k1 k2 k3 k4 for OPENCV_FISHEYE");
   app.add_option("--query-focal", options.query_focal, "Query focal length (px); 0: --focal")
       ->capture_default_str();
+  app.add_option("--query-path-offset", options.query_path_offset_m,
+                 "> 0: wide-baseline queries this far (m) outside the mapping loops, travelling "
+                 "the other way and looking ahead; 0: queries 0.1-0.5 m off a mapping loop")
+      ->capture_default_str();
   app.add_flag("--full-res-depth", full_resolution_depth,
                "Write depth at full resolution instead of half");
   CLI11_PARSE(app, argc, argv);

@@ -6,7 +6,8 @@
 // (gradients, blobs, shapes, lines, text, noise patches), so SIFT finds many distinctive
 // features and no two walls look alike. Mapping sequences are loops at about 1.5 m height
 // looking outward at the walls with a sweeping yaw; query sequences follow a mapping loop
-// 0.1-0.5 m off it with extra rotation. A seed gives byte-identical output on a given build.
+// 0.1-0.5 m off it with extra rotation, or, with query_path_offset_m, run wide of the
+// mapping paths (below). A seed gives byte-identical output on a given build.
 //
 // Output (same conventions as ../shared/datasets):
 //   intrinsics.txt      "w h f f (w-1)/2 (h-1)/2": pinhole, pixel centres at integers; the
@@ -65,6 +66,12 @@ struct SceneGeneratorOptions {
   std::string query_model = "PINHOLE";
   std::vector<double> query_distortion;
   double query_focal = 0;  // px; 0: focal
+  // > 0: wide-baseline queries. Each query path runs this far (m) outside the outermost
+  // mapping loop, along its normal, travels it the other way and looks ahead along its
+  // travel (the mapping cameras look outward, sideways to theirs): places and approach
+  // directions that the mapping run never took. The mapping loops shrink to leave the room.
+  // 0: queries follow a mapping loop 0.1-0.5 m off it.
+  double query_path_offset_m = 0;
 
   void Check() const;  // Throws std::invalid_argument.
 };

@@ -554,7 +554,10 @@ double BoxBand(const SceneGeneratorOptions& o) {
 }
 // Largest query offset from its reference path plus clearance.
 constexpr double kQueryOffsetMax = 0.5;
-double PathMargin(const SceneGeneratorOptions& o) { return BoxBand(o) + kQueryOffsetMax + 0.3; }
+double QueryOffsetMax(const SceneGeneratorOptions& o) {
+  return std::max(kQueryOffsetMax, o.query_path_offset_m);
+}
+double PathMargin(const SceneGeneratorOptions& o) { return BoxBand(o) + QueryOffsetMax(o) + 0.3; }
 
 uint64_t LayoutSeed(const SceneGeneratorOptions& o) {
   return o.foreign_layout_seed != 0 ? o.foreign_layout_seed : o.seed;
@@ -709,8 +712,31 @@ CameraPose MappingPose(const SceneGeneratorOptions& o, const LoopPath& path, dou
                   pitch, roll);
 }
 
+// Wide baseline: the loop moved out by the offset along its normal, travelled the other way
+// and looking ahead along the travel, where the mapping run looked outward, sideways to its
+// travel.
+CameraPose WideBaselineQueryPose(const SceneGeneratorOptions& o, const LoopPath& loop,
+                                 const QueryPath& q, double theta) {
+  const PathPoint p = LoopPoint(o, loop, theta);
+  const double step = 1e-4;
+  const Eigen::Vector2d tangent =
+      (LoopPoint(o, loop, theta + step).position - LoopPoint(o, loop, theta - step).position)
+          .normalized();
+  Eigen::Vector2d normal(tangent.y(), -tangent.x());
+  if (normal.dot(p.position - Eigen::Vector2d(o.room_x / 2, o.room_y / 2)) < 0) normal = -normal;
+  const Eigen::Vector2d position = p.position + o.query_path_offset_m * normal;
+  const Eigen::Vector2d travel = q.span < 0 ? -tangent : tangent;
+  const double yaw = std::atan2(travel.y(), travel.x()) + q.yaw_bias +
+                     10.0 * kDeg * std::sin(1.3 * theta + q.yaw_phase);
+  const double pitch = (-4.0 + 7.0 * std::sin(2.3 * theta + q.pitch_phase)) * kDeg;
+  const double roll = 2.0 * std::sin(1.1 * theta + q.pitch_phase) * kDeg;
+  const double height = kCameraHeight + 0.15 * std::sin(1.9 * theta + q.height_phase);
+  return MakePose(Eigen::Vector3d(position.x(), position.y(), height), yaw, pitch, roll);
+}
+
 CameraPose QueryPose(const SceneGeneratorOptions& o, const LoopPath& loop, const QueryPath& q,
                      double theta) {
+  if (o.query_path_offset_m > 0) return WideBaselineQueryPose(o, loop, q, theta);
   PathPoint p = LoopPoint(o, loop, theta);
   const double offset =
       q.offset_sign *
@@ -976,6 +1002,11 @@ void SceneGeneratorOptions::Check() const {
   require(hard_query_fraction >= 0 && hard_query_fraction <= 1,
           "hard_query_fraction must be in [0, 1]");
   require(std::isfinite(query_focal) && query_focal >= 0, "query_focal must be >= 0");
+  require(std::isfinite(query_path_offset_m) && query_path_offset_m >= 0,
+          "query_path_offset_m must be >= 0");
+  require(std::min(room_x, room_y) / 2 - PathMargin(*this) >= 0.5,
+          "query_path_offset_m leaves no room for the mapping loops (the room must be at least "
+          "2 * (0.5 + box band + offset + 0.3) m wide)");
   try {
     SceneQueryCamera(*this);
   } catch (const std::invalid_argument& e) {
@@ -1036,6 +1067,15 @@ void MakePaths(const SceneGeneratorOptions& options, std::vector<LoopPath>* loop
     p.reference = q % options.num_db_sequences;
     p.start = path_rng.Uniform(0, 2 * kPi);
     p.span = path_rng.Uniform(0.6, 0.9) * 2 * kPi * (*loops)[p.reference].direction;
+    if (options.query_path_offset_m > 0) {
+      // Outside the outermost loop, so that no other mapping camera is nearer, and the
+      // other way round it.
+      p.reference = static_cast<int>(
+          std::max_element(loops->begin(), loops->end(),
+                           [](const LoopPath& a, const LoopPath& b) { return a.rx < b.rx; }) -
+          loops->begin());
+      p.span = -std::abs(p.span) * (*loops)[p.reference].direction;
+    }
     p.offset_sign = path_rng.Chance(0.5) ? 1 : -1;
     p.offset_phase = path_rng.Uniform(0, 2 * kPi);
     p.yaw_bias = path_rng.Uniform(-8, 8) * kDeg;
