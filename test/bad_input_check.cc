@@ -239,8 +239,8 @@ TEST_F(BadInputTest, StampsMoreThan2To31SecondsApart) {
 }
 
 TEST_F(BadInputTest, CorrectionFromBeforeAResetIsDropped) {
-  // An in-flight Correct must not reinstall an old-timeline correction after a Reset. A
-  // bridge of our own (publishing nothing), its lookup waiting for tf while Reset comes.
+  // A pose in flight must not reinstall an old-timeline correction after a Reset. A bridge
+  // of our own (publishing nothing), its lookup waiting for tf while Reset comes.
   ros::NodeHandle nh;
   tf2_ros::Buffer buffer(ros::Duration(10));
   TfBridgeOptions options;
@@ -248,11 +248,11 @@ TEST_F(BadInputTest, CorrectionFromBeforeAResetIsDropped) {
   options.tf_timeout = 5.0;
   TfBridge bridge(nh, options, &buffer);
   const uint64_t before = bridge.Timeline();
-  bool corrected = true;
-  std::string error;
-  std::thread in_flight([&] {
-    corrected = bridge.Correct(Rigid3d(), "probe_camera", ros::Time(10), before, nullptr, &error);
-  });
+  GateInput pose;
+  pose.confidence = 1;
+  CorrectionVerdict stale;
+  std::thread in_flight(
+      [&] { stale = bridge.Gate(pose, "probe_camera", ros::Time(10), before, true); });
   ros::WallDuration(0.3).sleep();
   bridge.Reset();
   geometry_msgs::TransformStamped odom_from_camera;
@@ -261,20 +261,14 @@ TEST_F(BadInputTest, CorrectionFromBeforeAResetIsDropped) {
   odom_from_camera.transform.rotation.w = 1;
   ASSERT_TRUE(buffer.setTransform(odom_from_camera, "test", true));
   in_flight.join();
-  EXPECT_FALSE(corrected);
-  EXPECT_NE(error.find("jumped back"), std::string::npos) << error;
-  EXPECT_FALSE(bridge.HasCorrection());
-  // The gated path the node takes is held to the same rule.
-  GateInput pose;
-  pose.confidence = 1;
-  const CorrectionVerdict stale = bridge.Gate(pose, "probe_camera", ros::Time(10), before, true);
   EXPECT_EQ(stale.status, CorrectionVerdict::kRejected);
+  EXPECT_FALSE(stale.corrected);
   EXPECT_NE(stale.reason.find("jumped back"), std::string::npos) << stale.reason;
   EXPECT_FALSE(bridge.HasCorrection());
-  // On the current timeline the same correction is installed.
-  EXPECT_TRUE(
-      bridge.Correct(Rigid3d(), "probe_camera", ros::Time(10), bridge.Timeline(), nullptr, &error))
-      << error;
+  // On the current timeline the same pose is installed.
+  const CorrectionVerdict current =
+      bridge.Gate(pose, "probe_camera", ros::Time(10), bridge.Timeline(), true);
+  EXPECT_TRUE(current.corrected) << current.reason;
   EXPECT_TRUE(bridge.HasCorrection());
 }
 

@@ -68,27 +68,6 @@ bool TfBridge::LookupOdomFromCamera(const std::string& camera_frame, const ros::
                      ros::Duration(options_.tf_timeout), odom_from_camera, error);
 }
 
-bool TfBridge::Correct(const Rigid3d& map_from_camera, const std::string& camera_frame,
-                       const ros::Time& stamp, uint64_t timeline, Rigid3d* map_from_odom,
-                       std::string* error) {
-  Rigid3d odom_from_camera;
-  if (!LookupOdomFromCamera(camera_frame, stamp, &odom_from_camera, error)) return false;
-  const Rigid3d correction = MapFromOdom(map_from_camera, odom_from_camera);
-  MutexLock lock(&mutex_);
-  // Checked under the lock that Reset takes, so that a correction computed on the old
-  // timeline can never be installed after the reset.
-  if (timeline != timeline_) {
-    if (error) *error = "the clock jumped back since the image was taken; correction dropped";
-    return false;
-  }
-  if (map_from_odom) *map_from_odom = correction;
-  map_from_odom_ = correction;
-  has_correction_ = true;
-  blend_duration_ = 0;
-  Broadcast();
-  return true;
-}
-
 CorrectionVerdict TfBridge::Gate(const GateInput& pose, const std::string& camera_frame,
                                  const ros::Time& stamp, uint64_t timeline, bool force) {
   CorrectionVerdict verdict;
@@ -103,7 +82,9 @@ CorrectionVerdict TfBridge::Gate(const GateInput& pose, const std::string& camer
   // Checked under the lock that Reset takes: a pose from before a clock jump back must
   // neither move the new timeline's correction nor feed its gate.
   if (timeline != timeline_) {
-    verdict.reason = "the clock jumped back since the image was taken; pose not used for map->odom";
+    verdict.reason =
+        "the clock jumped back (or ~reset was called) since the image was taken; pose not used "
+        "for map->odom";
     return verdict;
   }
   const GateDecision d = force ? gate_.Force(input) : gate_.Offer(input);
@@ -132,14 +113,6 @@ CorrectionVerdict TfBridge::Gate(const GateInput& pose, const std::string& camer
 uint64_t TfBridge::Timeline() const {
   MutexLock lock(&mutex_);
   return timeline_;
-}
-
-void TfBridge::SetCorrection(const Rigid3d& map_from_odom) {
-  MutexLock lock(&mutex_);
-  map_from_odom_ = map_from_odom;
-  has_correction_ = true;
-  blend_duration_ = 0;
-  Broadcast();
 }
 
 void TfBridge::Reset() {

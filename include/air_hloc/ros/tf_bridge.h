@@ -63,23 +63,15 @@ class TfBridge {
   // odom_from_camera at the stamp; false with a message naming frames and stamp.
   bool LookupOdomFromCamera(const std::string& camera_frame, const ros::Time& stamp,
                             Rigid3d* odom_from_camera, std::string* error) const;
-  // Computes map_from_odom from a localised map_from_camera, stores it and (publish_tf)
-  // broadcasts it. timeline: Timeline() when the image was accepted. False, keeping the
-  // previous correction, when the lookup fails or a Reset came since (the correction
-  // belongs to the old timeline).
-  bool Correct(const Rigid3d& map_from_camera, const std::string& camera_frame,
-               const ros::Time& stamp, uint64_t timeline, Rigid3d* map_from_odom,
-               std::string* error);
   // Gates a localised pose (CorrectionGate) against the correction and the VIO at its
   // stamp; an accepted pose moves the correction (blended when it is a small change). With
   // force, the pose is taken whatever the gate says. No odom->camera: rejected. timeline:
-  // Timeline() when the image was accepted; after a Reset since, rejected.
+  // Timeline() when the image was accepted; after a Reset since, rejected. camera_frame
+  // may be any frame the pose is of: the node's initialpose gates base_frame's pose.
   CorrectionVerdict Gate(const GateInput& pose, const std::string& camera_frame,
                          const ros::Time& stamp, uint64_t timeline, bool force);
-  // Stores and broadcasts a given correction at once.
-  void SetCorrection(const Rigid3d& map_from_odom);
   // Forgets the correction, the gate's state and the last stamp, and starts a new timeline
-  // (the clock jumped back: a looping bag, a restarted camera).
+  // (the clock jumped back: a looping bag, a restarted camera; or ~reset).
   void Reset();
   // Counts the resets.
   uint64_t Timeline() const;
