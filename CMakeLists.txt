@@ -84,20 +84,21 @@ endif()
 if(AIR_HLOC_WITH_ROS)
   set(AIR_HLOC_ROS_PACKAGES roscpp std_msgs std_srvs sensor_msgs geometry_msgs
       diagnostic_msgs tf2 tf2_ros tf2_msgs cv_bridge image_transport diagnostic_updater rosbag
-      visualization_msgs message_generation)
+      visualization_msgs nodelet pluginlib message_generation)
   find_package(catkin REQUIRED COMPONENTS ${AIR_HLOC_ROS_PACKAGES})
   add_message_files(FILES LocalisationResult.msg)
-  add_service_files(FILES Relocalise.srv)
+  add_service_files(FILES Relocalise.srv LoadMap.srv)
   generate_messages(DEPENDENCIES std_msgs sensor_msgs geometry_msgs)
   # Public headers include Eigen, Ceres and OpenCV (core) and roscpp, tf2_ros,
-  # image_transport and diagnostic_updater (ros/): downstream packages get them all. Ceres
+  # image_transport, diagnostic_updater, std_srvs and visualization_msgs (ros/): downstream
+  # packages get them all. Ceres
   # and Eigen export CMake targets only, which catkin's DEPENDS cannot pass on, so the
   # package's CMake config finds them (cmake/air_hloc-extras.cmake).
   catkin_package(
     INCLUDE_DIRS include
     LIBRARIES air_hloc_core air_hloc_eval air_hloc_sim air_hloc_ros
-    CATKIN_DEPENDS roscpp std_msgs sensor_msgs geometry_msgs visualization_msgs tf2_ros image_transport
-      diagnostic_updater message_runtime
+    CATKIN_DEPENDS roscpp std_msgs std_srvs sensor_msgs geometry_msgs visualization_msgs tf2_ros
+      image_transport diagnostic_updater message_runtime
     DEPENDS OpenCV
     CFG_EXTRAS air_hloc-extras.cmake)
   set(AIR_HLOC_BIN_DIR ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION})
@@ -232,7 +233,9 @@ if(AIR_HLOC_WITH_ROS)
     src/ros/tf_bridge.cc
     src/ros/node_options.cc
     src/ros/map_display.cc
-    src/ros/node.cc)
+    src/ros/node.cc
+    src/ros/node_start.cc
+    src/ros/node_controls.cc)
   target_include_directories(air_hloc_ros PUBLIC include ${catkin_INCLUDE_DIRS})
   target_link_libraries(air_hloc_ros air_hloc_core ${catkin_LIBRARIES})
   add_dependencies(air_hloc_ros ${PROJECT_NAME}_generate_messages_cpp ${catkin_EXPORTED_TARGETS})
@@ -240,11 +243,15 @@ if(AIR_HLOC_WITH_ROS)
   add_executable(air_hloc_node src/ros/node_main.cc)
   target_link_libraries(air_hloc_node air_hloc_ros)
 
+  # The nodelet (nodelet_plugins.xml, exported in package.xml) around the same LocaliserNode.
+  add_library(air_hloc_nodelet src/ros/nodelet.cc)
+  target_link_libraries(air_hloc_nodelet air_hloc_ros)
+
   add_executable(air_hloc_make_bag src/ros/make_bag_main.cc)
   target_include_directories(air_hloc_make_bag PRIVATE ${CLI11_INCLUDE_DIR})
   target_link_libraries(air_hloc_make_bag air_hloc_ros air_hloc_eval)
 
-  install(TARGETS air_hloc_core air_hloc_eval air_hloc_sim air_hloc_ros
+  install(TARGETS air_hloc_core air_hloc_eval air_hloc_sim air_hloc_ros air_hloc_nodelet
     ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
     LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
   # Every executable but the tests: the node, the map workflow's tools and the benches.
@@ -256,10 +263,8 @@ if(AIR_HLOC_WITH_ROS)
     install(TARGETS air_hloc_matcher_bench RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   endif()
   install(DIRECTORY include/air_hloc/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
-  install(DIRECTORY launch config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/rviz)
-    install(DIRECTORY rviz DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
-  endif()
+  install(DIRECTORY launch config rviz DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+  install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
   install(PROGRAMS scripts/wait_for_service.py scripts/replay_report.py
     DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION}/scripts)
 endif()
@@ -390,6 +395,12 @@ if(AIR_HLOC_TESTS)
         --out ${AIR_HLOC_FIXTURE_DIR}/fixture.map --quiet
       DEPENDS air_hloc_build_map ${AIR_HLOC_FIXTURE_DIR}/scene.stamp
       COMMENT "rostest fixtures: building the map" VERBATIM)
+    # Half the mapping frames, for ~load_map's swap (test/controls.test).
+    add_custom_command(OUTPUT ${AIR_HLOC_FIXTURE_DIR}/fixture_small.map
+      COMMAND air_hloc_build_map --dataset ${AIR_HLOC_FIXTURE_DIR}/scene
+        --out ${AIR_HLOC_FIXTURE_DIR}/fixture_small.map --max-images 40 --quiet
+      DEPENDS air_hloc_build_map ${AIR_HLOC_FIXTURE_DIR}/scene.stamp
+      COMMENT "rostest fixtures: building the half-size map" VERBATIM)
     # 4 Hz: the generated query frames are about 0.25 m apart, so about 1 m/s.
     add_custom_command(OUTPUT ${AIR_HLOC_FIXTURE_DIR}/fixture.bag
         ${AIR_HLOC_FIXTURE_DIR}/fixture.ground_truth.csv
@@ -424,9 +435,19 @@ if(AIR_HLOC_TESTS)
       DEPENDS air_hloc_make_bag ${AIR_HLOC_FIXTURE_DIR}/scene.stamp
         ${AIR_HLOC_FIXTURE_DIR}/foreign.stamp
       COMMENT "rostest fixtures: writing the foreign-frames bag" VERBATIM)
+    # The query sequence's first 12 frames as JPEG (sensor_msgs/CompressedImage), as robots
+    # record them (test/compressed_replay.test).
+    add_custom_command(OUTPUT ${AIR_HLOC_FIXTURE_DIR}/compressed.bag
+        ${AIR_HLOC_FIXTURE_DIR}/compressed.ground_truth.csv
+      COMMAND air_hloc_make_bag --dataset ${AIR_HLOC_FIXTURE_DIR}/scene
+        --out ${AIR_HLOC_FIXTURE_DIR}/compressed.bag --rate 4 --drift 0.01 --seed 1
+        --compressed jpeg --max-frames 12
+      DEPENDS air_hloc_make_bag ${AIR_HLOC_FIXTURE_DIR}/scene.stamp
+      COMMENT "rostest fixtures: writing the compressed bag" VERBATIM)
     add_custom_target(air_hloc_test_fixtures DEPENDS ${AIR_HLOC_FIXTURE_DIR}/fixture.map
       ${AIR_HLOC_FIXTURE_DIR}/fixture.bag ${AIR_HLOC_FIXTURE_DIR}/fixture_gate.bag
-      ${AIR_HLOC_FIXTURE_DIR}/fixture_foreign.bag)
+      ${AIR_HLOC_FIXTURE_DIR}/fixture_foreign.bag ${AIR_HLOC_FIXTURE_DIR}/compressed.bag
+      ${AIR_HLOC_FIXTURE_DIR}/fixture_small.map)
     if(TARGET tests)
       add_dependencies(tests air_hloc_test_fixtures)
     endif()
@@ -452,6 +473,15 @@ if(AIR_HLOC_TESTS)
     air_hloc_rostest(foreign test/replay_check.cc)
     air_hloc_rostest(service)
     air_hloc_rostest(bad_input)
+    air_hloc_rostest(controls)
+    # Rostests that run a checker above against another launch: no checker of their own.
+    function(air_hloc_rostest_with name checker)
+      configure_file(test/${name}.test ${CMAKE_CURRENT_BINARY_DIR}/test/${name}.test @ONLY)
+      add_rostest(${CMAKE_CURRENT_BINARY_DIR}/test/${name}.test
+        DEPENDENCIES air_hloc_${checker}_check air_hloc_nodelet)
+    endfunction()
+    air_hloc_rostest_with(compressed_replay replay)
+    air_hloc_rostest_with(nodelet service)
   endif()
 endif()
 

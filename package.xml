@@ -26,6 +26,8 @@
   <depend>diagnostic_updater</depend>
   <depend>rosbag</depend>
   <depend>visualization_msgs</depend>
+  <depend>nodelet</depend>
+  <depend>pluginlib</depend>
   <depend>xmlrpcpp</depend>
   <!-- System libraries, by their rosdep keys (Debian: libopencv-dev, libeigen3-dev,
        libceres-dev, libopenblas-dev, zlib1g-dev, libhdf5-dev, libssl-dev, libcli11-dev,
@@ -53,4 +55,8 @@
   <test_depend>rostest</test_depend>
   <test_depend>rosgraph_msgs</test_depend>
   <test_depend>gtest</test_depend>
+
+  <export>
+    <nodelet plugin="${prefix}/nodelet_plugins.xml"/>
+  </export>
 </package>

@@ -37,6 +37,10 @@ relocalise_max_k: 100       # largest k a ~relocalise call may ask for (larger: 
 time_jump_threshold: 1.0    # s, a stamp this far before the newest is a clock jump back
                             # (looping bag): tf buffer and correction cleared; less: jitter
 
+# --- rviz (docs/ros.md "Operator controls and rviz") -----------------------------------
+map_points_max: 50000       # ~map_points (latched) carries at most this many map points (0: off)
+map_camera_scale: 0.2       # m, depth of the map's camera frustums on ~map_cameras (0: off)
+
 # --- retrieval and AIR (adaptive k) -----------------------------------------------------
 mode: air                   # air: match the top k* <= k; fixed: match all k (HLoc)
 k: 10                       # images retrieved

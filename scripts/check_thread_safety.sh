@@ -7,7 +7,8 @@ set -euo pipefail
 source "$(dirname "$0")/env.sh"
 cd "$AIR_HLOC_ROOT"
 results="${1:-}"
-files=(src/ros/node.cc src/ros/tf_bridge.cc src/core/features/onnx_features.cc)
+files=(src/ros/node.cc src/ros/node_controls.cc src/ros/node_start.cc src/ros/tf_bridge.cc
+  src/core/features/onnx_features.cc)
 # Generated message headers live in the catkin devel space.
 includes=(-Iinclude -I"$AIR_HLOC_WS/devel/include" -I/usr/include/opencv4 -I/usr/include/eigen3)
 log=$(mktemp)

@@ -7,7 +7,7 @@ PACKAGES=(
   libtf2-ros-dev libtf2-msgs-dev libcv-bridge-dev
   libimage-transport-dev libmessage-filters-dev libdiagnostic-updater-dev libsensor-msgs-dev
   libgeometry-msgs-dev libdiagnostic-msgs-dev libstd-srvs-dev librosbag-dev librostest-dev
-  libvisualization-msgs-dev
+  libvisualization-msgs-dev libnodelet-dev libnodeletlib-dev libnodeletlib-tools pluginlib-dev
   python3-rosbag python3-rosgraph python3-roslaunch python3-rostest python3-rospy python3-tf2-ros
   python3-sensor-msgs python3-geometry-msgs python3-tf2-msgs python3-std-srvs python3-diagnostic-msgs
   libopencv-dev libceres-dev libeigen3-dev libopenblas-dev libcli11-dev zlib1g-dev libhdf5-dev libssl-dev

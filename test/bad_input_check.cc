@@ -294,6 +294,7 @@ TEST_F(BadInputTest, MissingTransportPluginEndsTheNodeCleanly) {
   ASSERT_TRUE(WIFEXITED(status)) << output;
   EXPECT_EQ(WEXITSTATUS(status), 1) << output;
   EXPECT_NE(output.find("cannot start"), std::string::npos) << output;
+  EXPECT_NE(output.find("no plugin for 'no_such_transport'"), std::string::npos) << output;
   EXPECT_EQ(output.find("terminate"), std::string::npos) << output;
 }
 

@@ -3,6 +3,10 @@
 #include <gtest/gtest.h>
 #include <sensor_msgs/point_cloud2_iterator.h>
 
+#include <fstream>
+#include <iterator>
+#include <string>
+
 namespace air_hloc {
 namespace {
 
@@ -61,6 +65,16 @@ TEST(MapDisplay, FrustumsStartAtTheCameraCentres) {
   EXPECT_NEAR(lines.points[1].x, 1.5, 1e-12);
   EXPECT_NEAR(lines.points[1].y, 2 + 0.5 * 320 / 500.0, 1e-12);
   EXPECT_NEAR(lines.points[1].z, 3 + 0.5 * 240 / 500.0, 1e-12);
+}
+
+TEST(MapDisplay, RvizConfigShowsTheNodesTopics) {
+  std::ifstream in(std::string(AIR_HLOC_SOURCE_DIR) + "/rviz/air_hloc.rviz");
+  ASSERT_TRUE(in.good());
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  for (const char* needle : {"Topic: /air_hloc/map_points", "Marker Topic: /air_hloc/map_cameras",
+                             "Topic: /air_hloc/pose", "Topic: /initialpose", "Fixed Frame: map"}) {
+    EXPECT_NE(text.find(needle), std::string::npos) << needle;
+  }
 }
 
 }  // namespace

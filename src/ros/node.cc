@@ -2,6 +2,8 @@
 
 #include <geometry_msgs/PoseWithCovarianceStamped.h>
 #include <image_transport/transport_hints.h>
+#include <sensor_msgs/PointCloud2.h>
+#include <visualization_msgs/MarkerArray.h>
 
 #include <algorithm>
 #include <exception>
@@ -33,31 +35,44 @@ std::string Seconds(double s) {
 LocaliserNode::LocaliserNode(ros::NodeHandle nh, ros::NodeHandle private_nh,
                              const NodeOptions& options, std::shared_ptr<const Map> map)
     : options_(options),
-      map_(std::move(map)),
       nh_(nh),
       private_nh_(private_nh),
       tf_buffer_(ros::Duration(30.0)),
       image_transport_(nh_),
       diagnostics_(nh_, private_nh_) {
   options_.Check();
-  if (!map_) throw std::invalid_argument("LocaliserNode: no map");
-  localiser_ = std::make_unique<Localiser>(*map_, options_.localiser);
+  if (!map) throw std::invalid_argument("LocaliserNode: no map");
+  auto loaded = std::make_shared<LoadedMap>();
+  loaded->map = std::move(map);
+  loaded->localiser = std::make_unique<Localiser>(*loaded->map, options_.localiser);
+  loaded->path = options_.map_path;
+  {
+    MutexLock lock(&map_mutex_);
+    loaded_ = loaded;
+  }
 
   tf_listener_ = std::make_unique<tf2_ros::TransformListener>(tf_buffer_, nh_);
   tf_bridge_ = std::make_unique<TfBridge>(nh_, options_.tf, &tf_buffer_);
 
   pose_pub_ = private_nh_.advertise<geometry_msgs::PoseWithCovarianceStamped>("pose", 10);
   result_pub_ = private_nh_.advertise<air_hloc::LocalisationResult>("result", 10);
+  if (options_.map_points_max > 0) {
+    map_points_pub_ = private_nh_.advertise<sensor_msgs::PointCloud2>("map_points", 1, true);
+  }
+  if (options_.map_camera_scale > 0) {
+    map_cameras_pub_ =
+        private_nh_.advertise<visualization_msgs::MarkerArray>("map_cameras", 1, true);
+  }
+  PublishMapDisplay(*loaded->map);
 
-  // Everything that can throw (a missing image_transport plugin throws here) comes before
-  // the threads: a constructor that throws with a thread running ends in std::terminate.
-  // The callbacks only queue frames until the worker starts. Queue size 1 on both: an old
-  // frame is worth nothing to a live localiser. The transport (raw, compressed, ...) is
-  // chosen by ~image_transport.
+  // Everything that can throw (a transport without a plugin throws here) comes before the
+  // threads: a constructor that throws with a thread running ends in std::terminate. The
+  // callbacks only queue frames until the worker starts. Queue size 1 on both: an old
+  // frame is worth nothing to a live localiser.
   camera_info_sub_ = nh_.subscribe("camera_info", 1, &LocaliserNode::CameraInfoCallback, this);
-  image_sub_ = image_transport_.subscribe(
-      "image", 1, &LocaliserNode::ImageCallback, this,
-      image_transport::TransportHints("raw", ros::TransportHints().tcpNoDelay(), private_nh_));
+  SubscribeImages(DecodeCompressedHere());
+  // rviz's "2D Pose Estimate" publishes on initialpose (global, as amcl listens).
+  initial_pose_sub_ = nh_.subscribe("initialpose", 1, &LocaliserNode::InitialPoseCallback, this);
 
   diagnostics_.setHardwareID("air_hloc");
   diagnostics_.add("localisation", this, &LocaliserNode::Diagnose);
@@ -73,11 +88,16 @@ LocaliserNode::LocaliserNode(ros::NodeHandle nh, ros::NodeHandle private_nh,
       service_nh.advertiseService("relocalise", &LocaliserNode::RelocaliseService, this);
   service_spinner_ = std::make_unique<ros::AsyncSpinner>(1, &service_queue_);
   service_spinner_->start();
+  AdvertiseControls();
 }
 
 LocaliserNode::~LocaliserNode() {
   image_sub_.shutdown();
+  compressed_sub_.shutdown();
+  initial_pose_sub_.shutdown();
   camera_info_sub_.shutdown();
+  reset_srv_.shutdown();
+  set_enabled_srv_.shutdown();
   diagnostics_timer_.stop();
   {
     MutexLock lock(&mutex_);
@@ -86,7 +106,9 @@ LocaliserNode::~LocaliserNode() {
   frame_cv_.notify_all();
   if (worker_.joinable()) worker_.join();
   service_spinner_->stop();
+  load_map_spinner_->stop();
   relocalise_srv_.shutdown();
+  load_map_srv_.shutdown();
 }
 
 void LocaliserNode::CameraInfoCallback(const sensor_msgs::CameraInfoConstPtr& info) {
@@ -167,6 +189,9 @@ void LocaliserNode::LogRejection(Rejection rejection, const std::string& why) co
     case Rejection::kSize:
       ROS_WARN_THROTTLE(5.0, "dropping image: %s", why.c_str());
       break;
+    case Rejection::kDecode:
+      ROS_WARN_THROTTLE(5.0, "dropping image: %s", why.c_str());
+      break;
   }
 }
 
@@ -201,7 +226,9 @@ void LocaliserNode::ImageCallback(const sensor_msgs::ImageConstPtr& image) {
       pending_.reset();
       stats_.last_success = ros::Time();
     }
-    if (!have_camera_) {
+    if (!enabled_) {
+      ++stats_.paused;
+    } else if (!have_camera_) {
       // Hold the newest image for the first camera_info; warn once images are being lost.
       if (awaiting_camera_) {
         rejection = Rejection::kNoCamera;
@@ -219,6 +246,23 @@ void LocaliserNode::ImageCallback(const sensor_msgs::ImageConstPtr& image) {
   if (jumped) ResetForTimeJump(jumped_from, stamp);
   LogRejection(rejection, why);
   if (rejection == Rejection::kNone) frame_cv_.notify_all();
+}
+
+void LocaliserNode::CompressedImageCallback(
+    const sensor_msgs::CompressedImageConstPtr& compressed) {
+  auto image = boost::make_shared<sensor_msgs::Image>();
+  std::string error;
+  if (DecodeCompressedImage(*compressed, image.get(), &error)) {
+    ImageCallback(image);
+    return;
+  }
+  {
+    MutexLock lock(&mutex_);
+    ++stats_.received;
+    ++stats_.rejected;
+    stats_.last_input_error = error;
+  }
+  LogRejection(Rejection::kDecode, error);
 }
 
 void LocaliserNode::ResetForTimeJump(const ros::Time& from, const ros::Time& to) {
@@ -239,6 +283,7 @@ void LocaliserNode::WorkerLoop() {
       while (!stop_ && pending_ == nullptr) frame_cv_.wait(mutex_);
       if (stop_) return;
       frame = std::move(pending_);
+      processing_ = true;
     }
     try {
       Process(*frame);
@@ -247,7 +292,17 @@ void LocaliserNode::WorkerLoop() {
       // take the node down.
       ROS_ERROR_THROTTLE(5.0, "localisation failed with an exception: %s", e.what());
     }
+    {
+      MutexLock lock(&mutex_);
+      processing_ = false;
+    }
+    frame_cv_.notify_all();  // ~set_enabled false waits for this
   }
+}
+
+std::shared_ptr<const LocaliserNode::LoadedMap> LocaliserNode::CurrentMap() const {
+  MutexLock lock(&map_mutex_);
+  return loaded_;
 }
 
 bool LocaliserNode::VioHealthy(const std::string& camera_frame, const ros::Time& stamp) const {
@@ -268,6 +323,8 @@ LocaliserNode::Attempt LocaliserNode::Run(const cv::Mat& image, const Camera& ca
                                           int k, bool allow_skip) const {
   Attempt attempt;
   Timer total;
+  // Held to the end: a ~load_map meanwhile does not pull the map from under this call.
+  const std::shared_ptr<const LoadedMap> loaded = CurrentMap();
   LocaliseOverrides overrides;
   overrides.k = k;
   LocaliseResult& r = attempt.result;
@@ -278,7 +335,7 @@ LocaliserNode::Attempt LocaliserNode::Run(const cv::Mat& image, const Camera& ca
       return !(partial.difficulty == Difficulty::kHard && VioHealthy(camera_frame, stamp));
     };
   }
-  localiser_->Localise(image, camera, overrides, &r, after_retrieval);
+  loaded->localiser->Localise(image, camera, overrides, &r, after_retrieval);
   if (r.status == LocaliseStatus::kSkipped)
     r.message = "hard query skipped while the VIO is healthy (skip_hard_queries)";
   attempt.runtime_ms = total.ElapsedMs();
@@ -434,6 +491,10 @@ bool LocaliserNode::RelocaliseService(air_hloc::Relocalise::Request& request,
     return finish("k = " + std::to_string(request.k) +
                   " exceeds ~relocalise_max_k = " + std::to_string(options_.relocalise_max_k));
   }
+  {
+    MutexLock lock(&mutex_);
+    if (!enabled_) return finish("localisation is paused (~set_enabled false)");
+  }
   std_msgs::Header image_header;
   cv::Mat image;
   Camera camera;
@@ -452,7 +513,7 @@ bool LocaliserNode::RelocaliseService(air_hloc::Relocalise::Request& request,
              frame_cv_.wait_until(mutex_, deadline) == std::cv_status::no_timeout) {
       }
       if (stop_ || frame_sequence_ <= after) {
-        return finish("no usable image on " + image_sub_.getTopic() + " within " +
+        return finish("no usable image on " + ImageTopic() + " within " +
                       Seconds(options_.relocalise_timeout) +
                       " s (send one in the request, or check the topic and camera_info)");
       }
@@ -538,6 +599,7 @@ void LocaliserNode::Diagnose(diagnostic_updater::DiagnosticStatusWrapper& status
   status.add("images rejected", stats_.rejected);
   status.add("images dropped (busy)", stats_.dropped);
   status.add("images throttled (max_rate)", stats_.throttled);
+  status.add("images paused (~set_enabled)", stats_.paused);
   status.add("images processed", stats_.processed);
   status.add("images localised", stats_.localised);
   status.add("hard queries skipped", stats_.skipped);
@@ -549,8 +611,11 @@ void LocaliserNode::Diagnose(diagnostic_updater::DiagnosticStatusWrapper& status
   status.add("mean k*", mean_k_star);
   status.add("tf", stats_.last_tf_error.empty() ? std::string("ok") : stats_.last_tf_error);
   status.add("last input error", stats_.last_input_error);
+  status.add("map", CurrentMap()->path);
 
-  if (!have_camera_) {
+  if (!enabled_) {
+    status.summary(diagnostic_msgs::DiagnosticStatus::WARN, "paused (~set_enabled false)");
+  } else if (!have_camera_) {
     status.summary(
         diagnostic_msgs::DiagnosticStatus::WARN,
         camera_error_.empty() ? "no camera_info yet" : "bad camera_info: " + camera_error_);

@@ -157,6 +157,14 @@ void RegisterScheduleOptions(NodeOptions* o, OptionRegistry* r) {
          "s, a stamp this far before the newest is a clock jump back", kNodeOption);
 }
 
+// What the node shows rviz of its map.
+void RegisterDisplayOptions(NodeOptions* o, OptionRegistry* r) {
+  r->Add("map_points_max", &o->map_points_max,
+         "~map_points (latched) carries at most this many map points (0: off)", kNodeOption);
+  r->Add("map_camera_scale", &o->map_camera_scale,
+         "m, depth of the map's camera frustums on ~map_cameras (0: off)", kNodeOption);
+}
+
 // Keys that belong to others in the node's private namespace (image_transport's choice of
 // transport, diagnostic_updater's period): not typos.
 bool IsForeignKey(const std::string& key) {
@@ -173,6 +181,7 @@ void RegisterNodeOptions(NodeOptions* o, OptionRegistry* r) {
   RegisterFrameOptions(o, r);
   RegisterGateOptions(&o->tf.gate, &o->tf.blend_time, r);
   RegisterScheduleOptions(o, r);
+  RegisterDisplayOptions(o, r);
   RegisterLocaliserOptions(&o->localiser, &o->preset, r);
 }
 
@@ -220,6 +229,11 @@ void NodeOptions::Check() const {
           "parameter ~relocalise_max_k must be in [1, 10000]");
   Require(time_jump_threshold > 0 && time_jump_threshold <= 3600,
           "parameter ~time_jump_threshold must be in (0, 3600] s");
+  // Bounded so that a latched cloud stays a sane message (16 bytes a point).
+  Require(map_points_max >= 0 && map_points_max <= 50000000,
+          "parameter ~map_points_max must be in [0, 50000000] (0: no ~map_points)");
+  Require(map_camera_scale >= 0 && map_camera_scale <= 100,
+          "parameter ~map_camera_scale must be in [0, 100] m (0: no ~map_cameras)");
   try {
     localiser.Check();
   } catch (const std::invalid_argument& e) {

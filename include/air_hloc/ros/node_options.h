@@ -34,7 +34,8 @@ struct NodeOptions {
   TfBridgeOptions tf;
   // ~pose is map_from_base for this frame (base_from_camera from tf at the image stamp), as
   // robot_localization, amcl and rviz read a PoseWithCovarianceStamped; empty: the camera's
-  // own frame (~result always carries the camera pose).
+  // own frame (~result always carries the camera pose). `initialpose` (rviz's 2D Pose
+  // Estimate) is a pose of this frame.
   std::string base_frame = "base_link";
   // Localise at most this often, by image stamp; 0: as fast as the pipeline goes.
   double max_rate = 0.0;  // Hz
@@ -52,6 +53,11 @@ struct NodeOptions {
   // looping bag, a restarted camera): the tf buffer and the correction are cleared. Smaller
   // steps back (jitter, two publishers) are only not localised out of order.
   double time_jump_threshold = 1.0;  // s
+  // ~map_points (latched, for rviz) carries at most this many of the map's 3D points, an
+  // even subsample; 0: not published.
+  int map_points_max = 50000;
+  // Depth (m) of the camera frustums on ~map_cameras; 0: not published.
+  double map_camera_scale = 0.2;
   // AIR threshold preset applied before gamma_low/gamma_high ("", "netvlad",
   // "netvlad_aachen", "eigenplaces").
   std::string preset;
