@@ -1,9 +1,10 @@
-// Undistortion and projection of the camera models: the core's own (Newton's method on the
-// one templated projection, see camera_projection.h) against OpenCV's undistortPoints /
+// Undistortion and projection of the camera models: the core's solver (Newton's method on
+// the one templated projection, see camera_projection.h), the core's batch undistortion (the
+// fisheye through OpenCV, checked), and OpenCV's undistortPoints /
 // fisheye::undistortPoints and projectPoints / fisheye::projectPoints. Run:
 //   air_hloc_camera_bench [--points N] [--repeats R]
-// Ground truth: for random pixels over each image, the normalised points our undistortion
-// finds, re-projected with the forward model (which cv::projectPoints reproduces to 1e-9 px,
+// Ground truth: for random pixels over each image, the normalised points the solver finds,
+// re-projected with the forward model (which cv::projectPoints reproduces to 1e-9 px,
 // see camera_test), so that every method inverts the same exact pixel. Errors are in pixels
 // (normalised error times fx); times are per point, best of R runs. Prints a Markdown table.
 #include <CLI/CLI.hpp>
@@ -100,7 +101,17 @@ void RunCase(const Case& c, int num_points, int repeats) {
       out[i] = cv::Point2d(u.x(), u.y());
     }
   });
-  Row(c.label, "undistort: ours (Newton, per point)", us, MaxErrorPx(out, truth, f));
+  Row(c.label, "undistort: ours, ImageToNormalized(pixel) (Newton, per point)", us,
+      MaxErrorPx(out, truth, f));
+  std::vector<Eigen::Vector2d> eigen_pixels;
+  for (const cv::Point2d& p : pixels) eigen_pixels.emplace_back(p.x, p.y);
+  us = BestUsPerPoint(repeats, n, [&] {
+    const std::vector<Eigen::Vector2d> u = cam.ImageToNormalized(eigen_pixels);
+    for (size_t i = 0; i < n; ++i) out[i] = cv::Point2d(u[i].x(), u[i].y());
+  });
+  Row(c.label, "undistort: ours, ImageToNormalized(pixels) (batch, as PnP calls it)", us,
+      MaxErrorPx(out, truth, f));
+
   if (fisheye) {
     const cv::Vec4d d(dist[0], dist[1], dist[2], dist[3]);
     us = BestUsPerPoint(repeats, n, [&] { cv::fisheye::undistortPoints(pixels, out, k, d); });

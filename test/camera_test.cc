@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <limits>
 #include <opencv2/calib3d.hpp>
@@ -241,6 +242,45 @@ TEST(CameraTest, FisheyeOutsideItsImageCircleHasNoRay) {
   EXPECT_FALSE(c.ImageToNormalized(Eigen::Vector2d(321 + 3 * rim, 239 + rim)).allFinite());
   // The centre is exact, and the projection has a finite derivative there (for Ceres).
   EXPECT_LT(c.ImageToNormalized(Eigen::Vector2d(321, 239)).norm(), 1e-15);
+}
+
+TEST(CameraTest, BatchUndistortionAgreesWithTheSolver) {
+  // The fisheye batch goes through OpenCV, checked by re-projection; it must give the
+  // solver's answer everywhere, and the solver's NaN where no ray exists (OpenCV itself
+  // clips beyond 90 degrees and would return a point there).
+  Camera wide = MakeCamera(CameraModel::kOpenCVFisheye);
+  std::fill(wide.params.begin() + 4, wide.params.end(), 0.0);
+  const double rim = 290 * M_PI / 2;
+  for (const Camera& c : {MakeCamera(CameraModel::kOpenCVFisheye), wide,
+                          MakeCamera(CameraModel::kOpenCV), MakeCamera(CameraModel::kFullOpenCV)}) {
+    std::mt19937 rng(4);
+    std::uniform_real_distribution<double> ux(0, 640), uy(0, 480);
+    std::vector<Eigen::Vector2d> pixels = {
+        Eigen::Vector2d(c.PrincipalX(), c.PrincipalY()),  // the centre
+        Eigen::Vector2d(321 + 0.97 * rim, 239), Eigen::Vector2d(321 + 1.05 * rim, 239),
+        Eigen::Vector2d(321 + 3 * rim, 239 + rim), Eigen::Vector2d(321 - 1.2 * rim, 239 - rim)};
+    for (int i = 0; i < 400; ++i) pixels.emplace_back(ux(rng), uy(rng));
+    const std::vector<Eigen::Vector2d> batch = c.ImageToNormalized(pixels);
+    ASSERT_EQ(batch.size(), pixels.size());
+    int without_ray = 0;
+    for (size_t i = 0; i < pixels.size(); ++i) {
+      const Eigen::Vector2d solver = c.ImageToNormalized(pixels[i]);
+      ASSERT_EQ(solver.allFinite(), batch[i].allFinite()) << CameraModelName(c.model) << " " << i;
+      if (!solver.allFinite()) {
+        ++without_ray;
+        continue;
+      }
+      // As pixels: the distance of the two rays, re-projected.
+      EXPECT_LT((c.NormalizedToImage(batch[i]) - pixels[i]).norm(), 1e-9) << i;
+      const double angle = std::acos(std::min(
+          1.0, batch[i].homogeneous().normalized().dot(solver.homogeneous().normalized())));
+      EXPECT_LT(angle, 1e-7) << i;  // acos resolves no finer near 1
+    }
+    if (c.params == wide.params) EXPECT_EQ(without_ray, 3);  // the three beyond the rim
+  }
+  EXPECT_TRUE(MakeCamera(CameraModel::kOpenCVFisheye)
+                  .ImageToNormalized(std::vector<Eigen::Vector2d>())
+                  .empty());
 }
 
 TEST(CameraTest, CheckRejectsBadParams) {

@@ -58,6 +58,12 @@ struct Camera {
   // projection. NaN where no ray in front of the camera projects to the pixel (outside a
   // fisheye's image circle, where a distortion polynomial folds over).
   Eigen::Vector2d ImageToNormalized(const Eigen::Vector2d& pixel) const;
+  // The same for many pixels (the keypoints of a PnP). A fisheye's go through one
+  // cv::fisheye::undistortPoints call, as accurate and several times faster
+  // (docs/benchmarks.md), each checked by re-projection: the few it misses (it clips beyond
+  // 90 degrees) get the solver's answer, NaN included. The other models use the solver per
+  // point: cv::undistortPoints' default iterations leave up to 0.77 px on them.
+  std::vector<Eigen::Vector2d> ImageToNormalized(const std::vector<Eigen::Vector2d>& pixels) const;
   // Normalised image plane -> pixel, applying distortion.
   Eigen::Vector2d NormalizedToImage(const Eigen::Vector2d& normalized) const;
 };

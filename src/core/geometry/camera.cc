@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <opencv2/calib3d.hpp>
 #include <stdexcept>
 
 #include "air_hloc/geometry/camera_projection.h"
@@ -45,6 +46,38 @@ Eigen::Vector2d InitialGuess(const Camera& camera, const Eigen::Vector2d& distor
 bool HasValidParamCount(const Camera& camera) {
   const int n = CameraModelNumParams(camera.model);
   return n > 0 && static_cast<int>(camera.params.size()) == n;
+}
+
+// An OpenCV undistortion is taken where it re-projects to its pixel this closely; the
+// solver's own answers re-project to about 1e-11 px.
+constexpr double kMaxOpenCvResidualPx = 1e-9;
+
+// The fisheye batch through cv::fisheye::undistortPoints, each answer checked by
+// re-projection with the model; the solver redoes the ones that miss: OpenCV clips beyond
+// 90 degrees and marks solutions that flip across the centre with a far point, where the
+// solver finds the NaN of a pixel without a ray.
+void UndistortFisheye(const Camera& camera, const std::vector<Eigen::Vector2d>& pixels,
+                      std::vector<Eigen::Vector2d>* normalized) {
+  static_assert(sizeof(Eigen::Vector2d) == 2 * sizeof(double), "Vector2d is two doubles");
+  const int n = static_cast<int>(pixels.size());
+  normalized->assign(pixels.size(), Eigen::Vector2d(kNaN, kNaN));
+  if (n == 0) return;
+  const std::vector<double>& p = camera.params;
+  const cv::Matx33d k(p[0], 0, p[2], 0, p[1], p[3], 0, 0, 1);
+  const cv::Vec4d d(p[4], p[5], p[6], p[7]);
+  // Views of the two arrays: no copies, and OpenCV writes into ours (same size and type).
+  const cv::Mat src(n, 1, CV_64FC2, const_cast<double*>(pixels.front().data()));
+  cv::Mat dst(n, 1, CV_64FC2, normalized->front().data());
+  try {
+    cv::fisheye::undistortPoints(src, dst, k, d);
+  } catch (const cv::Exception&) {
+    normalized->assign(pixels.size(), Eigen::Vector2d(kNaN, kNaN));  // all to the solver
+  }
+  for (int i = 0; i < n; ++i) {
+    Eigen::Vector2d& out = (*normalized)[i];
+    const double residual = (camera.NormalizedToImage(out) - pixels[i]).norm();
+    if (!(residual <= kMaxOpenCvResidualPx)) out = camera.ImageToNormalized(pixels[i]);
+  }
 }
 
 }  // namespace
@@ -207,6 +240,18 @@ bool Camera::IsValid(std::string* why) const {
 void Camera::Check() const {
   std::string why;
   if (!IsValid(&why)) throw std::invalid_argument(why);
+}
+
+std::vector<Eigen::Vector2d> Camera::ImageToNormalized(
+    const std::vector<Eigen::Vector2d>& pixels) const {
+  std::vector<Eigen::Vector2d> normalized;
+  if (model == CameraModel::kOpenCVFisheye && HasValidParamCount(*this)) {
+    UndistortFisheye(*this, pixels, &normalized);
+    return normalized;
+  }
+  normalized.reserve(pixels.size());
+  for (const Eigen::Vector2d& pixel : pixels) normalized.push_back(ImageToNormalized(pixel));
+  return normalized;
 }
 
 Eigen::Vector2d Camera::ImageToNormalized(const Eigen::Vector2d& pixel) const {

@@ -134,7 +134,11 @@ bool EstimateAbsolutePose(const RansacOptions& options,
   normalized.reserve(points2d.size());
   for (size_t i = 0; i < points2d.size(); ++i) {
     if (!points2d[i].allFinite() || !points3d[i].allFinite()) return false;
-    const Eigen::Vector2d n = camera.ImageToNormalized(points2d[i]);
+  }
+  // All at once: a fisheye's are undistorted by one OpenCV call (geometry/camera.h).
+  const std::vector<Eigen::Vector2d> undistorted = camera.ImageToNormalized(points2d);
+  for (size_t i = 0; i < points2d.size(); ++i) {
+    const Eigen::Vector2d& n = undistorted[i];
     if (!n.allFinite()) continue;
     normalized.push_back(n);
     kept_points3d.push_back(points3d[i]);
