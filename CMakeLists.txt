@@ -247,6 +247,11 @@ if(AIR_HLOC_WITH_ROS)
   add_library(air_hloc_nodelet src/ros/nodelet.cc)
   target_link_libraries(air_hloc_nodelet air_hloc_ros)
 
+  # Decode cost of compressed images against the raw path (docs/benchmarks.md).
+  add_executable(air_hloc_decode_bench bench/compressed_decode_bench.cc)
+  target_include_directories(air_hloc_decode_bench PRIVATE ${CLI11_INCLUDE_DIR})
+  target_link_libraries(air_hloc_decode_bench air_hloc_ros)
+
   add_executable(air_hloc_make_bag src/ros/make_bag_main.cc)
   target_include_directories(air_hloc_make_bag PRIVATE ${CLI11_INCLUDE_DIR})
   target_link_libraries(air_hloc_make_bag air_hloc_ros air_hloc_eval)
@@ -258,7 +263,7 @@ if(AIR_HLOC_WITH_ROS)
   install(TARGETS air_hloc_node air_hloc_make_bag air_hloc_generate_scene air_hloc_build_map
     air_hloc_localise air_hloc_evaluate air_hloc_sweep air_hloc_calibrate
     air_hloc_map_load_bench air_hloc_camera_bench air_hloc_import air_hloc_export_colmap
-    air_hloc_check_model air_hloc_backend_bench RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+    air_hloc_check_model air_hloc_backend_bench air_hloc_decode_bench RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   if(TARGET air_hloc_matcher_bench)
     install(TARGETS air_hloc_matcher_bench RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   endif()
