@@ -65,6 +65,13 @@ if step install air_hloc_build -DCMAKE_INSTALL_PREFIX="$PREFIX" install; then
     # Most of the fixture queries must be localised (the same scene localises in the gtests).
     [ "$(wc -l < "$out/results.txt")" -ge 12 ]
     rm -rf "$out"'
+  # The nodelet is declared to pluginlib from the install space, its library and the rviz
+  # layout are there.
+  step nodelet_in_install_space in_install_space '
+    plugins="$(rospack plugins --attrib=plugin nodelet)"; echo "$plugins"
+    grep -qx "air_hloc $PREFIX/share/air_hloc/nodelet_plugins.xml" <<<"$plugins"
+    [ -f "$PREFIX/lib/libair_hloc_nodelet.so" ]
+    [ -f "$PREFIX/share/air_hloc/rviz/air_hloc.rviz" ]'
   # roscore, the node, rosbag and rostest's checker all come from the installed package or
   # the system; the .test file itself is read from the source tree.
   # rostest's own XML goes to the prefix (its exit status is this case's result), so that
