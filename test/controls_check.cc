@@ -16,6 +16,7 @@
 #include <cstdio>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <mutex>
 #include <thread>
 
@@ -216,9 +217,29 @@ TEST_F(ControlsTest, InitialPoseSeedsTheCorrection) {
   // One in another frame than map is refused and changes nothing.
   ros::Publisher pub = nh_.advertise<geometry_msgs::PoseWithCovarianceStamped>("/initialpose", 1);
   ASSERT_TRUE(test::WaitFor([&] { return pub.getNumSubscribers() > 0; }, 10));
+  // The node's subscription keeps one message: each goes alone.
   pub.publish(InitialPose(Rigid3d(), "odom"));
+  ros::WallDuration(0.5).sleep();
+  // So are a non-finite one and one whose stamp the VIO has no odom -> base_link for (the
+  // buffer keeps 30 s).
+  geometry_msgs::PoseWithCovarianceStamped not_finite = InitialPose(Rigid3d(), "map");
+  not_finite.pose.pose.position.x = std::numeric_limits<double>::quiet_NaN();
+  pub.publish(not_finite);
+  ros::WallDuration(0.5).sleep();
+  geometry_msgs::PoseWithCovarianceStamped stale = InitialPose(Rigid3d(), "map");
+  stale.header.stamp = ros::Time::now() - ros::Duration(100);
+  pub.publish(stale);
   ros::WallDuration(1.0).sleep();
   EXPECT_TRUE(MapFromBaseIs(kMapFromBase));
+  // A valid one moves it again: the refusals above were not a node that stopped listening.
+  const Rigid3d moved(kMapFromBase.rotation, kMapFromBase.translation + Eigen::Vector3d(1, 0, 0));
+  EXPECT_TRUE(test::WaitFor(
+      [&] {
+        pub.publish(InitialPose(moved, "map"));
+        ros::WallDuration(0.3).sleep();
+        return MapFromBaseIs(moved);
+      },
+      10));
 }
 
 TEST_F(ControlsTest, ResetDropsTheCorrection) {
