@@ -777,6 +777,25 @@ TEST_F(MapFileTest, ArraysWithRowsButNoColumnsFailInBothModes) {
   EXPECT_NE(ReadCorrupted(bytes).find("bad shape"), std::string::npos);
 }
 
+TEST_F(MapFileTest, AnUnknownElementTypeFailsInEveryMode) {
+  // Type 0 once passed as "any descriptor type": sized as 1-byte elements, then decoded as
+  // float32, so the accessors read up to 4x past the array (found by map_file_fuzz).
+  for (const char* name : {"DESC", "KPTS", "GDSC"}) {
+    for (uint32_t dtype : {0u, 5u, 0xffffffffu}) {
+      SCOPED_TRACE(std::string(name) + " type " + std::to_string(dtype));
+      std::string bytes = bytes_;
+      std::memcpy(&bytes[FindSection(bytes_, name).first], &dtype, 4);
+      FixChecksum(&bytes);
+      MapLoadOptions copied;
+      copied.memory_map = false;
+      for (const MapLoadOptions& options : {copied, Mapped(true), Mapped(false)}) {
+        EXPECT_NE(ReadCorrupted(bytes, options).find("element type " + std::to_string(dtype)),
+                  std::string::npos);
+      }
+    }
+  }
+}
+
 TEST_F(MapFileTest, NonFiniteRetrievalDataInAFileFails) {
   const float inf = std::numeric_limits<float>::infinity();
   for (const char* name : {"GDSC", "VCEN", "VPMN", "VPPJ"}) {

@@ -69,7 +69,7 @@ bool ParseFeatureArrays(const SectionTable& table, uint64_t total_keypoints, Fea
   }
   if (!ParseArray(a->keypoints_span, kFloat32, &a->keypoints, error) ||
       !ParseArray(a->scales_span, kFloat32, &a->scales, error) ||
-      !ParseArray(a->descriptors_span, static_cast<DType>(0), &a->descriptors, error) ||
+      !ParseDescriptorArray(a->descriptors_span, &a->descriptors, error) ||
       !ParseArray(a->point_ids_span, kInt64, &a->point_ids, error)) {
     return false;
   }

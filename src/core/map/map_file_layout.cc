@@ -58,10 +58,6 @@ bool ParseArray(const Span& span, DType dtype, ArrayView* view, std::string* err
     *error = "array section too short";
     return false;
   }
-  if (static_cast<uint32_t>(dtype) == 0 &&
-      (stored_dtype == kFloat32 || stored_dtype == kFloat16 || stored_dtype == kUint8)) {
-    dtype = static_cast<DType>(stored_dtype);
-  }
   view->dtype = dtype;
   if (stored_dtype != dtype) {
     *error = "array has element type " + std::to_string(stored_dtype) + ", expected " +
@@ -91,6 +87,17 @@ bool ParseArray(const Span& span, DType dtype, ArrayView* view, std::string* err
   }
   view->data = span.data + kArrayHeaderSize;
   return true;
+}
+
+bool ParseDescriptorArray(const Span& span, ArrayView* view, std::string* error) {
+  uint32_t stored_dtype = 0;
+  if (span.size >= sizeof(stored_dtype))
+    std::memcpy(&stored_dtype, span.data, sizeof(stored_dtype));
+  // Anything else would be sized with one element type and decoded with another.
+  const DType dtype = stored_dtype == kFloat16 || stored_dtype == kUint8
+                          ? static_cast<DType>(stored_dtype)
+                          : kFloat32;
+  return ParseArray(span, dtype, view, error);
 }
 
 bool ReadFloatMatrix(const Span& span, DescriptorMatrix* m, std::string* error) {

@@ -74,9 +74,12 @@ struct ArrayView {
   const uint8_t* data = nullptr;
 };
 
-// An array section's header checked against the section's size. dtype 0: any of the float
-// encodings (descriptors); the stored one goes to view->dtype.
+// An array section's header checked against the section's size; its element type must be
+// dtype.
 bool ParseArray(const Span& span, DType dtype, ArrayView* view, std::string* error);
+// The same for the descriptor array, whose element type is any of the descriptor encodings
+// (float32, float16, uint8); the stored one goes to view->dtype.
+bool ParseDescriptorArray(const Span& span, ArrayView* view, std::string* error);
 // A float32 array section copied into *m.
 bool ReadFloatMatrix(const Span& span, DescriptorMatrix* m, std::string* error);
 
