@@ -65,6 +65,7 @@ ransac_max_error: 8.0       # px, PnP inlier threshold
 ransac_confidence: 0.9999
 ransac_min_iterations: 50
 ransac_max_iterations: 10000
+ransac_seed: 0               # RANSAC sampling seed (repeatable poses)
 ransac_lo_min_inliers: 6    # local optimisation of new best models with this many inliers
 min_inliers: 20             # fewer PnP inliers: not localised
 refine_loss_scale: 1.0      # px, Cauchy loss of the refinement

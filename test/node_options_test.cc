@@ -7,11 +7,13 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <memory>
 #include <sstream>
 #include <stdexcept>
 
 #include "air_hloc/map/map_file.h"
 #include "air_hloc/options/localiser_options_registry.h"
+#include "support/option_ranges.h"
 
 namespace air_hloc {
 namespace {
@@ -149,16 +151,19 @@ TEST(NodeOptions, BadValuesFailCheckWithOneLine) {
     XmlRpc::XmlRpcValue p = Params();
     p[key] = value;
     NodeOptions o;
-    std::string error;
-    ASSERT_TRUE(NodeOptionsFromXmlRpc(p, &o, nullptr, &error)) << key << ": " << error;
-    try {
-      o.Check();
-      ADD_FAILURE() << key << " accepted";
-    } catch (const std::invalid_argument& e) {
-      const std::string what = e.what();
-      EXPECT_NE(what.find(needle), std::string::npos) << what;
-      EXPECT_EQ(what.find('\n'), std::string::npos) << what;
+    std::string what;
+    // Outside the registry's range: refused while parsing; otherwise by Check().
+    if (NodeOptionsFromXmlRpc(p, &o, nullptr, &what)) {
+      try {
+        o.Check();
+        ADD_FAILURE() << key << " accepted";
+        return;
+      } catch (const std::invalid_argument& e) {
+        what = e.what();
+      }
     }
+    EXPECT_NE(what.find(needle), std::string::npos) << what;
+    EXPECT_EQ(what.find('\n'), std::string::npos) << what;
   };
   check_fails("k", 0, "k");
   check_fails("min_inliers", 2, "min_inliers");
@@ -229,6 +234,34 @@ struct NodeRegistry {
   OptionRegistry registry;
   NodeRegistry() { RegisterNodeOptions(&options, &registry); }
 };
+
+struct NodeProbe : testing::RangeProbe {
+  NodeProbe() { node.options.map_path = "/some/map"; }
+  OptionRegistry* registry() override { return &node.registry; }
+  void Check() const override { node.options.Check(); }
+  NodeRegistry node;
+};
+
+TEST(NodeOptions, RangesAgreeWithCheck) {
+  // The localiser's entries are probed by option_registry_test; these are the node's own.
+  int localiser_ranged = 0;
+  {
+    LocaliserOptions options;
+    std::string preset;
+    OptionRegistry r;
+    RegisterLocaliserOptions(&options, &preset, &r);
+    for (const OptionEntry& e : r.entries()) localiser_ranged += e.range.IsBounded();
+  }
+  const int ranged =
+      testing::ExpectRangesAgreeWithCheck([] { return std::make_unique<NodeProbe>(); },
+                                          {{"gamma_low", "gamma_high"},
+                                           {"gamma_high", "gamma_low"},
+                                           {"alpha", "beta"},
+                                           {"beta", "alpha"},
+                                           {"ransac_max_iterations", "ransac_min_iterations"}},
+                                          {"ransac_seed"});
+  EXPECT_GE(ranged - localiser_ranged, 15);
+}
 
 std::string Trim(const std::string& s) {
   const size_t b = s.find_first_not_of(" \t");
@@ -316,14 +349,20 @@ TEST(NodeOptions, RosDocsParameterTableMatchesTheRegistry) {
     std::vector<std::string> cells;
     std::stringstream ss(line.substr(1));
     std::string cell;
-    while (cells.size() < 2 && std::getline(ss, cell, '|')) cells.push_back(cell);
-    ASSERT_EQ(cells.size(), 2u) << line;
+    while (cells.size() < 3 && std::getline(ss, cell, '|')) cells.push_back(cell);
+    ASSERT_EQ(cells.size(), 3u) << line;
     const std::vector<std::string> names = Quoted(cells[0]);
     const std::vector<std::string> defaults = Quoted(cells[1]);
+    // One range for every name of the row, or one each ("-": none); no range: none at all.
+    const std::vector<std::string> ranges = Quoted(cells[2]);
+    ASSERT_TRUE(ranges.size() <= 1 || ranges.size() == names.size()) << line;
     for (size_t i = 0; i < names.size(); ++i) {
       const OptionEntry* entry = node.registry.Find(names[i]);
       ASSERT_NE(entry, nullptr) << "docs/ros.md names unknown parameter " << names[i];
       documented.push_back(names[i]);
+      const std::string range = ranges.empty() ? "" : ranges[ranges.size() == 1 ? 0 : i];
+      EXPECT_EQ(range == "-" ? "" : range, entry->range.Text())
+          << names[i] << ": docs/ros.md's range differs from the registry's";
       if (names[i] == "map_path") continue;  // (required)
       ASSERT_FALSE(defaults.empty()) << line;
       const std::string& d = defaults[defaults.size() == names.size() ? i : 0];

@@ -2,10 +2,14 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
+#include <memory>
 #include <stdexcept>
 
 #include "../src/tools/cli_options.h"
 #include "air_hloc/options/localiser_options_registry.h"
+#include "support/option_ranges.h"
 
 namespace air_hloc {
 namespace {
@@ -79,6 +83,55 @@ TEST(LocaliserOptionsRegistry, EveryNameIsARosNameAndDefaultsAreTheStructs) {
   EXPECT_NE(error.find("sometimes"), std::string::npos) << error;
   ASSERT_TRUE(r.Set("guided", OptionValue(false), &error)) << error;
   EXPECT_FALSE(options.guided.enabled);
+}
+
+TEST(OptionRegistry, RangesAreEnforcedAndShown) {
+  double ratio = 0.8;
+  int k = 10;
+  double free = 0;
+  OptionRegistry r;
+  r.Add("ratio", &ratio, "Lowe").Min(0, kOpen).Max(1);
+  r.Add("k", &k, "images").Min(1);
+  r.Add("free", &free, "anything");
+  EXPECT_EQ(r.Find("ratio")->range.Text(), "(0, 1]");
+  EXPECT_EQ(r.Find("k")->range.Text(), ">= 1");
+  EXPECT_EQ(r.Find("free")->range.Text(), "");
+  std::string error;
+  EXPECT_TRUE(r.Set("ratio", OptionValue(1.0), &error)) << error;
+  EXPECT_FALSE(r.Set("ratio", OptionValue(0.0), &error));  // the open bound
+  EXPECT_NE(error.find("(0, 1]"), std::string::npos) << error;
+  EXPECT_FALSE(r.Set("ratio", OptionValue(std::nan("")), &error));
+  EXPECT_FALSE(r.Set("ratio", OptionValue(2), &error));  // an int is ranged as the double
+  EXPECT_DOUBLE_EQ(ratio, 1.0);                          // refused values store nothing
+  EXPECT_FALSE(r.Set("k", OptionValue(0), &error));
+  EXPECT_NE(error.find(">= 1, got 0"), std::string::npos) << error;
+  EXPECT_EQ(k, 10);
+  EXPECT_FALSE(r.IsSet("k"));
+  EXPECT_TRUE(r.Set("free", OptionValue(-1e300), &error)) << error;
+  EXPECT_FALSE(r.Set("free", OptionValue(std::numeric_limits<double>::infinity()), &error))
+      << "infinities are never in range, bounded or not";
+}
+
+struct LocaliserProbe : testing::RangeProbe {
+  LocaliserProbe() { RegisterLocaliserOptions(&options, &preset, &r); }
+  OptionRegistry* registry() override { return &r; }
+  void Check() const override { options.Check(); }
+  LocaliserOptions options;
+  std::string preset;
+  OptionRegistry r;
+};
+
+TEST(LocaliserOptionsRegistry, RangesAgreeWithCheck) {
+  const int ranged = testing::ExpectRangesAgreeWithCheck(
+      [] { return std::make_unique<LocaliserProbe>(); },
+      {{"gamma_low", "gamma_high"},
+       {"gamma_high", "gamma_low"},
+       {"alpha", "beta"},
+       {"beta", "alpha"},
+       {"ransac_max_iterations", "ransac_min_iterations"}},
+      // A uint64_t that Check() takes whole; only the front ends' int stops at 0.
+      {"ransac_seed"});
+  EXPECT_GE(ranged, 30);
 }
 
 TEST(ResolveAirOptions, ExplicitGammaOverPresetOverDefaultsAndCalibratedOnlyWhenNoneGiven) {

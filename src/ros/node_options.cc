@@ -115,46 +115,74 @@ void RegisterFrameOptions(NodeOptions* o, OptionRegistry* r) {
   r->Add("odom_frame", &tf->odom_frame, "the VIO's frame (map_frame -> odom_frame)", kNodeOption);
   r->Add("publish_tf", &tf->publish_tf, "broadcast map->odom", kNodeOption);
   r->Add("transform_tolerance", &tf->transform_tolerance, "s, future-dating of map->odom",
-         kNodeOption);
-  r->Add("tf_timeout", &tf->tf_timeout, "s, wait for odom->camera at the image stamp", kNodeOption);
-  r->Add("tf_republish_rate", &tf->republish_rate, "Hz, republication of the correction (0: off)",
-         kNodeOption);
+         kNodeOption)
+      .Min(0)
+      .Max(60);
+  r->Add("tf_timeout", &tf->tf_timeout, "s, wait for odom->camera at the image stamp", kNodeOption)
+      .Min(0)
+      .Max(10);
+  r->Add("tf_republish_rate", &tf->republish_rate,
+         "Hz, republication of the correction (0: off; else at least 0.001)", kNodeOption)
+      .Min(0)
+      .Max(1000);
   r->Add("base_frame", &o->base_frame, "~pose is map_from_base for this frame (\"\": the camera)",
          kNodeOption);
 }
 
 void RegisterGateOptions(CorrectionGateOptions* gate, double* blend_time, OptionRegistry* r) {
-  r->Add("correction_dof", &gate->dof, "6: full correction; 4: x, y, z, yaw", kNodeOption);
+  r->Add("correction_dof", &gate->dof, "6: full correction; 4: x, y, z, yaw (4 or 6)", kNodeOption)
+      .Min(4)
+      .Max(6);
   r->Add("gate_probability", &gate->gate_probability, "chi-square mass of the Mahalanobis gate",
-         kNodeOption);
+         kNodeOption)
+      .Min(0, kOpen)
+      .Max(1, kOpen);
   r->Add("correction_agreement_frames", &gate->agreement_frames,
-         "consecutive agreeing out-of-gate poses that move map->odom", kNodeOption);
+         "consecutive agreeing out-of-gate poses that move map->odom", kNodeOption)
+      .Min(1);
   r->Add("first_correction_confidence", &gate->first_correction_confidence,
-         "a first pose this confident corrects alone (>1: never)", kNodeOption);
+         "a first pose this confident corrects alone (>1: never)", kNodeOption)
+      .Min(0);
   r->Add("vio_drift_rate", &gate->vio_drift_rate, "VIO position std per metre travelled",
-         kNodeOption);
+         kNodeOption)
+      .Min(0);
   r->Add("vio_rotation_drift_rate", &gate->vio_rotation_drift_rate,
-         "rad, VIO rotation std per metre travelled", kNodeOption);
+         "rad, VIO rotation std per metre travelled", kNodeOption)
+      .Min(0);
   r->Add("gate_min_position_sigma", &gate->min_position_sigma,
-         "m, floor under a pose's position std in the gate", kNodeOption);
+         "m, floor under a pose's position std in the gate", kNodeOption)
+      .Min(0, kOpen);
   r->Add("gate_min_rotation_sigma_deg", &gate->min_rotation_sigma_deg,
-         "deg, floor under a pose's rotation std in the gate", kNodeOption);
+         "deg, floor under a pose's rotation std in the gate", kNodeOption)
+      .Min(0, kOpen);
   r->Add("correction_blend_time", blend_time, "s, small accepted changes are blended in",
-         kNodeOption);
+         kNodeOption)
+      .Min(0)
+      .Max(3600);
 }
 
 void RegisterScheduleOptions(NodeOptions* o, OptionRegistry* r) {
-  r->Add("max_rate", &o->max_rate, "Hz, localise at most this often (0: no limit)", kNodeOption);
+  r->Add("max_rate", &o->max_rate, "Hz, localise at most this often (0: no limit)", kNodeOption)
+      .Min(0)
+      .Max(1000);
   r->Add("skip_hard_queries", &o->skip_hard_queries, "skip hard queries while the VIO is healthy",
          kNodeOption);
   r->Add("skip_hard_max_age", &o->skip_hard_max_age,
-         "s, VIO counts as healthy this long after a correction", kNodeOption);
+         "s, VIO counts as healthy this long after a correction", kNodeOption)
+      .Min(0, kOpen)
+      .Max(3600);
   r->Add("relocalise_timeout", &o->relocalise_timeout,
-         "s, ~relocalise with no image waits this long", kNodeOption);
+         "s, ~relocalise with no image waits this long", kNodeOption)
+      .Min(0, kOpen)
+      .Max(3600);
   r->Add("relocalise_max_k", &o->relocalise_max_k, "largest k a ~relocalise call may ask for",
-         kNodeOption);
+         kNodeOption)
+      .Min(1)
+      .Max(10000);
   r->Add("time_jump_threshold", &o->time_jump_threshold,
-         "s, a stamp this far before the newest is a clock jump back", kNodeOption);
+         "s, a stamp this far before the newest is a clock jump back", kNodeOption)
+      .Min(0, kOpen)
+      .Max(3600);
 }
 
 // What the node shows rviz of its map.

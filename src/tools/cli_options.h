@@ -46,16 +46,17 @@ class CliOptions {
     Binding& b = bindings_.back();
     std::string names = entry.CliFlag();
     for (const std::string& alias : entry.cli_aliases) names += "," + alias;
+    const std::string range = entry.range.Text();
+    const std::string help = range.empty() ? entry.help : entry.help + " [range: " + range + "]";
     if (bool* v = std::get_if<bool>(&b.value)) {
       // CLI11 shows no default for a flag; this one says it, as --flag=false turns it off.
-      b.option =
-          app->add_flag(names, *v, entry.help + " [default: " + (*v ? "true" : "false") + "]");
+      b.option = app->add_flag(names, *v, help + " [default: " + (*v ? "true" : "false") + "]");
     } else if (int* i = std::get_if<int>(&b.value)) {
-      b.option = app->add_option(names, *i, entry.help);
+      b.option = app->add_option(names, *i, help);
     } else if (double* d = std::get_if<double>(&b.value)) {
-      b.option = app->add_option(names, *d, entry.help);
+      b.option = app->add_option(names, *d, help);
     } else {
-      b.option = app->add_option(names, std::get<std::string>(b.value), entry.help);
+      b.option = app->add_option(names, std::get<std::string>(b.value), help);
     }
     b.option->capture_default_str();
   }

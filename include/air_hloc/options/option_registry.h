@@ -4,10 +4,13 @@
 // turn their own syntax into Set() calls, so that a name, a default or a help text exists
 // once. Defaults are not written here: each entry is bound to a field and takes that
 // field's value at registration, so a registry built on default-constructed structs shows
-// the structs' defaults. Ranges stay in the structs' Check(), which both front ends call.
+// the structs' defaults. A numeric entry's range is the one its struct's Check() enforces
+// (option_registry_test keeps the two in step): Set() refuses a value outside it with a
+// message that gives the range, and --help and the docs show it.
 #pragma once
 
 #include <functional>
+#include <limits>
 #include <string>
 #include <variant>
 #include <vector>
@@ -24,6 +27,22 @@ enum OptionFrontEnd : unsigned {
   kEveryFrontEnd = kCliOption | kNodeOption,
 };
 
+// The valid values of a numeric option. Infinities and NaN are never in it.
+struct OptionRange {
+  double min = -std::numeric_limits<double>::infinity();
+  double max = std::numeric_limits<double>::infinity();
+  bool min_open = false;  // min itself is outside
+  bool max_open = false;
+
+  bool IsBounded() const;
+  bool Contains(double value) const;
+  // "[0, 1]", "(0, 1]", ">= 1", "> 0", "<= 1"; "" when unbounded.
+  std::string Text() const;
+};
+
+// For OptionEntry::Min / Max: whether the bound itself is outside the range.
+enum OptionBound : bool { kClosed = false, kOpen = true };
+
 struct OptionEntry {
   // The ROS parameter name; the CLI flag is "--" + name with '_' replaced by '-'.
   std::string name;
@@ -36,6 +55,11 @@ struct OptionEntry {
   // Stores a value of the entry's type; false with a message (without the name) for a value
   // the field cannot take (an unknown enum name).
   std::function<bool(const OptionValue&, std::string*)> set;
+  OptionRange range;  // int and double entries only
+
+  // Chainable, at registration: r->Add("ratio", ...).Min(0, kOpen).Max(1).
+  OptionEntry& Min(double value, OptionBound bound = kClosed);
+  OptionEntry& Max(double value, OptionBound bound = kClosed);
 
   bool IsBool() const { return std::holds_alternative<bool>(default_value); }
   bool IsInt() const { return std::holds_alternative<int>(default_value); }
@@ -73,12 +97,15 @@ class OptionRegistry {
 
   // Stores a value (an int is accepted where a double goes) and remembers that the option
   // was given. False with a message (not naming the option: each front end names it in its
-  // own syntax) for an unknown name, a wrong type or a value the option refuses.
+  // own syntax) for an unknown name, a wrong type, a number outside the range or a value the
+  // option refuses.
   bool Set(const std::string& name, const OptionValue& value, std::string* error);
   // Whether Set() stored a value for the option.
   bool IsSet(const std::string& name) const;
 
  private:
+  static bool InRange(const OptionEntry& entry, const OptionValue& value);
+
   std::vector<OptionEntry> entries_;
   std::vector<std::string> set_;
 };

@@ -12,40 +12,58 @@ void RegisterAir(AirOptions* air, std::string* preset, bool* use_calibrated, Opt
                  *e = "unknown mode '" + std::get<std::string>(v) + "' (air or fixed)";
                  return false;
                });
-  r->Add("k", &air->k, "images retrieved");
+  r->Add("k", &air->k, "images retrieved").Min(1);
   r->Add("preset", preset,
          "AIR thresholds: netvlad, netvlad_aachen, eigenplaces (turns the map's calibrated "
          "ones off)");
   r->Add("gamma_low", &air->gamma_low,
-         "AIR hard/medium threshold on S (given: the map's calibrated ones are off)");
+         "AIR hard/medium threshold on S (given: the map's calibrated ones are off)")
+      .Min(-1)
+      .Max(1);
   r->Add("gamma_high", &air->gamma_high,
-         "AIR medium/easy threshold on S (given: the map's calibrated ones are off)");
-  r->Add("alpha", &air->alpha, "fraction of k matched for easy queries");
-  r->Add("beta", &air->beta, "fraction of k matched for medium queries");
-  r->Add("n", &air->n, "retrievals averaged for the score S");
+         "AIR medium/easy threshold on S (given: the map's calibrated ones are off)")
+      .Min(-1)
+      .Max(1);
+  r->Add("alpha", &air->alpha, "fraction of k matched for easy queries").Min(0, kOpen).Max(1);
+  r->Add("beta", &air->beta, "fraction of k matched for medium queries").Min(0, kOpen).Max(1);
+  r->Add("n", &air->n, "retrievals averaged for the score S").Min(1);
   r->Add("use_calibrated_thresholds", use_calibrated,
          "use the map's calibrated thresholds unless a preset or gamma_* is given")
       .cli_aliases = {"!--no-calibrated"};
 }
 
 void RegisterMatching(MatcherOptions* matcher, RansacOptions* ransac, OptionRegistry* r) {
-  r->Add("ratio", &matcher->ratio, "Lowe's ratio test (1: off)");
+  r->Add("ratio", &matcher->ratio, "Lowe's ratio test (1: off)").Min(0, kOpen).Max(1);
   r->Add("mutual", &matcher->mutual, "mutual nearest neighbours only");
-  r->Add("max_distance", &matcher->max_distance,
-         "descriptor distance cap (unit vectors: 2 is off)");
-  r->Add("ransac_max_error", &ransac->max_error, "PnP RANSAC inlier threshold (px)").cli_aliases = {
-      "--ransac-threshold"};
-  r->Add("ransac_confidence", &ransac->confidence, "RANSAC stopping confidence");
-  r->Add("ransac_min_iterations", &ransac->min_iterations, "RANSAC iterations at least");
-  r->Add("ransac_max_iterations", &ransac->max_iterations, "RANSAC iteration cap").cli_aliases = {
-      "--ransac-iterations"};
+  r->Add("max_distance", &matcher->max_distance, "descriptor distance cap (unit vectors: 2 is off)")
+      .Min(0, kOpen)
+      .Max(2);
+  r->Add("ransac_max_error", &ransac->max_error, "PnP RANSAC inlier threshold (px)")
+      .Min(0, kOpen)
+      .cli_aliases = {"--ransac-threshold"};
+  r->Add("ransac_confidence", &ransac->confidence, "RANSAC stopping confidence")
+      .Min(0, kOpen)
+      .Max(1, kOpen);
+  r->Add("ransac_min_iterations", &ransac->min_iterations, "RANSAC iterations at least").Min(0);
+  r->Add("ransac_max_iterations", &ransac->max_iterations, "RANSAC iteration cap")
+      .Min(1)
+      .cli_aliases = {"--ransac-iterations"};
   r->Add("ransac_lo_min_inliers", &ransac->lo_min_inliers,
          "local optimisation runs on new best models with this many inliers");
+  // An int: seeds up to 2^31 - 1 are plenty for repeatable runs.
+  r->AddCustom("ransac_seed", OptionValue(static_cast<int>(ransac->seed)),
+               "seed of RANSAC's sampling (each query's runs are repeatable)",
+               [ransac](const OptionValue& v, std::string*) {
+                 ransac->seed = static_cast<uint64_t>(std::get<int>(v));
+                 return true;
+               })
+      .Min(0);
 }
 
 void RegisterRefinement(PoseRefinementOptions* refine, OptionRegistry* r) {
-  r->Add("refine_loss_scale", &refine->loss_scale, "Cauchy loss scale of the refinement (px)");
-  r->Add("refine_max_iterations", &refine->max_num_iterations, "refinement iteration cap");
+  r->Add("refine_loss_scale", &refine->loss_scale, "Cauchy loss scale of the refinement (px)")
+      .Min(0, kOpen);
+  r->Add("refine_max_iterations", &refine->max_num_iterations, "refinement iteration cap").Min(1);
   r->Add("compute_covariance", &refine->compute_covariance,
          "pose covariance (off: the \"unknown\" diagonal, never zeros)");
 }
@@ -61,13 +79,19 @@ void RegisterSchedule(LocaliserOptions* o, OptionRegistry* r) {
          "AIR + early exit: no verified pose by k* -> match the rest of the top k too")
       .cli_aliases = {"!--no-escalate-unverified"};
   r->Add("early_exit_min_inliers", &ee->min_inliers,
-         "early exit: a pose counts as verified with this many inliers...");
+         "early exit: a pose counts as verified with this many inliers...")
+      .Min(4);
   r->Add("early_exit_min_next_inlier_ratio", &ee->min_next_inlier_ratio,
-         "...this fraction of the next image's correspondences agreeing...");
-  r->Add("early_exit_min_next_agreeing", &ee->min_next_agreeing, "...at least this many...");
-  r->Add("early_exit_min_confidence", &ee->min_confidence, "...and this pose confidence");
+         "...this fraction of the next image's correspondences agreeing...")
+      .Min(0)
+      .Max(1);
+  r->Add("early_exit_min_next_agreeing", &ee->min_next_agreeing, "...at least this many...").Min(0);
+  r->Add("early_exit_min_confidence", &ee->min_confidence, "...and this pose confidence")
+      .Min(0)
+      .Max(1);
   r->Add("early_exit_batch_size", &ee->batch_size,
          "images matched per early-exit step (fixed, so results do not depend on the cores)")
+      .Min(1)
       .cli_aliases = {"--early-exit-batch"};
 }
 
@@ -75,27 +99,37 @@ void RegisterGuided(GuidedMatchingOptions* guided, OptionRegistry* r) {
   r->Add("guided", &guided->enabled,
          "AIR: guided matching of the top-k images' 3D points before the final refinement")
       .cli_aliases = {"!--no-guided"};
-  r->Add("guided_radius", &guided->radius_px, "guided matching search radius (px)");
-  r->Add("guided_ratio", &guided->ratio, "guided matching Lowe ratio");
+  r->Add("guided_radius", &guided->radius_px, "guided matching search radius (px)").Min(0, kOpen);
+  r->Add("guided_ratio", &guided->ratio, "guided matching Lowe ratio").Min(0, kOpen).Max(1);
   r->Add("guided_min_similarity", &guided->min_similarity,
-         "guided matching descriptor similarity floor");
+         "guided matching descriptor similarity floor")
+      .Min(-1)
+      .Max(1);
 }
 
 void RegisterConfidence(PoseConfidenceOptions* c, OptionRegistry* r) {
-  r->Add("min_inliers", &c->min_inliers, "fewer PnP inliers: not localised");
+  r->Add("min_inliers", &c->min_inliers, "fewer PnP inliers: not localised").Min(4);
   r->Add("distinct_similarity", &c->distinct_similarity,
-         "query keypoints this similar are repeats of one pattern");
+         "query keypoints this similar are repeats of one pattern")
+      .Min(-1, kOpen)
+      .Max(1);
   r->Add("distinct_min_separation", &c->min_separation_px,
-         "px, similar keypoints closer than this are one spot, not repeats");
+         "px, similar keypoints closer than this are one spot, not repeats")
+      .Min(0);
   r->Add("min_distinct_support", &c->min_distinct_support,
-         "less distinctive support: not confident, not localised (0: off)");
+         "less distinctive support: not confident, not localised (0: off)")
+      .Min(0);
   r->Add("ambiguity_ratio", &c->ambiguity_ratio,
-         "a competing pose with this share of the support: not localised (0: off)");
-  r->Add("min_confidence", &c->min_confidence,
-         "pose confidence below this: not localised (0: off)");
+         "a competing pose with this share of the support: not localised (0: off)")
+      .Min(0)
+      .Max(1);
+  r->Add("min_confidence", &c->min_confidence, "pose confidence below this: not localised (0: off)")
+      .Min(0)
+      .Max(1, kOpen);
   r->Add("ambiguity_min_distance", &c->ambiguity_min_distance,
-         "m, how far apart two poses must be to compete");
-  r->Add("ambiguity_min_angle", &c->ambiguity_min_angle, "deg, or this far turned");
+         "m, how far apart two poses must be to compete")
+      .Min(0);
+  r->Add("ambiguity_min_angle", &c->ambiguity_min_angle, "deg, or this far turned").Min(0);
 }
 
 void RegisterTrustAndPrior(TrustOptions* trust, PriorRetrievalOptions* prior, OptionRegistry* r) {
@@ -104,17 +138,22 @@ void RegisterTrustAndPrior(TrustOptions* trust, PriorRetrievalOptions* prior, Op
       .cli_aliases = {"!--no-trust"};
   r->Add("trust_min_score", &trust->min_score,
          "in-map score below which a pose is rejected (< 0: the map's)")
+      .Max(1)
       .cli_aliases = {"--min-trust-score"};
   r->Add("trust_plane_tolerance", &trust->plane_tolerance_m,
-         "m, inliers this close to a plane (or 1 % of their depth) lie on it");
+         "m, inliers this close to a plane (or 1 % of their depth) lie on it")
+      .Min(0);
   r->Add("prior_max_distance", &prior->max_distance_m,
-         "prior: demote images farther than this (+3 sigma, m)");
+         "prior: demote images farther than this (+3 sigma, m)")
+      .Min(0);
   r->Add("prior_max_angle", &prior->max_angle_deg,
-         "prior: demote images whose axis is off by more (+3 sigma, deg)");
+         "prior: demote images whose axis is off by more (+3 sigma, deg)")
+      .Min(0)
+      .Max(180);
 }
 
 void RegisterBackends(LocaliserOptions* o, OptionRegistry* r) {
-  r->Add("num_threads", &o->num_threads, "matching threads (0: all cores)").cli_aliases = {
+  r->Add("num_threads", &o->num_threads, "matching threads (0: all cores)").Min(0).cli_aliases = {
       "--threads"};
   r->Add("local_model", &o->backends.local_model,
          "ONNX model of the map's local features (maps built with one; SHA-256 checked)");

@@ -1,10 +1,40 @@
 #include "air_hloc/options/option_registry.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <stdexcept>
 
 namespace air_hloc {
+
+bool OptionRange::IsBounded() const { return std::isfinite(min) || std::isfinite(max); }
+
+bool OptionRange::Contains(double value) const {
+  if (!std::isfinite(value)) return false;
+  if (min_open ? !(value > min) : !(value >= min)) return false;
+  return max_open ? value < max : value <= max;
+}
+
+std::string OptionRange::Text() const {
+  const std::string lo = OptionValueText(min), hi = OptionValueText(max);
+  if (std::isfinite(min) && std::isfinite(max))
+    return (min_open ? "(" : "[") + lo + ", " + hi + (max_open ? ")" : "]");
+  if (std::isfinite(min)) return (min_open ? "> " : ">= ") + lo;
+  if (std::isfinite(max)) return (max_open ? "< " : "<= ") + hi;
+  return "";
+}
+
+OptionEntry& OptionEntry::Min(double value, OptionBound bound) {
+  range.min = value;
+  range.min_open = bound == kOpen;
+  return *this;
+}
+
+OptionEntry& OptionEntry::Max(double value, OptionBound bound) {
+  range.max = value;
+  range.max_open = bound == kOpen;
+  return *this;
+}
 
 std::string OptionEntry::CliFlag() const {
   std::string flag = "--" + name;
@@ -37,21 +67,31 @@ const OptionEntry* OptionRegistry::Find(const std::string& name) const {
 bool OptionRegistry::Set(const std::string& name, const OptionValue& value, std::string* error) {
   const OptionEntry* entry = Find(name);
   std::string message;
+  OptionValue typed = value;
+  if (entry && entry->IsDouble() && std::holds_alternative<int>(value))
+    typed = static_cast<double>(std::get<int>(value));
   if (!entry) {
     message = "unknown option";
-  } else if (entry->IsDouble() && std::holds_alternative<int>(value)) {
-    if (entry->set(OptionValue(static_cast<double>(std::get<int>(value))), &message)) {
-      set_.push_back(name);
-      return true;
-    }
-  } else if (entry->default_value.index() != value.index()) {
+  } else if (entry->default_value.index() != typed.index()) {
     message = "must be " + OptionTypeName(entry->default_value) + ", got " + OptionTypeName(value);
-  } else if (entry->set(value, &message)) {
+  } else if (!InRange(*entry, typed)) {
+    const OptionRange& range = entry->range;
+    const bool interval = std::isfinite(range.min) && std::isfinite(range.max);
+    message = (range.IsBounded() ? (interval ? "must be in " : "must be ") + range.Text()
+                                 : std::string("must be finite")) +
+              ", got " + OptionValueText(typed);
+  } else if (entry->set(typed, &message)) {
     set_.push_back(name);
     return true;
   }
   if (error) *error = message;
   return false;
+}
+
+bool OptionRegistry::InRange(const OptionEntry& entry, const OptionValue& value) {
+  if (const int* i = std::get_if<int>(&value)) return entry.range.Contains(*i);
+  if (const double* d = std::get_if<double>(&value)) return entry.range.Contains(*d);
+  return true;
 }
 
 bool OptionRegistry::IsSet(const std::string& name) const {
