@@ -379,7 +379,7 @@ if(AIR_HLOC_TESTS)
     target_link_libraries(time_util_test air_hloc_ros)
     air_hloc_gtest(node_options_test test/node_options_test.cc)
     target_link_libraries(node_options_test air_hloc_ros)
-    add_dependencies(node_options_test air_hloc_localise)  # its --help is checked
+    add_dependencies(node_options_test air_hloc_localise air_hloc_calibrate air_hloc_sweep)  # --help
     air_hloc_gtest(map_display_test test/map_display_test.cc)
     target_link_libraries(map_display_test air_hloc_ros)
 

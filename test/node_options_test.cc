@@ -1,6 +1,7 @@
 #include "air_hloc/ros/node_options.h"
 
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <algorithm>
 #include <cmath>
@@ -377,6 +378,20 @@ TEST(NodeOptions, RosDocsParameterTableMatchesTheRegistry) {
   }
 }
 
+// A tool's stdout and stderr; *status: its exit code.
+std::string ToolOutput(const std::string& args, int* status) {
+  const std::string command = std::string(AIR_HLOC_BIN_DIR) + "/" + args + " 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  if (pipe == nullptr) return "cannot run " + command;
+  std::string out;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof(buf), pipe)) > 0) out.append(buf, n);
+  const int raw = pclose(pipe);
+  *status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  return out;
+}
+
 TEST(NodeOptions, LocaliseHelpShowsEveryCliEntryWithItsDefault) {
   // air_hloc_localise registers the same localiser entries as the node (and the map
   // loading's, with MapLoadOptions' defaults); --help must show each flag, its older
@@ -387,14 +402,9 @@ TEST(NodeOptions, LocaliseHelpShowsEveryCliEntryWithItsDefault) {
   OptionRegistry registry;
   RegisterLocaliserOptions(&options, &preset, &registry);
   RegisterMapLoadOptions(&load.memory_map, &load.verify_checksum, &registry);
-  const std::string command = std::string(AIR_HLOC_BIN_DIR) + "/air_hloc_localise --help 2>&1";
-  FILE* pipe = popen(command.c_str(), "r");
-  ASSERT_NE(pipe, nullptr);
-  std::string help;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof(buf), pipe)) > 0) help.append(buf, n);
-  ASSERT_EQ(pclose(pipe), 0) << help;
+  int status = -1;
+  const std::string help = ToolOutput("air_hloc_localise --help", &status);
+  ASSERT_EQ(status, 0) << help;
   std::vector<std::string> lines;
   std::stringstream ss(help);
   for (std::string line; std::getline(ss, line);) lines.push_back(line);
@@ -431,6 +441,44 @@ TEST(NodeOptions, LocaliseHelpShowsEveryCliEntryWithItsDefault) {
         << e.CliFlag() << ": --help shows " << shown << ", the registry "
         << OptionValueText(e.default_value);
   }
+}
+
+}  // namespace
+}  // namespace air_hloc
+
+namespace air_hloc {
+namespace {
+
+// The sweep and calibration take the localiser's options from the same registry (less
+// the ones each sets itself), with the same names, ranges and refusals.
+TEST(NodeOptions, CalibrateAndSweepTakeTheRegistrysLocaliserFlags) {
+  int status = -1;
+  for (const char* tool : {"air_hloc_calibrate", "air_hloc_sweep"}) {
+    SCOPED_TRACE(tool);
+    const std::string help = ToolOutput(std::string(tool) + " --help", &status);
+    ASSERT_EQ(status, 0) << help;
+    for (const char* flag :
+         {"--ratio", "--ransac-max-error,--ransac-threshold", "--guided-radius", "--min-inliers",
+          "--num-threads,--threads", "--ransac-seed", "--alpha", "--n"}) {
+      EXPECT_NE(help.find(flag), std::string::npos) << flag << " missing:\n" << help;
+    }
+    EXPECT_NE(help.find("[range: (0, 1]]"), std::string::npos) << help;
+    EXPECT_EQ(help.find("--mode"), std::string::npos) << "mode is the tool's own";
+    // Out of range: refused with the range, exit code 2, before any file is read.
+    const std::string required =
+        std::string(tool) == "air_hloc_sweep"
+            ? " --map /nonexistent --dataset /nonexistent --out /nonexistent"
+            : " --map /nonexistent";
+    const std::string out = ToolOutput(tool + required + " --ratio 1.5", &status);
+    EXPECT_EQ(status, 2) << out;
+    EXPECT_NE(out.find("--ratio: must be in (0, 1], got 1.5"), std::string::npos) << out;
+  }
+  // The sweep sets k per setting; calibration calibrates for the k it is given.
+  std::string out = ToolOutput("air_hloc_sweep --help", &status);
+  EXPECT_EQ(out.find("--k "), std::string::npos) << out;
+  out = ToolOutput("air_hloc_calibrate --help", &status);
+  EXPECT_NE(out.find("--k "), std::string::npos) << out;
+  EXPECT_EQ(out.find("--gamma-low"), std::string::npos) << "calibration chooses the thresholds";
 }
 
 }  // namespace

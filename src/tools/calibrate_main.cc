@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <set>
 #include <sstream>
 
 #include "air_hloc/eval/calibration.h"
@@ -15,8 +16,10 @@
 #include "air_hloc/features/matcher.h"
 #include "air_hloc/localiser.h"
 #include "air_hloc/map/map_file.h"
+#include "air_hloc/options/localiser_options_registry.h"
 #include "air_hloc/util/text_parse.h"
 #include "air_hloc/util/timer.h"
+#include "cli_options.h"
 #include "tool_util.h"
 
 namespace {
@@ -127,17 +130,13 @@ struct CalibrateArgs {
   air_hloc::CalibrationOptions cal;
   air_hloc::PseudoQueryOptions pq;
   air_hloc::TrustCalibrationOptions tc;
-  int n = air_hloc::AirOptions().n, threads = 1, trust_queries = 200;
+  int trust_queries = 200;
   bool dry_run = false, quiet = false, no_trust = false;
 };
 
 void AddThresholdFlags(CLI::App* app, CalibrateArgs* a) {
   app->add_option("--map", a->map_path, "map file from air_hloc_build_map")->required();
   app->add_option("--out", a->out_path, "map file to write (default: update --map in place)");
-  app->add_option("--k", a->cal.k, "AIR's k at query time")->capture_default_str();
-  app->add_option("--alpha", a->cal.alpha, "k fraction for easy queries")->capture_default_str();
-  app->add_option("--beta", a->cal.beta, "k fraction for medium queries")->capture_default_str();
-  app->add_option("--n", a->n, "retrievals averaged for the score")->capture_default_str();
   app->add_option("--pseudo-queries", a->pq.num_pseudo_queries, "mapping images held out")
       ->capture_default_str();
   app->add_option("--exclude-frames", a->pq.exclude_frames,
@@ -158,7 +157,6 @@ void AddThresholdFlags(CLI::App* app, CalibrateArgs* a) {
   app->add_option("--observations", a->observations_path, "write per-pseudo-query outcomes (CSV)");
   app->add_option("--from-observations", a->from_observations,
                   "re-run the choice on a saved --observations CSV instead of localising");
-  app->add_option("--threads", a->threads, "matching threads")->capture_default_str();
 }
 
 void AddTrustFlags(CLI::App* app, CalibrateArgs* a) {
@@ -178,28 +176,44 @@ void AddTrustFlags(CLI::App* app, CalibrateArgs* a) {
   app->add_flag("--quiet", a->quiet, "no per-pseudo-query output");
 }
 
+// What calibration decides or replaces itself: the thresholds, and the trust model (its own
+// --no-trust skips fitting one). Every other localiser option is a flag, as in
+// air_hloc_localise, so that the pseudo-queries run as the queries will.
+const std::set<std::string> kCalibratedOptions = {"mode",
+                                                  "preset",
+                                                  "gamma_low",
+                                                  "gamma_high",
+                                                  "use_calibrated_thresholds",
+                                                  "trust_use_map_model",
+                                                  "trust_min_score"};
+
 // The pseudo-queries' localiser options; -1: go on, otherwise the exit code.
 int ParseArgs(int argc, char** argv, CalibrateArgs* a, air_hloc::LocaliserOptions* options) {
   using namespace air_hloc;
   CLI::App app{"Calibrate AIR's thresholds from the map (pseudo-queries, no ground truth)."};
   AddThresholdFlags(&app, a);
   AddTrustFlags(&app, a);
+  options->num_threads = 1;
+  std::string preset;
+  OptionRegistry registry;
+  RegisterLocaliserOptions(options, &preset, &registry);
+  CliOptions cli(&registry, &app, kCalibratedOptions);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
   std::string error;
-  if (!ParseRadii(a->radii_text, &a->pq.exclude_radii, &error)) {
+  if (!cli.Apply(&error) || !ResolveAirOptions(registry, preset, options, &error) ||
+      !ParseRadii(a->radii_text, &a->pq.exclude_radii, &error)) {
     std::cerr << kTool << error << "\n";
     return 2;
   }
-  options->air.k = a->cal.k;
-  options->air.alpha = a->cal.alpha;
-  options->air.beta = a->cal.beta;
-  options->air.n = a->n;
+  // The schedule being calibrated is the one the queries will run.
+  a->cal.k = options->air.k;
+  a->cal.alpha = options->air.alpha;
+  a->cal.beta = options->air.beta;
   options->use_calibrated_thresholds = false;
-  options->num_threads = a->threads;
   try {
     a->cal.Check();
     a->pq.Check();
@@ -330,7 +344,6 @@ int main(int argc, char** argv) {
     LocaliserOptions query_options = options;
     query_options.air.mode = RetrievalMode::kAir;
     query_options.use_calibrated_thresholds = true;
-    query_options.early_exit.enabled = true;
     query_options.trust.use_map_model = false;
     if (const int rc = CalibrateTrust(map, query_options, args.pq, args.tc, args.trust_queries,
                                       args.quiet, args.trust_samples_path, &map.trust))

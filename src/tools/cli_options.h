@@ -6,6 +6,7 @@
 
 #include <CLI/CLI.hpp>
 #include <deque>
+#include <set>
 #include <string>
 
 #include "air_hloc/options/option_registry.h"
@@ -14,10 +15,12 @@ namespace air_hloc {
 
 class CliOptions {
  public:
-  // Adds the flags to app; registry must outlive this object.
-  CliOptions(OptionRegistry* registry, CLI::App* app) : registry_(registry) {
+  // Adds the flags to app, except those named in `fixed` (options the tool sets itself, such
+  // as the sweep's mode and k); registry must outlive this object.
+  CliOptions(OptionRegistry* registry, CLI::App* app, const std::set<std::string>& fixed = {})
+      : registry_(registry) {
     for (const OptionEntry& entry : registry->entries()) {
-      if (entry.front_ends & kCliOption) Add(entry, app);
+      if ((entry.front_ends & kCliOption) && !fixed.count(entry.name)) Add(entry, app);
     }
   }
 

@@ -6,13 +6,16 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <set>
 #include <sstream>
 
 #include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/eval/sweep.h"
 #include "air_hloc/map/map_file.h"
+#include "air_hloc/options/localiser_options_registry.h"
 #include "air_hloc/util/file_util.h"
 #include "air_hloc/util/text_parse.h"
+#include "cli_options.h"
 #include "tool_util.h"
 
 namespace {
@@ -79,77 +82,97 @@ bool ReadQueries(const std::string& dataset, int max_queries, std::vector<SweepQ
   return true;
 }
 
-}  // namespace
+// The options the sweep sets per setting (eval/sweep.cc's MakeSetting); every other
+// localiser option is a flag, as in air_hloc_localise.
+const std::set<std::string> kSweptOptions = {"mode",
+                                             "k",
+                                             "early_exit",
+                                             "escalate_on_failure",
+                                             "escalate_unverified",
+                                             "guided",
+                                             "trust_use_map_model"};
 
-int main(int argc, char** argv) {
-  CLI::App app{"AIR-HLoc evaluation sweep over k (HLoc, AIR, AIR + early exit)."};
-  SweepOptions options;
-  LocaliserOptions& base = options.base;
-  base.num_threads = 1;
+struct SweepArgs {
   std::string map_path, dataset, out_dir, hloc_ks_text = "1,2,3,4,5,10,20,30",
                                           air_ks_text = "4,5,10,20,30";
   std::string grid_text = "0.1,0.15,0.2,0.25,0.3,0.35,0.4,0.45,0.5";
+  std::string preset;
   int max_queries = 0;
-  app.add_option("--map", map_path, "map file from air_hloc_build_map")->required();
-  app.add_option("--dataset", dataset, "7-Scenes dataset: its TestSplit are the queries")
-      ->required();
-  app.add_option("--out", out_dir, "output folder (created)")->required();
-  app.add_option("--hloc-ks", hloc_ks_text, "HLoc's fixed k values")->capture_default_str();
-  app.add_option("--air-ks", air_ks_text, "AIR's k values")->capture_default_str();
-  auto* gl = app.add_option("--gamma-low", base.air.gamma_low, "AIR hard/medium threshold");
-  auto* gh = app.add_option("--gamma-high", base.air.gamma_high, "AIR medium/easy threshold");
-  app.add_option("--alpha", base.air.alpha, "k fraction for easy queries")->capture_default_str();
-  app.add_option("--beta", base.air.beta, "k fraction for medium queries")->capture_default_str();
-  app.add_option("--n", base.air.n, "retrievals averaged for the score")->capture_default_str();
-  app.add_option("--min-inliers", base.confidence.min_inliers, "PnP inliers to count as localised")
-      ->capture_default_str();
-  app.add_option("--timing-queries", options.timing_queries,
-                 "queries (evenly spread) timed with the real Localise per setting; -1: all")
-      ->capture_default_str();
-  app.add_option("--grid-gammas", grid_text,
-                 "hand-picked thresholds: every gamma_low <= gamma_high pair from this list is "
-                 "evaluated at --grid-k against the calibrated pair (grid.csv); empty: none")
-      ->capture_default_str();
-  app.add_option("--grid-k", options.grid_k, "k of the threshold grid")->capture_default_str();
-  app.add_option("--max-queries", max_queries, "only the first N queries (0: all), for trials")
-      ->capture_default_str();
-  app.add_option("--threads", base.num_threads, "matching threads (timings are per setting)")
-      ->capture_default_str();
-  app.add_flag("--quiet", options.quiet, "no per-query output");
-  CLI11_PARSE(app, argc, argv);
+};
 
+void AddSweepFlags(CLI::App* app, SweepArgs* a, SweepOptions* options) {
+  app->add_option("--map", a->map_path, "map file from air_hloc_build_map")->required();
+  app->add_option("--dataset", a->dataset, "7-Scenes dataset: its TestSplit are the queries")
+      ->required();
+  app->add_option("--out", a->out_dir, "output folder (created)")->required();
+  app->add_option("--hloc-ks", a->hloc_ks_text, "HLoc's fixed k values")->capture_default_str();
+  app->add_option("--air-ks", a->air_ks_text, "AIR's k values")->capture_default_str();
+  app->add_option("--timing-queries", options->timing_queries,
+                  "queries (evenly spread) timed with the real Localise per setting; -1: all")
+      ->capture_default_str();
+  app->add_option("--grid-gammas", a->grid_text,
+                  "hand-picked thresholds: every gamma_low <= gamma_high pair from this list is "
+                  "evaluated at --grid-k against the calibrated pair (grid.csv); empty: none")
+      ->capture_default_str();
+  app->add_option("--grid-k", options->grid_k, "k of the threshold grid")->capture_default_str();
+  app->add_option("--max-queries", a->max_queries, "only the first N queries (0: all), for trials")
+      ->capture_default_str();
+  app->add_flag("--quiet", options->quiet, "no per-query output");
+}
+
+// -1: go on; otherwise the exit code.
+int ParseArgs(int argc, char** argv, SweepArgs* a, SweepOptions* options) {
+  CLI::App app{"AIR-HLoc evaluation sweep over k (HLoc, AIR, AIR + early exit)."};
+  LocaliserOptions& base = options->base;
+  base.num_threads = 1;  // timings are per setting
+  AddSweepFlags(&app, a, options);
+  OptionRegistry registry;
+  RegisterLocaliserOptions(&base, &a->preset, &registry);
+  CliOptions cli(&registry, &app, kSweptOptions);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
   std::string error;
-  if (!ParseList(hloc_ks_text, &options.hloc_ks, &error) ||
-      !ParseList(air_ks_text, &options.air_ks, &error) ||
-      !ParseList(grid_text, &options.grid_gammas, &error)) {
+  if (!cli.Apply(&error) || !ResolveAirOptions(registry, a->preset, &base, &error) ||
+      !ParseList(a->hloc_ks_text, &options->hloc_ks, &error) ||
+      !ParseList(a->air_ks_text, &options->air_ks, &error) ||
+      !ParseList(a->grid_text, &options->grid_gammas, &error)) {
     std::cerr << kTool << error << "\n";
     return 2;
   }
-  if (options.grid_k < 1) {
+  if (options->grid_k < 1) {
     std::cerr << kTool << "--grid-k must be >= 1\n";
     return 2;
   }
-  if ((gl->count() == 0) != (gh->count() == 0)) {
-    std::cerr << kTool << "give both --gamma-low and --gamma-high, or neither\n";
-    return 2;
-  }
   base.air.mode = RetrievalMode::kAir;
-  base.use_calibrated_thresholds = gl->count() == 0;
   base.early_exit.enabled = false;
-  options.map_label = map_path;
-  options.dataset_label = dataset;
+  options->map_label = a->map_path;
+  options->dataset_label = a->dataset;
+  return -1;
+}
 
+}  // namespace
+
+int main(int argc, char** argv) {
+  SweepOptions options;
+  SweepArgs args;
+  if (const int rc = ParseArgs(argc, argv, &args, &options); rc >= 0) return rc;
+  std::string error;
   std::vector<SweepQuery> queries;
-  if (!ReadQueries(dataset, max_queries, &queries, &error) || !MakeDirectories(out_dir, &error)) {
+  if (!ReadQueries(args.dataset, args.max_queries, &queries, &error) ||
+      !MakeDirectories(args.out_dir, &error)) {
     std::cerr << kTool << error << "\n";
     return 1;
   }
   Map map;
   std::unique_ptr<Localiser> localiser;
-  if (const int rc = LoadMapAndLocaliser(kTool, map_path, MapLoadOptions(), base, &map, &localiser))
+  if (const int rc = LoadMapAndLocaliser(kTool, args.map_path, MapLoadOptions(), options.base, &map,
+                                         &localiser))
     return rc;
   SweepSummary summary;
-  if (!RunSweep(options, map, queries, out_dir, &summary, &error)) {
+  if (!RunSweep(options, map, queries, args.out_dir, &summary, &error)) {
     std::cerr << kTool << error << "\n";
     return 1;
   }
