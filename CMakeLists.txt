@@ -487,6 +487,7 @@ if(AIR_HLOC_TESTS)
     endfunction()
     air_hloc_rostest_with(compressed_replay replay)
     air_hloc_rostest_with(nodelet service)
+    air_hloc_rostest(startup)
   endif()
 endif()
 

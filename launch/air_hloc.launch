@@ -10,9 +10,10 @@
   <arg name="output" default="screen"/>
   <arg name="required" default="false" doc="end the launch when the node dies"/>
   <arg name="rviz" default="false" doc="also start rviz with rviz/air_hloc.rviz"/>
+  <arg name="launch_prefix" default="" doc="run the node under this (gdb -ex run --args, nice -n 5, ...)"/>
 
   <node pkg="air_hloc" type="air_hloc_node" name="$(arg node_name)" output="$(arg output)"
-        required="$(arg required)">
+        required="$(arg required)" launch-prefix="$(arg launch_prefix)">
     <rosparam file="$(arg config)" command="load"/>
     <param name="map_path" value="$(arg map)"/>
     <param name="image_transport" value="$(arg image_transport)"/>
