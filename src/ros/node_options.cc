@@ -188,9 +188,13 @@ void RegisterScheduleOptions(NodeOptions* o, OptionRegistry* r) {
 // What the node shows rviz of its map.
 void RegisterDisplayOptions(NodeOptions* o, OptionRegistry* r) {
   r->Add("map_points_max", &o->map_points_max,
-         "~map_points (latched) carries at most this many map points (0: off)", kNodeOption);
+         "~map_points (latched) carries at most this many map points (0: off)", kNodeOption)
+      .Min(0)
+      .Max(50000000);
   r->Add("map_camera_scale", &o->map_camera_scale,
-         "m, depth of the map's camera frustums on ~map_cameras (0: off)", kNodeOption);
+         "m, depth of the map's camera frustums on ~map_cameras (0: off)", kNodeOption)
+      .Min(0)
+      .Max(100);
 }
 
 // Keys that belong to others in the node's private namespace (image_transport's choice of
