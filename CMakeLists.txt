@@ -151,6 +151,8 @@ add_library(air_hloc_core
   src/core/localise/options.cc
   src/core/localise/correspondences.cc
   src/core/localise/match_schedule.cc
+  src/core/localise/covisibility.cc
+  src/core/localise/pose_from_pairs.cc
   src/core/localiser.cc)
 target_include_directories(air_hloc_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> ${OpenCV_INCLUDE_DIRS}
@@ -325,6 +327,7 @@ if(AIR_HLOC_TESTS)
   air_hloc_gtest(matcher_test test/matcher_test.cc)
   air_hloc_gtest(vlad_test test/vlad_test.cc)
   air_hloc_gtest(air_test test/air_test.cc)
+  air_hloc_gtest(covisibility_test test/covisibility_test.cc)
   air_hloc_gtest(index_test test/index_test.cc)
   air_hloc_gtest(map_file_test test/map_file_test.cc)
   air_hloc_gtest(descriptor_codec_test test/descriptor_codec_test.cc)

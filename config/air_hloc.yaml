@@ -74,6 +74,8 @@ compute_covariance: true    # pose covariance on ~pose (off: the "unknown" diago
 early_exit: true            # match in rank order, stop at the first verified pose (AIR mode)
 escalate_on_failure: true   # AIR: no pose from the k* images -> match the rest of the top k
 escalate_unverified: true   # AIR + early exit: no verified pose by k* -> the rest of the top k too
+escalation_depth: 2         # AIR: no pose from k images -> 2k (3: then 3k; 1: stop at k)
+escalate_weak_beyond_k: false  # AIR: a weak pose at k goes beyond k too
 early_exit_min_inliers: 60  # a pose counts as verified with this many inliers...
 early_exit_min_next_inlier_ratio: 0.3  # ...this fraction of the next image's matches agreeing
 early_exit_min_next_agreeing: 12       # ...at least this many of them
@@ -91,6 +93,11 @@ ambiguity_ratio: 0.7        # a second pose with this share of the support: not 
 min_confidence: 0.5         # support / (support + runner-up + min support) below this: not localised
 ambiguity_min_distance: 0.5 # m, how far apart two poses must be to compete
 ambiguity_min_angle: 10.0   # deg, or this far turned
+covisibility_clustering: false  # a pose per cluster of matched images sharing 3D points (hloc's localize_sfm)
+covisibility_min_shared_points: 1  # images sharing this many 3D points are covisible
+reextract: false            # a query not localised: extracted again with more keypoints, localised once more
+reextract_max_keypoints: 8192  # that extraction's keypoint cap
+reextract_contrast_scale: 0.5  # and its contrast threshold, times the map's
 # --- trust model and prior (pose/trust_model.h, retrieval with the VIO's prediction) -------
 trust_use_map_model: true   # the map's trust model: in-map score and covariance calibration
 trust_min_score: -1.0       # in-map score below which a pose is rejected (< 0: the map's)

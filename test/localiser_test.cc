@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <functional>
 #include <limits>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
@@ -32,31 +33,53 @@ class LocaliserTest : public ::testing::Test {
     o.early_exit.enabled = early_exit;
     o.escalate_on_failure = escalate;
     o.escalate_unverified = escalate;
+    o.escalation_depth = 1;  // the tests of escalation beyond k set it
     o.num_threads = 1;
     return o;
   }
 
-  // Runs the schedule with poses that succeed from `succeed_from` pairs on; records the
-  // largest n asked of match_first.
-  static MatchSchedule FakeSchedule(const Localiser& localiser, int k, int k_star, int succeed_from,
-                                    int* matched) {
+  // The schedule over num_ranked ranked images whose pose from n pairs is pose_of(n);
+  // *matched gets the largest n asked of match_first.
+  static MatchSchedule FakeDeepSchedule(const LocaliserOptions& options, int k, int k_star,
+                                        int num_ranked,
+                                        const std::function<PoseAttempt(int n)>& pose_of,
+                                        int* matched) {
     AirDecision decision;
     decision.k = k;
     decision.k_star = k_star;
     std::map<int, PoseAttempt> poses;
     *matched = 0;
     ScheduleSteps steps;
+    steps.num_ranked = num_ranked;
     steps.match_first = [&](int n) { *matched = std::max(*matched, n); };
     steps.pose_of_first = [&](int n) -> const PoseAttempt& {
-      PoseAttempt& r = poses[n];
-      r.success = n >= succeed_from;
-      return r;
+      EXPECT_LE(n, *matched) << "pose of pairs not matched";
+      return poses.emplace(n, pose_of(n)).first->second;
     };
     steps.count_agreeing = [](int, const Rigid3d&, int* total) {
       *total = 0;
       return 0;
     };
-    return RunMatchSchedule(localiser.options(), localiser.effective_air().mode, decision, steps);
+    return RunMatchSchedule(options, options.air.mode, decision, steps);
+  }
+
+  // A pose from `from` pairs on, with the given inliers and confidence.
+  static std::function<PoseAttempt(int)> PoseFrom(int from, int inliers, double confidence) {
+    return [=](int n) {
+      PoseAttempt a;
+      a.success = n >= from;
+      a.pose.num_inliers = a.success ? inliers : 0;
+      a.pose.confidence = a.success ? confidence : 0;
+      return a;
+    };
+  }
+
+  // Runs the schedule with poses that succeed from `succeed_from` pairs on, over a ranking
+  // of k (nothing beyond it); records the largest n asked of match_first.
+  static MatchSchedule FakeSchedule(const Localiser& localiser, int k, int k_star, int succeed_from,
+                                    int* matched) {
+    return FakeDeepSchedule(localiser.options(), k, k_star, k, PoseFrom(succeed_from, 100, 0.9),
+                            matched);
   }
 
   static const Map* map_;
@@ -94,6 +117,107 @@ TEST_F(LocaliserTest, ScheduleEscalatesToKWhenKStarFails) {
   s = FakeSchedule(both, 10, 5, 8, &matched);
   EXPECT_EQ(s.pairs_used, 10);
   EXPECT_TRUE(s.escalated);
+}
+
+// Beyond k: 2k, then 3k, only while there is no pose, and never past the ranking.
+TEST_F(LocaliserTest, ScheduleEscalatesBeyondKOnlyWhileKGivesNoPose) {
+  LocaliserOptions o = AirOptionsFor(false, true);
+  o.escalation_depth = 3;
+  int matched = 0;
+  MatchSchedule s = FakeDeepSchedule(o, 10, 5, 50, PoseFrom(8, 100, 0.9), &matched);
+  EXPECT_EQ(s.pairs_used, 10);  // k localises
+  s = FakeDeepSchedule(o, 10, 5, 50, PoseFrom(15, 100, 0.9), &matched);
+  EXPECT_EQ(s.pairs_used, 20);
+  EXPECT_EQ(s.deeper, 1);
+  s = FakeDeepSchedule(o, 10, 5, 50, PoseFrom(100, 100, 0.9), &matched);
+  EXPECT_EQ(s.pairs_used, 30);
+  EXPECT_EQ(matched, 30);
+  // A weak pose at k is a pose: no escalation beyond k without escalate_weak_beyond_k.
+  s = FakeDeepSchedule(o, 10, 5, 50, PoseFrom(8, 30, 0.5), &matched);
+  EXPECT_EQ(s.pairs_used, 10);
+  EXPECT_EQ(s.deeper, 0);
+}
+
+// With escalate_weak_beyond_k: on while the pose is missing or weak.
+TEST_F(LocaliserTest, ScheduleEscalatesBeyondKWhileKGivesNoStrongPose) {
+  LocaliserOptions o = AirOptionsFor(false, true);
+  o.escalation_depth = 3;
+  o.escalate_weak_beyond_k = true;
+  int matched = 0;
+  struct Case {
+    int from, inliers, ranked, pairs, deeper;
+  };
+  const Case cases[] = {
+      {1, 100, 50, 5, 0},     // k* localises: nothing more
+      {8, 100, 50, 10, 0},    // k localises strongly: stops at k
+      {15, 100, 50, 20, 1},   // k fails, 2k localises
+      {25, 100, 50, 30, 2},   // 3k
+      {100, 100, 50, 30, 2},  // never: stops at escalation_depth * k
+      {100, 100, 14, 14, 1},  // the ranking ends at 14
+      {8, 30, 50, 30, 2},     // a weak pose (30 < 60 inliers) at every depth
+  };
+  for (const Case& c : cases) {
+    const MatchSchedule s =
+        FakeDeepSchedule(o, 10, 5, c.ranked, PoseFrom(c.from, c.inliers, 0.9), &matched);
+    EXPECT_EQ(s.pairs_used, c.pairs) << "from " << c.from << " inliers " << c.inliers;
+    EXPECT_EQ(matched, c.pairs);
+    EXPECT_EQ(s.deeper, c.deeper) << "from " << c.from;
+  }
+  // A pose that is not confident enough is weak too.
+  MatchSchedule s = FakeDeepSchedule(o, 10, 5, 50, PoseFrom(8, 100, 0.5), &matched);
+  EXPECT_EQ(s.pairs_used, 30);
+  // Depth 1 stops at k; fixed mode never goes beyond k; nor does AIR without escalation.
+  o.escalation_depth = 1;
+  s = FakeDeepSchedule(o, 10, 5, 50, PoseFrom(100, 100, 0.9), &matched);
+  EXPECT_EQ(s.pairs_used, 10);
+  o.escalation_depth = 3;
+  LocaliserOptions fixed = o;
+  fixed.air.mode = RetrievalMode::kFixed;
+  s = FakeDeepSchedule(fixed, 10, 10, 50, PoseFrom(100, 100, 0.9), &matched);
+  EXPECT_EQ(s.pairs_used, 10);
+  EXPECT_EQ(s.deeper, 0);
+  LocaliserOptions plain = o;
+  plain.escalate_on_failure = plain.escalate_unverified = false;
+  s = FakeDeepSchedule(plain, 10, 5, 50, PoseFrom(100, 100, 0.9), &matched);
+  EXPECT_EQ(s.pairs_used, 5);
+  s = FakeDeepSchedule(plain, 10, 10, 50, PoseFrom(15, 100, 0.9), &matched);
+  EXPECT_EQ(s.pairs_used, 10);
+  // A hard query (k* = k) goes beyond k without an escalation to k.
+  s = FakeDeepSchedule(o, 10, 10, 50, PoseFrom(15, 100, 0.9), &matched);
+  EXPECT_EQ(s.pairs_used, 20);
+  EXPECT_FALSE(s.escalated);
+}
+
+// Through the localiser: the map's ranking supplies the deeper images, and they are reported
+// as retrieved.
+TEST_F(LocaliserTest, EscalationBeyondKMatchesTheNextRetrievedImages) {
+  LocaliserOptions o = AirOptionsFor(true, true);
+  o.air.k = 3;
+  o.escalation_depth = 3;
+  o.escalate_weak_beyond_k = true;
+  o.early_exit.min_confidence = 1.0;  // nothing verifies and no pose is strong: on to 3k
+  ASSERT_GE(map_->NumImages(), 9);
+  const Localiser localiser(*map_, o);
+  const PosedImage& q = queries_->images[0];
+  LocaliseResult r;
+  ASSERT_TRUE(localiser.Localise(cv::imread(q.image_path), queries_->cameras[q.camera_id], &r));
+  EXPECT_EQ(r.k, 3);
+  EXPECT_EQ(r.pairs_matched, 9);
+  EXPECT_EQ(r.escalated_beyond_k, 2);
+  ASSERT_EQ(r.retrieved.size(), 9u);
+  ASSERT_EQ(r.retrieved_similarities.size(), 9u);
+  EXPECT_TRUE(std::is_sorted(r.retrieved_similarities.rbegin(), r.retrieved_similarities.rend()));
+  std::vector<int> unique = r.retrieved;
+  std::sort(unique.begin(), unique.end());
+  EXPECT_EQ(std::unique(unique.begin(), unique.end()), unique.end());
+  // At depth 1 the same query stops at k.
+  o.escalation_depth = 1;
+  LocaliseResult at_k;
+  ASSERT_TRUE(Localiser(*map_, o).Localise(cv::imread(q.image_path), queries_->cameras[q.camera_id],
+                                           &at_k));
+  EXPECT_EQ(at_k.pairs_matched, 3);
+  EXPECT_EQ(at_k.escalated_beyond_k, 0);
+  EXPECT_TRUE(std::equal(at_k.retrieved.begin(), at_k.retrieved.end(), r.retrieved.begin()));
 }
 
 TEST_F(LocaliserTest, FixedModeNeverEscalatesOrExitsEarly) {

@@ -77,13 +77,14 @@ class Localiser {
   // Stages of LocaliseFeatures.
   bool CheckInputs(const Camera& camera, const LocaliseOverrides& overrides,
                    LocaliseResult* result) const;
+  // Fills the result's top k; *deeper gets the next ranks, up to escalation_depth * k.
   AirDecision RetrieveAndDecide(const Eigen::VectorXf& global, const LocaliseOverrides& overrides,
-                                LocaliseResult* result) const;
+                                LocaliseResult* result, std::vector<int>* deeper,
+                                std::vector<float>* deeper_similarities) const;
   int RerankByPrior(const PosePrior& prior, std::vector<RetrievalHit>* hits) const;
   void RunSchedule(const LocalFeatures& query, const Camera& camera, const AirDecision& decision,
-                   QueryMatches* matches, LocaliseResult* result) const;
-  void EstimatePose(const LocalFeatures& query, const Camera& camera,
-                    const std::vector<PairMatches>& pairs, PoseAttempt* attempt) const;
+                   const std::vector<int>& ranked, QueryMatches* matches,
+                   LocaliseResult* result) const;
   void PolishPose(const LocalFeatures& query, const Camera& camera,
                   const std::vector<PairMatches>& pairs, LocaliseResult* result) const;
   void AddGuidedCorrespondences(const LocalFeatures& query, const Camera& camera,
@@ -91,6 +92,9 @@ class Localiser {
                                 Correspondences* corr) const;
   void AssessTrust(const LocalFeatures& query, const Camera& camera,
                    const std::vector<PairMatches>& pairs, LocaliseResult* result) const;
+  // The second pass of ReextractOptions over a query that *result did not localise.
+  void Reextract(const cv::Mat& image, const Eigen::VectorXf& global, const Camera& camera,
+                 const LocaliseOverrides& overrides, LocaliseResult* result) const;
   TrustInputs CollectTrustInputs(const LocalFeatures& query, const Camera& camera,
                                  const std::vector<PairMatches>& pairs,
                                  const Rigid3d& cam_from_world) const;
@@ -99,6 +103,7 @@ class Localiser {
   LocaliserOptions options_;
   AirOptions air_;
   std::unique_ptr<LocalFeatureExtractor> extractor_;
+  std::unique_ptr<LocalFeatureExtractor> large_extractor_;  // ReextractOptions; null when off
   std::unique_ptr<GlobalDescriptor> global_;
 };
 

@@ -6,8 +6,8 @@
 #include <stdexcept>
 #include <unordered_set>
 
+#include "air_hloc/localise/pose_from_pairs.h"
 #include "air_hloc/pose/absolute_pose.h"
-#include "air_hloc/pose/pose_confidence.h"
 #include "air_hloc/util/parallel.h"
 #include "air_hloc/util/timer.h"
 
@@ -66,6 +66,17 @@ Localiser::Localiser(const Map& map, const LocaliserOptions& options)
       !MakeGlobalDescriptor(map_, options_.backends, &global_, &error)) {
     throw std::invalid_argument("Localiser: " + error);
   }
+  if (options_.reextract.enabled) {
+    if (map_.backends.local.kind != "sift")
+      throw std::invalid_argument("Localiser: re-extraction needs a map of SIFT features");
+    SiftOptions sift = map_.sift;
+    sift.max_keypoints = options_.reextract.max_keypoints;
+    sift.contrast_threshold *= options_.reextract.contrast_scale;
+    if (!MakeLocalExtractor(map_.backends.local, sift, options_.backends, &large_extractor_,
+                            &error)) {
+      throw std::invalid_argument("Localiser: " + error);
+    }
+  }
 }
 
 bool Localiser::ExtractQuery(const cv::Mat& image, LocalFeatures* features, Eigen::VectorXf* global,
@@ -112,78 +123,8 @@ const PoseAttempt& Localiser::EstimatePose(const LocalFeatures& query, const Cam
   auto it = matches->poses_.find(n);
   if (it != matches->poses_.end()) return it->second;
   PoseAttempt attempt;
-  EstimatePose(query, camera, FirstPairs(*matches, n), &attempt);
+  EstimatePoseFromPairs(options_, map_, query, camera, FirstPairs(*matches, n), &attempt);
   return matches->poses_.emplace(n, std::move(attempt)).first->second;
-}
-
-void Localiser::EstimatePose(const LocalFeatures& query, const Camera& camera,
-                             const std::vector<PairMatches>& pairs, PoseAttempt* attempt) const {
-  *attempt = PoseAttempt();
-  PoseEstimate& pose = attempt->pose;
-  Correspondences corr;
-  for (const PairMatches& pair : pairs) {
-    pose.num_matches += static_cast<int>(pair.matches.size());
-    AddCorrespondences(map_, query, pair, &corr);
-  }
-  pose.num_correspondences = corr.size();
-  const int min_inliers = options_.confidence.min_inliers;
-  if (pose.num_correspondences < min_inliers) {
-    attempt->message =
-        "too few 2D-3D correspondences (" + std::to_string(pose.num_correspondences) + ")";
-    return;
-  }
-  Rigid3d cam_from_world;
-  std::vector<int> inliers;
-  RansacStats stats;
-  const bool found = EstimateAbsolutePose(options_.ransac, corr.points2d, corr.points3d, camera,
-                                          &cam_from_world, &inliers, &stats);
-  pose.num_inliers = static_cast<int>(inliers.size());
-  if (!found || pose.num_inliers < min_inliers) {
-    attempt->message = "too few PnP inliers (" + std::to_string(inliers.size()) + " of " +
-                       std::to_string(corr.size()) + ")";
-    return;
-  }
-  const PoseConfidenceOptions& co = options_.confidence;
-  if (co.ambiguity_ratio > 0 || co.min_distinct_support > 0) {
-    // Repeated structure (tiled textures, the same picture twice) can give a wrong pose
-    // as many inliers as the right one; judge poses by their distinctive support.
-    PoseConfidence confidence;
-    if (!AssessPoseConfidence(co, options_.ransac, query, corr.points2d, corr.points3d,
-                              corr.query_idx, camera, cam_from_world, inliers, &confidence,
-                              &attempt->message)) {
-      return;
-    }
-    cam_from_world = confidence.cam_from_world;
-    inliers = std::move(confidence.inliers);
-    pose.num_inliers = static_cast<int>(inliers.size());
-    pose.runner_up_inliers = confidence.runner_up_inliers;
-    pose.distinct_support = confidence.distinct_support;
-    pose.runner_up_support = confidence.runner_up_support;
-    pose.confidence = confidence.confidence;
-    if (!confidence.confident) {
-      pose.cam_from_world = cam_from_world;
-      attempt->message = "not confident: " + confidence.reason;
-      return;
-    }
-  }
-  std::vector<Eigen::Vector2d> in2d;
-  std::vector<Eigen::Vector3d> in3d;
-  in2d.reserve(inliers.size());
-  in3d.reserve(inliers.size());
-  for (int i : inliers) {
-    in2d.push_back(corr.points2d[i]);
-    in3d.push_back(corr.points3d[i]);
-  }
-  PoseRefinementStats refine_stats;
-  Rigid3d refined = cam_from_world;
-  if (!RefinePose(options_.refine, in2d, in3d, camera, &refined, &pose.covariance, &refine_stats)) {
-    pose.covariance = Matrix6d::Zero();
-    attempt->message = "pose refinement failed";
-    return;
-  }
-  pose.cam_from_world = refined;
-  pose.covariance_valid = refine_stats.covariance_valid;
-  attempt->success = true;
 }
 
 void Localiser::AddGuidedCorrespondences(const LocalFeatures& query, const Camera& camera,
@@ -273,7 +214,29 @@ bool Localiser::Localise(const cv::Mat& image, const Camera& camera,
   const double features_ms = timer.ElapsedMs();
   const bool ok = LocaliseFeatures(query, global, camera, overrides, result, after_retrieval);
   result->times.features_ms = features_ms;
+  if (ok && result->status == LocaliseStatus::kNotLocalised && large_extractor_)
+    Reextract(image, global, camera, overrides, result);
   return ok;
+}
+
+void Localiser::Reextract(const cv::Mat& image, const Eigen::VectorXf& global, const Camera& camera,
+                          const LocaliseOverrides& overrides, LocaliseResult* result) const {
+  Timer timer;
+  LocalFeatures dense;
+  std::string error;
+  if (!large_extractor_->Extract(image, &dense, &error)) return;  // the first pass stands
+  QuantizeDescriptors(map_.sift.descriptor_precision, &dense.descriptors);
+  const double features_ms = timer.ElapsedMs();
+  // The same retrieval: the global descriptor of the first extraction.
+  LocaliseResult second;
+  LocaliseFeatures(dense, global, camera, overrides, &second);
+  second.reextracted = true;
+  second.pairs_matched += result->pairs_matched;
+  second.times.features_ms = result->times.features_ms + features_ms;
+  second.times.retrieval_ms += result->times.retrieval_ms;
+  second.times.matching_ms += result->times.matching_ms;
+  second.times.pose_ms += result->times.pose_ms;
+  *result = std::move(second);
 }
 
 int Localiser::RerankByPrior(const PosePrior& prior, std::vector<RetrievalHit>* hits) const {
@@ -406,8 +369,9 @@ bool Localiser::CheckInputs(const Camera& camera, const LocaliseOverrides& overr
 }
 
 AirDecision Localiser::RetrieveAndDecide(const Eigen::VectorXf& global,
-                                         const LocaliseOverrides& overrides,
-                                         LocaliseResult* result) const {
+                                         const LocaliseOverrides& overrides, LocaliseResult* result,
+                                         std::vector<int>* deeper,
+                                         std::vector<float>* deeper_similarities) const {
   std::vector<RetrievalHit> hits = Retrieve(global);
   const std::vector<bool>& excluded = overrides.excluded_images;
   if (!excluded.empty()) {
@@ -428,17 +392,24 @@ AirDecision Localiser::RetrieveAndDecide(const Eigen::VectorXf& global,
     result->retrieved.push_back(hits[i].image_idx);
     result->retrieved_similarities.push_back(hits[i].similarity);
   }
+  // The ranks that an escalation beyond k may match.
+  const size_t deepest = static_cast<size_t>(decision.k) * options_.escalation_depth;
+  for (size_t i = decision.k; i < std::min(hits.size(), deepest); ++i) {
+    deeper->push_back(hits[i].image_idx);
+    deeper_similarities->push_back(hits[i].similarity);
+  }
   return decision;
 }
 
 void Localiser::RunSchedule(const LocalFeatures& query, const Camera& camera,
-                            const AirDecision& decision, QueryMatches* matches,
-                            LocaliseResult* result) const {
+                            const AirDecision& decision, const std::vector<int>& ranked,
+                            QueryMatches* matches, LocaliseResult* result) const {
   Timer timer;
   ScheduleSteps steps;
+  steps.num_ranked = static_cast<int>(ranked.size());
   steps.match_first = [&](int n) {
     timer.Restart();
-    Match(query, result->retrieved, n, matches);
+    Match(query, ranked, n, matches);
     result->times.matching_ms += timer.ElapsedMs();
   };
   steps.pose_of_first = [&](int n) -> const PoseAttempt& {
@@ -454,6 +425,7 @@ void Localiser::RunSchedule(const LocalFeatures& query, const Camera& camera,
   const MatchSchedule schedule = RunMatchSchedule(options_, air_.mode, decision, steps);
   result->pairs_matched = schedule.pairs_used;
   result->escalated = schedule.escalated;
+  result->escalated_beyond_k = schedule.deeper;
   const PoseAttempt& attempt = steps.pose_of_first(schedule.pairs_used);
   result->pose = attempt.pose;
   result->message = attempt.message;
@@ -467,7 +439,10 @@ bool Localiser::LocaliseFeatures(const LocalFeatures& query, const Eigen::Vector
   *result = LocaliseResult();
   if (!CheckInputs(camera, overrides, result)) return false;
   Timer timer;
-  const AirDecision decision = RetrieveAndDecide(global, overrides, result);
+  std::vector<int> deeper;
+  std::vector<float> deeper_similarities;
+  const AirDecision decision =
+      RetrieveAndDecide(global, overrides, result, &deeper, &deeper_similarities);
   result->times.retrieval_ms = timer.ElapsedMs();
   if (after_retrieval && !after_retrieval(*result)) {
     result->status = LocaliseStatus::kSkipped;
@@ -480,7 +455,17 @@ bool Localiser::LocaliseFeatures(const LocalFeatures& query, const Eigen::Vector
   }
   QueryMatches fresh;
   if (!matches) matches = &fresh;
-  RunSchedule(query, camera, decision, matches, result);
+  std::vector<int> ranked = result->retrieved;
+  ranked.insert(ranked.end(), deeper.begin(), deeper.end());
+  RunSchedule(query, camera, decision, ranked, matches, result);
+  // What an escalation beyond k matched counts as retrieved (guided matching searches it).
+  const int beyond_k = result->pairs_matched - decision.k;
+  if (beyond_k > 0) {
+    result->retrieved.assign(ranked.begin(), ranked.begin() + result->pairs_matched);
+    result->retrieved_similarities.insert(result->retrieved_similarities.end(),
+                                          deeper_similarities.begin(),
+                                          deeper_similarities.begin() + beyond_k);
+  }
   const std::vector<PairMatches> used = FirstPairs(*matches, result->pairs_matched);
   if (air_.mode == RetrievalMode::kAir && options_.guided.enabled) {
     PolishPose(query, camera, used, result);

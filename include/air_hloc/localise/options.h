@@ -37,6 +37,31 @@ struct EarlyExitOptions {
   void Check() const;
 };
 
+// Covisibility clustering of the matched images (localise/covisibility.h), as hloc's
+// localize_sfm does.
+struct CovisibilityOptions {
+  // A pose per cluster of covisible matched images, the best kept (off: one pose from all
+  // pairs pooled).
+  bool enabled = false;
+  // Images sharing at least this many 3D points are covisible (hloc: 1).
+  int min_shared_points = 1;
+
+  void Check() const;  // Throws std::invalid_argument.
+};
+
+// A second extraction for queries that the map's keypoint budget does not localise (SIFT
+// maps; beyond the paper): Localise extracts the query again with a larger budget and a
+// lower contrast threshold and localises it once more against the same retrieval. Map
+// images keep their stored features; only failing queries pay.
+struct ReextractOptions {
+  bool enabled = false;
+  int max_keypoints = 8192;
+  // The map's SIFT contrast threshold times this.
+  double contrast_scale = 0.5;
+
+  void Check() const;  // Throws std::invalid_argument.
+};
+
 // Out-of-map rejection and covariance calibration with the map's TrustModel
 // (pose/trust_model.h). Maps without one keep the confidence rule alone.
 struct TrustOptions {
@@ -101,12 +126,23 @@ struct LocaliserOptions {
   // image kept disagreeing) is matched against the rest of the top k too. Such a pose may
   // rest on a repeated structure that only more images expose.
   bool escalate_unverified = true;
+  // AIR with escalate_on_failure (beyond the paper): a query whose k images give no pose
+  // goes on to 2k, then 3k, ... up to escalation_depth * k retrieved images (clamped to the
+  // map's). 1: stop at k. Only such queries pay.
+  int escalation_depth = 2;
+  // ...and so does a query whose pose at k is weak: fewer than early_exit.min_inliers
+  // inliers or a confidence below early_exit.min_confidence (with the confidence check off
+  // every pose is weak, as for early exit). Far from the mapping path this recovers more,
+  // at a cost on queries near it (docs/benchmarks.md §14).
+  bool escalate_weak_beyond_k = false;
   // Fewer RANSAC inliers than confidence.min_inliers: not localised. The confidence
   // against repeated structure (pose/pose_confidence.h) counts support in distinct
   // appearances, and a second pose from the correspondences the first leaves unexplained
   // competes with it; disabled when both confidence.ambiguity_ratio and
   // confidence.min_distinct_support are 0.
   PoseConfidenceOptions confidence;
+  CovisibilityOptions covisibility;
+  ReextractOptions reextract;
   TrustOptions trust;
   PriorRetrievalOptions prior;
   // Matching threads for the k* pairs; 0: hardware concurrency.

@@ -62,13 +62,18 @@ struct LocaliseResult {
   Difficulty difficulty = Difficulty::kHard;
   int k = 0;
   int k_star = 0;
-  std::vector<int> retrieved;  // top-k image indices, best first
+  // Top-k image indices, best first, then the deeper ranks an escalation beyond k matched.
+  std::vector<int> retrieved;
   std::vector<float> retrieved_similarities;
   int prior_demoted = 0;  // retrieved images the prior moved behind the others
 
   // Matching.
   int pairs_matched = 0;
   bool escalated = false;  // k* pairs gave no (verified) pose; the rest of the top k were matched
+  int escalated_beyond_k = 0;  // then no strong pose: escalations to 2k, 3k, ... (options.h)
+  // Not localised with the map's keypoint budget, so extracted again with the larger one
+  // (ReextractOptions); the numbers are the second pass's, times and pairs both passes'.
+  bool reextracted = false;
 
   // The pose: the published one when localised; otherwise whatever was estimated (zeros
   // when nothing was).

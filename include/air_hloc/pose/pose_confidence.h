@@ -89,4 +89,11 @@ bool AssessPoseConfidence(const PoseConfidenceOptions& options, const RansacOpti
                           const Rigid3d& best, const std::vector<int>& best_inliers,
                           PoseConfidence* out, std::string* error);
 
+// Fills out->confidence, confident and reason from out->distinct_support and the
+// runner-up's (has_runner_up, runner_up_support), the competing pose lying distance (m) and
+// angle (deg) away: the rule AssessPoseConfidence applies, for poses compared elsewhere
+// (covisibility clusters, localise/covisibility.h).
+void JudgePoseConfidence(const PoseConfidenceOptions& options, double distance, double angle,
+                         PoseConfidence* out);
+
 }  // namespace air_hloc

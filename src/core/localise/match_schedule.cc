@@ -19,10 +19,7 @@ MatchSchedule RunEarlyExit(const EarlyExitOptions& ee, int k_star, const Schedul
     steps.match_first(n);
     if (n < 2 || n == k_star) continue;
     const PoseAttempt& candidate = steps.pose_of_first(n - 1);
-    if (!candidate.success || candidate.pose.num_inliers < ee.min_inliers ||
-        candidate.pose.confidence < ee.min_confidence) {
-      continue;
-    }
+    if (!IsStrongPose(ee, candidate)) continue;
     int total = 0;
     const int agree = steps.count_agreeing(n - 1, candidate.pose.cam_from_world, &total);
     if (agree >= ee.min_next_agreeing && agree >= ee.min_next_inlier_ratio * total) {
@@ -34,7 +31,30 @@ MatchSchedule RunEarlyExit(const EarlyExitOptions& ee, int k_star, const Schedul
   return schedule;
 }
 
+// From k on: the next k images while the matched ones give no pose (or, with
+// escalate_weak_beyond_k, no strong one). A wide baseline leaves few correct matches in
+// each image, so more images add them up; only the queries without such a pose pay.
+void EscalateBeyondK(const LocaliserOptions& options, int k, const ScheduleSteps& steps,
+                     MatchSchedule* schedule) {
+  if (k < 1 || schedule->pairs_used < k) return;
+  for (int depth = 2; depth <= options.escalation_depth; ++depth) {
+    const int n = std::min(depth * k, steps.num_ranked);
+    if (n <= schedule->pairs_used) return;
+    const PoseAttempt& pose = steps.pose_of_first(schedule->pairs_used);
+    if (options.escalate_weak_beyond_k ? IsStrongPose(options.early_exit, pose) : pose.success)
+      return;
+    steps.match_first(n);
+    schedule->pairs_used = n;
+    ++schedule->deeper;
+  }
+}
+
 }  // namespace
+
+bool IsStrongPose(const EarlyExitOptions& options, const PoseAttempt& attempt) {
+  return attempt.success && attempt.pose.num_inliers >= options.min_inliers &&
+         attempt.pose.confidence >= options.min_confidence;
+}
 
 MatchSchedule RunMatchSchedule(const LocaliserOptions& options, RetrievalMode mode,
                                const AirDecision& decision, const ScheduleSteps& steps) {
@@ -54,6 +74,9 @@ MatchSchedule RunMatchSchedule(const LocaliserOptions& options, RetrievalMode mo
     steps.match_first(decision.k);
     schedule.pairs_used = decision.k;
     schedule.escalated = true;
+  }
+  if (air && options.escalate_on_failure && (schedule.escalated || decision.k_star == decision.k)) {
+    EscalateBeyondK(options, decision.k, steps, &schedule);
   }
   return schedule;
 }

@@ -16,6 +16,18 @@ void EarlyExitOptions::Check() const {
   if (batch_size < 1) throw std::invalid_argument("EarlyExitOptions: batch_size must be >= 1");
 }
 
+void CovisibilityOptions::Check() const {
+  if (min_shared_points < 1)
+    throw std::invalid_argument("CovisibilityOptions: min_shared_points must be >= 1");
+}
+
+void ReextractOptions::Check() const {
+  if (max_keypoints < 1)
+    throw std::invalid_argument("ReextractOptions: max_keypoints must be >= 1");
+  if (!(contrast_scale > 0 && contrast_scale <= 1))
+    throw std::invalid_argument("ReextractOptions: contrast_scale must be in (0, 1]");
+}
+
 void TrustOptions::Check() const {
   if (!(min_score <= 1)) throw std::invalid_argument("TrustOptions: min_score must be <= 1");
   if (!(plane_tolerance_m >= 0))
@@ -39,6 +51,10 @@ void LocaliserOptions::Check() const {
   early_exit.Check();
   guided.Check();
   confidence.Check();
+  covisibility.Check();
+  reextract.Check();
+  if (escalation_depth < 1 || escalation_depth > 100)
+    throw std::invalid_argument("LocaliserOptions: escalation_depth must be in [1, 100]");
   if (num_threads < 0) throw std::invalid_argument("LocaliserOptions: num_threads must be >= 0");
   backends.Check();
 }

@@ -78,6 +78,14 @@ void RegisterSchedule(LocaliserOptions* o, OptionRegistry* r) {
   r->Add("escalate_unverified", &o->escalate_unverified,
          "AIR + early exit: no verified pose by k* -> match the rest of the top k too")
       .cli_aliases = {"!--no-escalate-unverified"};
+  r->Add("escalation_depth", &o->escalation_depth,
+         "AIR: no pose from k images -> 2k, then 3k, ... up to this many times k (1: stop at "
+         "k)")
+      .Min(1)
+      .Max(100);
+  r->Add("escalate_weak_beyond_k", &o->escalate_weak_beyond_k,
+         "AIR: a weak pose at k (below early exit's inlier and confidence bar) goes beyond k "
+         "too");
   r->Add("early_exit_min_inliers", &ee->min_inliers,
          "early exit: a pose counts as verified with this many inliers...")
       .Min(4);
@@ -132,6 +140,27 @@ void RegisterConfidence(PoseConfidenceOptions* c, OptionRegistry* r) {
   r->Add("ambiguity_min_angle", &c->ambiguity_min_angle, "deg, or this far turned").Min(0);
 }
 
+void RegisterCovisibility(CovisibilityOptions* c, OptionRegistry* r) {
+  r->Add("covisibility_clustering", &c->enabled,
+         "a pose per cluster of matched images sharing 3D points, the best kept (hloc's "
+         "localize_sfm); off: one pose from all pairs");
+  r->Add("covisibility_min_shared_points", &c->min_shared_points,
+         "images sharing this many 3D points are covisible")
+      .Min(1);
+}
+
+void RegisterReextract(ReextractOptions* x, OptionRegistry* r) {
+  r->Add("reextract", &x->enabled,
+         "a query not localised is extracted again with more keypoints and localised once "
+         "more (SIFT maps)");
+  r->Add("reextract_max_keypoints", &x->max_keypoints, "the second extraction's keypoint cap")
+      .Min(1);
+  r->Add("reextract_contrast_scale", &x->contrast_scale,
+         "the second extraction's contrast threshold: the map's times this")
+      .Min(0, kOpen)
+      .Max(1);
+}
+
 void RegisterTrustAndPrior(TrustOptions* trust, PriorRetrievalOptions* prior, OptionRegistry* r) {
   r->Add("trust_use_map_model", &trust->use_map_model,
          "use the map's trust model (in-map score and covariance calibration)")
@@ -173,6 +202,8 @@ void RegisterLocaliserOptions(LocaliserOptions* options, std::string* preset,
   RegisterSchedule(options, registry);
   RegisterGuided(&options->guided, registry);
   RegisterConfidence(&options->confidence, registry);
+  RegisterCovisibility(&options->covisibility, registry);
+  RegisterReextract(&options->reextract, registry);
   RegisterTrustAndPrior(&options->trust, &options->prior, registry);
   RegisterBackends(options, registry);
 }

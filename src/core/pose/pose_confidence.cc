@@ -170,10 +170,10 @@ void DistinctiveSupport(const PoseConfidenceOptions& options, const LocalFeature
   *second_support = second_inliers.empty() ? 0.0 : support(second_inliers);
 }
 
-// The confidence and, for a pose that is not confident, the reason, from the chosen pose's
-// support against the runner-up's.
-void Judge(const PoseConfidenceOptions& options, double distance, double angle,
-           PoseConfidence* out) {
+}  // namespace
+
+void JudgePoseConfidence(const PoseConfidenceOptions& options, double distance, double angle,
+                         PoseConfidence* out) {
   char buf[200];
   // The comparisons below are written so that a NaN fails them (not confident).
   if (!(out->distinct_support >= options.min_distinct_support)) {
@@ -209,8 +209,6 @@ void Judge(const PoseConfidenceOptions& options, double distance, double angle,
   }
   out->confident = true;
 }
-
-}  // namespace
 
 bool AssessPoseConfidence(const PoseConfidenceOptions& options, const RansacOptions& ransac,
                           const LocalFeatures& query, const std::vector<Eigen::Vector2d>& points2d,
@@ -260,7 +258,7 @@ bool AssessPoseConfidence(const PoseConfidenceOptions& options, const RansacOpti
       out->runner_up_support = second_support;
     }
   }
-  Judge(options, distance, angle, out);
+  JudgePoseConfidence(options, distance, angle, out);
   return true;
 }
 
