@@ -4,6 +4,9 @@
 # on the whole machine and pinned to one core (taskset -c 0, one matching thread) as a
 # stand-in for a busy Jetson. Run it on an otherwise idle machine for latency figures.
 # Usage: scripts/benchmark.sh [DATASET_DIR ...]   (default: ../shared/datasets/{gallery,street})
+# Optional: AIR_HLOC_WIDE_DATASET=DIR also runs the wide-baseline benchmark on DIR (a set
+# rendered with queries far off the mapping paths; scripts/wide_baseline.sh, docs/benchmarks.md
+# §14).
 # Prints a Markdown table; maps and logs go to $AIR_HLOC_BENCH_DIR (default build/bench).
 set -euo pipefail
 source "$(dirname "$0")/env.sh"
@@ -39,3 +42,6 @@ for ds in "$@"; do
   done
 done
 /usr/bin/python3 "$AIR_HLOC_ROOT/scripts/benchmark_table.py" "$OUT" "$@"
+if [ -n "${AIR_HLOC_WIDE_DATASET:-}" ]; then
+  AIR_HLOC_BENCH_DIR="$OUT" "$AIR_HLOC_ROOT/scripts/wide_baseline.sh" "$AIR_HLOC_WIDE_DATASET"
+fi
