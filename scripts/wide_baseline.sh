@@ -23,8 +23,8 @@ if [ ! -f "$map" ]; then
 fi
 DEFAULT_ROWS="fixed10|fixed k=10|--mode fixed --k 10;"
 DEFAULT_ROWS+="air10_d1|AIR k=10, escalation depth 1 (before)|--mode air --k 10 --escalation-depth 1;"
-DEFAULT_ROWS+="air10_d2|AIR k=10, escalation depth 2|--mode air --k 10 --escalation-depth 2;"
-DEFAULT_ROWS+="air10_d3|AIR k=10, escalation depth 3|--mode air --k 10 --escalation-depth 3;"
+DEFAULT_ROWS+="air10_f2|AIR k=10, default: depth 2, no pose at k|--mode air --k 10;"
+DEFAULT_ROWS+="air10_w3|AIR k=10, depth 3, weak poses too|--mode air --k 10 --escalation-depth 3 --escalate-weak-beyond-k;"
 DEFAULT_ROWS+="fixed30|fixed k=30|--mode fixed --k 30"
 IFS=';' read -ra rows <<< "${AIR_HLOC_WIDE_ROWS:-$DEFAULT_ROWS}"
 labels=()
