@@ -32,6 +32,8 @@ max_rate: 0.0               # Hz, localise at most this often by image stamp (0:
 skip_hard_queries: false    # skip queries AIR rates hard while the VIO is healthy (the
                             # other queries then match all k* images: no early exit)
 skip_hard_max_age: 5.0      # s, VIO counts as healthy this long after a correction
+prior_retrieval: true       # re-rank retrieval by the pose the correction and VIO predict
+prior_max_failures: 3       # this many failures in a row: retrieval is global again
 relocalise_timeout: 5.0     # s, ~relocalise with no image waits this long for a frame
 relocalise_max_k: 100       # largest k a ~relocalise call may ask for (larger: refused)
 time_jump_threshold: 1.0    # s, a stamp this far before the newest is a clock jump back
@@ -65,7 +67,7 @@ ransac_max_error: 8.0       # px, PnP inlier threshold
 ransac_confidence: 0.9999
 ransac_min_iterations: 50
 ransac_max_iterations: 10000
-ransac_seed: 0               # RANSAC sampling seed (repeatable poses)
+ransac_seed: 0              # RANSAC sampling seed (repeatable poses)
 ransac_lo_min_inliers: 6    # local optimisation of new best models with this many inliers
 min_inliers: 20             # fewer PnP inliers: not localised
 refine_loss_scale: 1.0      # px, Cauchy loss of the refinement

@@ -23,6 +23,8 @@ uint32 k_star                       # images AIR chose to match
 uint32 pairs_matched                # pairs actually matched (early exit may stop sooner)
 int32[] retrieved_ids               # map image indices, best first
 float32[] retrieved_similarities    # their cosine similarities to the query
+bool prior_used                     # retrieval re-ranked by the VIO's predicted pose (prior_retrieval)
+uint32 prior_demoted                # retrieved images that prior moved behind the others
 uint32 matches                      # 2D-2D matches over the matched pairs
 uint32 correspondences              # 2D-3D correspondences given to PnP
 uint32 inliers                      # PnP RANSAC inliers

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <stdexcept>
 
 #include "air_hloc/geometry/pose_covariance.h"
@@ -151,6 +152,30 @@ TEST(CorrectionGate, DriftWidensTheGateWithDistance) {
   GateInput far_in = s.Frame(160);
   far_in.map_from_camera = Shifted(far_in.map_from_camera, Eigen::Vector3d(0, 0.5, 0));
   EXPECT_EQ(far_gate.Offer(far_in).status, GateStatus::kAccepted);
+}
+
+TEST(CorrectionGate, PredictsTheCameraWithAnUncertaintyThatGrowsWithTravel) {
+  Scenario s;
+  CorrectionGateOptions o;
+  o.vio_drift_rate = 0.05;
+  CorrectionGate gate(o);
+  Rigid3d predicted;
+  Matrix6d covariance;
+  EXPECT_FALSE(gate.Predict(s.OdomFromCamera(1), &predicted, &covariance)) << "no correction";
+  gate.Offer(s.Frame(0, 0.999));
+  ASSERT_TRUE(gate.Predict(s.OdomFromCamera(4), &predicted, &covariance));
+  EXPECT_LT(Distance(predicted, s.map_from_odom * s.OdomFromCamera(4)), 1e-9);
+  const double near_sigma = std::sqrt(covariance(3, 3));
+  // 1 m from the correcting pose: its floored std (0.05 m), 0.05 m of drift per metre, and
+  // the floored rotation (0.5 deg) over the 1 m lever arm.
+  const double lever = 0.5 * M_PI / 180;
+  EXPECT_NEAR(near_sigma, std::sqrt(0.05 * 0.05 + 0.05 * 0.05 + lever * lever), 0.002);
+  ASSERT_TRUE(gate.Predict(s.OdomFromCamera(40), &predicted, &covariance));
+  EXPECT_GT(std::sqrt(covariance(3, 3)), 0.49) << "10 m of travel: 0.5 m of drift";
+  // Predicting moves nothing: the next offer sees the gate as it was.
+  GateInput in = s.Frame(4);
+  in.map_from_camera = Shifted(in.map_from_camera, Eigen::Vector3d(0, 0.5, 0));
+  EXPECT_EQ(gate.Offer(in).status, GateStatus::kCandidate);
 }
 
 TEST(CorrectionGate, ForceJumpsWhateverTheGateSays) {

@@ -100,6 +100,11 @@ TEST(MsgConversion, ZeroCovarianceGoesOutAsUnknownNeverAsZeros) {
   EXPECT_DOUBLE_EQ(msg.pose.covariance[35], kUnknownRotationSigma * kUnknownRotationSigma);
   result.pose.covariance = Matrix6d::Identity() * 1e-6;
   EXPECT_TRUE(ToResultMsg(result, std_msgs::Header(), 0).covariance_valid);
+  // Not localised: no pose, and the unknown covariance too.
+  result.status = LocaliseStatus::kNotLocalised;
+  const air_hloc::LocalisationResult failed = ToResultMsg(result, std_msgs::Header(), 0);
+  EXPECT_FALSE(failed.covariance_valid);
+  EXPECT_TRUE(CovarianceFromRos(failed.pose.covariance).isApprox(UnknownCovariance()));
 }
 
 sensor_msgs::CameraInfo Info(int w, int h, const std::string& model, std::vector<double> d) {

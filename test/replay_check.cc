@@ -121,6 +121,8 @@ void CheckGate(const tf2_ros::Buffer& buffer, const std::vector<GroundTruth>& tr
   ros::Time followed_in_tf;  // from when tf has it: published, future-dated, republished
   for (const auto& r : results) {
     if (!r.success) {
+      printf("not localised at %.3f (prior %s): %s\n", r.header.stamp.toSec(),
+             r.prior_used ? "used" : "none", r.message.c_str());
       EXPECT_EQ(r.status, air_hloc::LocalisationResult::STATUS_REJECTED);
       EXPECT_FALSE(r.corrected);
     }
@@ -167,6 +169,27 @@ void CheckGate(const tf2_ros::Buffer& buffer, const std::vector<GroundTruth>& tr
   EXPECT_GE(checked, static_cast<int>(truth.size()) / 2);
 }
 
+// The VIO prior (prior_retrieval): never before the first correction, used by most
+// frames once one exists, and dropped after prior_max_failures failures in a row.
+void CheckPrior(const std::vector<air_hloc::LocalisationResult>& results, int max_failures) {
+  bool corrected = false;
+  int after = 0, used = 0, streak = 0;
+  for (const auto& r : results) {
+    if (!corrected) EXPECT_FALSE(r.prior_used) << "a prior before any correction, " << r.header;
+    if (streak >= max_failures)
+      EXPECT_FALSE(r.prior_used) << streak << " failures in a row, yet a prior at " << r.header;
+    if (corrected) {
+      ++after;
+      used += r.prior_used;
+    }
+    corrected = corrected || r.corrected;
+    streak = r.success ? 0 : streak + 1;
+  }
+  printf("prior: used by %d of the %d frames after the first correction\n", used, after);
+  testing::Test::RecordProperty("prior_used", used);
+  if (after >= 5) EXPECT_GT(used, after / 2);
+}
+
 TEST(Replay, CorrectedPoseBeatsDriftingVio) {
   ros::NodeHandle nh;
   ros::NodeHandle pnh("~");
@@ -186,6 +209,8 @@ TEST(Replay, CorrectedPoseBeatsDriftingVio) {
   double max_corrected_error, jump_at;
   pnh.param("max_corrected_position_error", max_corrected_error, 0.0);
   pnh.param("vio_jump_at_stamp", jump_at, 0.0);
+  int prior_max_failures = 3;  // the node's, as loaded from its config
+  ros::param::get(node + "/prior_max_failures", prior_max_failures);
   std::vector<GroundTruth> truth;
   ASSERT_TRUE(ReadGroundTruth(csv, &truth)) << "cannot read ground truth " << csv;
 
@@ -280,6 +305,7 @@ TEST(Replay, CorrectedPoseBeatsDriftingVio) {
 
   CheckPoses(buffer, truth, poses, camera_frame, base_frame);
   CheckGate(buffer, truth, results, camera_frame, max_corrected_error, ros::Time(jump_at));
+  CheckPrior(results, prior_max_failures);
 }
 
 }  // namespace

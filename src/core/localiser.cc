@@ -379,7 +379,10 @@ AirDecision Localiser::RetrieveAndDecide(const Eigen::VectorXf& global,
                               [&](const RetrievalHit& h) { return excluded[h.image_idx]; }),
                hits.end());
   }
-  if (overrides.prior) result->prior_demoted = RerankByPrior(*overrides.prior, &hits);
+  if (overrides.prior) {
+    result->prior_used = true;
+    result->prior_demoted = RerankByPrior(*overrides.prior, &hits);
+  }
   // A copy of the few AIR numbers, not of the localiser: DecideK clamps k to the map.
   AirOptions air = air_;
   if (overrides.k > 0) air.k = overrides.k;

@@ -398,7 +398,10 @@ air_hloc::LocalisationResult ToResultMsg(const LocaliseResult& result,
     msg.pose = ToPoseWithCovariance(result);
     msg.covariance_valid = IsUsableCovariance(result.pose.covariance);
   } else {
-    msg.pose.pose.orientation.w = 1;  // a valid quaternion even when there is no pose
+    // No pose: a valid quaternion, and the "unknown" covariance rather than zeros, which a
+    // consumer could read as a perfect measurement.
+    msg.pose.pose.orientation.w = 1;
+    msg.pose.covariance = CovarianceToRos(UnknownCovariance());
   }
   msg.score = result.score;
   switch (result.difficulty) {
@@ -418,6 +421,8 @@ air_hloc::LocalisationResult ToResultMsg(const LocaliseResult& result,
   msg.retrieved_ids.assign(result.retrieved.begin(), result.retrieved.end());
   msg.retrieved_similarities.assign(result.retrieved_similarities.begin(),
                                     result.retrieved_similarities.end());
+  msg.prior_used = result.prior_used;
+  msg.prior_demoted = std::max(result.prior_demoted, 0);
   msg.matches = std::max(result.pose.num_matches, 0);
   msg.correspondences = std::max(result.pose.num_correspondences, 0);
   msg.inliers = std::max(result.pose.num_inliers, 0);

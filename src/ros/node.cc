@@ -318,6 +318,24 @@ bool LocaliserNode::VioHealthy(const std::string& camera_frame, const ros::Time&
   return tf_bridge_->LookupOdomFromCamera(camera_frame, stamp, &odom_from_camera, nullptr);
 }
 
+std::optional<PosePrior> LocaliserNode::VioPrior(const std::string& camera_frame,
+                                                 const ros::Time& stamp) const {
+  if (!options_.prior_retrieval) return std::nullopt;
+  {
+    MutexLock lock(&mutex_);
+    if (stats_.last_success.isZero() ||
+        SecondsBetween(stamp, stats_.last_success) > options_.skip_hard_max_age ||
+        stats_.failure_streak >= options_.prior_max_failures) {
+      return std::nullopt;
+    }
+  }
+  Rigid3d map_from_camera;
+  Matrix6d covariance;
+  if (!tf_bridge_->PredictCamera(camera_frame, stamp, &map_from_camera, &covariance))
+    return std::nullopt;
+  return PosePrior{map_from_camera.Inverse(), covariance};
+}
+
 LocaliserNode::Attempt LocaliserNode::Run(const cv::Mat& image, const Camera& camera,
                                           const std::string& camera_frame, const ros::Time& stamp,
                                           int k, bool allow_skip) const {
@@ -327,6 +345,8 @@ LocaliserNode::Attempt LocaliserNode::Run(const cv::Mat& image, const Camera& ca
   const std::shared_ptr<const LoadedMap> loaded = CurrentMap();
   LocaliseOverrides overrides;
   overrides.k = k;
+  // The stream's frames only: a ~relocalise call asks where the robot is, from scratch.
+  if (allow_skip) overrides.prior = VioPrior(camera_frame, stamp);
   LocaliseResult& r = attempt.result;
   std::function<bool(const LocaliseResult&)> after_retrieval;
   if (allow_skip && options_.skip_hard_queries) {
@@ -465,6 +485,7 @@ void LocaliserNode::Process(const Frame& frame) {
   stats_.recent_k_star.push_back(attempt.result.k_star);
   if (stats_.recent_k_star.size() > kKStarWindow) stats_.recent_k_star.pop_front();
   stats_.last_inliers = attempt.result.pose.num_inliers;
+  stats_.failure_streak = attempt.result.localised() ? 0 : stats_.failure_streak + 1;
   if (attempt.result.localised()) {
     ++stats_.localised;
     stats_.last_success = header.stamp;

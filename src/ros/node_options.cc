@@ -171,6 +171,11 @@ void RegisterScheduleOptions(NodeOptions* o, OptionRegistry* r) {
          "s, VIO counts as healthy this long after a correction", kNodeOption)
       .Min(0, kOpen)
       .Max(3600);
+  r->Add("prior_retrieval", &o->prior_retrieval,
+         "re-rank retrieval by the pose the correction and the VIO predict", kNodeOption);
+  r->Add("prior_max_failures", &o->prior_max_failures,
+         "after this many failures in a row, retrieval is global again", kNodeOption)
+      .Min(1);
   r->Add("relocalise_timeout", &o->relocalise_timeout,
          "s, ~relocalise with no image waits this long", kNodeOption)
       .Min(0, kOpen)
@@ -255,6 +260,7 @@ void NodeOptions::Check() const {
           "parameter ~max_rate must be in [0, 1000] Hz (0: no limit)");
   Require(skip_hard_max_age > 0 && skip_hard_max_age <= 3600,
           "parameter ~skip_hard_max_age must be in (0, 3600] s");
+  Require(prior_max_failures >= 1, "parameter ~prior_max_failures must be >= 1");
   Require(relocalise_timeout > 0 && relocalise_timeout <= 3600,
           "parameter ~relocalise_timeout must be in (0, 3600] s");
   Require(relocalise_max_k >= 1 && relocalise_max_k <= 10000,

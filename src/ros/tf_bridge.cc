@@ -68,6 +68,14 @@ bool TfBridge::LookupOdomFromCamera(const std::string& camera_frame, const ros::
                      ros::Duration(options_.tf_timeout), odom_from_camera, error);
 }
 
+bool TfBridge::PredictCamera(const std::string& camera_frame, const ros::Time& stamp,
+                             Rigid3d* map_from_camera, Matrix6d* covariance) const {
+  Rigid3d odom_from_camera;
+  if (!LookupOdomFromCamera(camera_frame, stamp, &odom_from_camera, nullptr)) return false;
+  MutexLock lock(&mutex_);
+  return gate_.Predict(odom_from_camera, map_from_camera, covariance);
+}
+
 CorrectionVerdict TfBridge::Gate(const GateInput& pose, const std::string& camera_frame,
                                  const ros::Time& stamp, uint64_t timeline, bool force) {
   CorrectionVerdict verdict;

@@ -65,7 +65,8 @@ struct LocaliseResult {
   // Top-k image indices, best first, then the deeper ranks an escalation beyond k matched.
   std::vector<int> retrieved;
   std::vector<float> retrieved_similarities;
-  int prior_demoted = 0;  // retrieved images the prior moved behind the others
+  bool prior_used = false;  // retrieval was re-ranked by LocaliseOverrides::prior
+  int prior_demoted = 0;    // retrieved images the prior moved behind the others
 
   // Matching.
   int pairs_matched = 0;

@@ -24,6 +24,7 @@
 #include <cstdint>
 #include <deque>
 #include <memory>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -106,6 +107,9 @@ class LocaliserNode {
               const ros::Time& stamp, int k, bool allow_skip) const;
   std::shared_ptr<const LoadedMap> CurrentMap() const EXCLUDES(map_mutex_);
   bool VioHealthy(const std::string& camera_frame, const ros::Time& stamp) const;
+  // The camera pose that the correction and the VIO predict at the stamp, for retrieval
+  // (prior_retrieval); none while the robot may be lost, so that it relocalises globally.
+  std::optional<PosePrior> VioPrior(const std::string& camera_frame, const ros::Time& stamp) const;
   // Gates a localised pose against the correction (force: ~relocalise apply_correction),
   // publishes it on ~pose when accepted and ~result always. Returns the gate's verdict.
   // timeline: TfBridge::Timeline() when the image was accepted.
@@ -203,6 +207,7 @@ class LocaliserNode {
     int last_inliers = 0;
     std::deque<int> recent_k_star;
     ros::Time last_success;  // image stamp of the last success
+    int failure_streak = 0;  // attempts not localised since the last success
     std::string last_input_error;
     std::string last_tf_error;  // empty after a successful correction
   } stats_ GUARDED_BY(mutex_);

@@ -44,6 +44,12 @@ struct NodeOptions {
   // paper's suggestion: hard queries cost the most and fail the most, and VIO bridges them.
   bool skip_hard_queries = false;
   double skip_hard_max_age = 5.0;  // s
+  // Retrieval re-ranked by the camera pose that the correction and the VIO predict
+  // (PriorRetrievalOptions): on while the VIO is healthy (as for skip_hard_queries), and
+  // fewer than prior_max_failures frames in a row failed; otherwise retrieval is global,
+  // so that a lost robot relocalises. ~relocalise calls always retrieve globally.
+  bool prior_retrieval = true;
+  int prior_max_failures = 3;
   // ~relocalise with an empty image waits this long for the next frame.
   double relocalise_timeout = 5.0;  // s
   // Largest k a ~relocalise call may ask for (a larger one is refused; k above the map's

@@ -63,6 +63,10 @@ class TfBridge {
   // odom_from_camera at the stamp; false with a message naming frames and stamp.
   bool LookupOdomFromCamera(const std::string& camera_frame, const ros::Time& stamp,
                             Rigid3d* odom_from_camera, std::string* error) const;
+  // The camera pose that the gate's correction and the VIO predict at the stamp, with its
+  // covariance (CorrectionGate::Predict). False without a correction or odom->camera.
+  bool PredictCamera(const std::string& camera_frame, const ros::Time& stamp,
+                     Rigid3d* map_from_camera, Matrix6d* covariance) const;
   // Gates a localised pose (CorrectionGate) against the correction and the VIO at its
   // stamp; an accepted pose moves the correction (blended when it is a small change). With
   // force, the pose is taken whatever the gate says. No odom->camera: rejected. timeline:

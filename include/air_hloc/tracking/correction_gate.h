@@ -86,6 +86,12 @@ class CorrectionGate {
 
   bool HasCorrection() const { return has_correction_; }
   const Rigid3d& map_from_odom() const { return current_.map_from_odom; }
+  // The camera pose that the correction and the VIO predict for odom_from_camera, with its
+  // covariance (refine.h's convention): the correcting pose's, moved to the predicted
+  // position, plus the VIO drift over the distance travelled since. False without a
+  // correction.
+  bool Predict(const Rigid3d& odom_from_camera, Rigid3d* map_from_camera,
+               Matrix6d* covariance) const;
   // The correction a pose would give on its own, restricted to the options' dof.
   Rigid3d CorrectionFrom(const Rigid3d& map_from_camera, const Rigid3d& odom_from_camera) const;
   const CorrectionGateOptions& options() const { return options_; }
@@ -100,6 +106,9 @@ class CorrectionGate {
   };
 
   Hypothesis MakeHypothesis(const GateInput& input) const;
+  // What the hypothesis knows of a pose it predicts, with the odometer at that pose.
+  Matrix6d PredictionCovariance(const Hypothesis& hypothesis, const Rigid3d& predicted,
+                                double odometer) const;
   // Squared Mahalanobis distance of the input's pose from the one hypothesis predicts.
   double Distance2(const Hypothesis& hypothesis, const GateInput& input) const;
   Matrix6d Floored(const Matrix6d& covariance, bool valid) const;

@@ -104,17 +104,34 @@ CorrectionGate::Hypothesis CorrectionGate::MakeHypothesis(const GateInput& input
   return h;
 }
 
+Matrix6d CorrectionGate::PredictionCovariance(const Hypothesis& hypothesis,
+                                              const Rigid3d& predicted, double odometer) const {
+  const double travelled = std::max(0.0, odometer - hypothesis.odometer);
+  Matrix6d covariance = MoveCovariance(hypothesis.anchor_covariance,
+                                       predicted.translation - hypothesis.anchor_position);
+  const double rotation_drift = options_.vio_rotation_drift_rate * travelled;
+  const double position_drift = options_.vio_drift_rate * travelled;
+  covariance.diagonal().head<3>().array() += rotation_drift * rotation_drift;
+  covariance.diagonal().tail<3>().array() += position_drift * position_drift;
+  return covariance;
+}
+
+bool CorrectionGate::Predict(const Rigid3d& odom_from_camera, Rigid3d* map_from_camera,
+                             Matrix6d* covariance) const {
+  if (!has_correction_) return false;
+  *map_from_camera = current_.map_from_odom * odom_from_camera;
+  // The distance to this frame counts too, without moving the odometer (const).
+  const double odometer =
+      odometer_ + (has_odom_ ? (odom_from_camera.translation - last_odom_position_).norm() : 0.0);
+  *covariance = PredictionCovariance(current_, *map_from_camera, odometer);
+  return true;
+}
+
 double CorrectionGate::Distance2(const Hypothesis& hypothesis, const GateInput& input) const {
   const Rigid3d predicted = hypothesis.map_from_odom * input.odom_from_camera;
   const Eigen::Matrix<double, 6, 1> residual = PoseDifference(input.map_from_camera, predicted);
-  const double travelled = std::max(0.0, odometer_ - hypothesis.odometer);
-  Matrix6d combined = Floored(input.covariance, input.covariance_valid) +
-                      MoveCovariance(hypothesis.anchor_covariance,
-                                     predicted.translation - hypothesis.anchor_position);
-  const double rotation_drift = options_.vio_rotation_drift_rate * travelled;
-  const double position_drift = options_.vio_drift_rate * travelled;
-  combined.diagonal().head<3>().array() += rotation_drift * rotation_drift;
-  combined.diagonal().tail<3>().array() += position_drift * position_drift;
+  const Matrix6d combined = Floored(input.covariance, input.covariance_valid) +
+                            PredictionCovariance(hypothesis, predicted, odometer_);
   if (options_.dof == 4) {
     // Roll and pitch are the VIO's: only yaw and position are tested.
     const Eigen::Vector4d r(residual(2), residual(3), residual(4), residual(5));
