@@ -253,14 +253,9 @@ TEST(NodeOptions, RangesAgreeWithCheck) {
     RegisterLocaliserOptions(&options, &preset, &r);
     for (const OptionEntry& e : r.entries()) localiser_ranged += e.range.IsBounded();
   }
-  const int ranged =
-      testing::ExpectRangesAgreeWithCheck([] { return std::make_unique<NodeProbe>(); },
-                                          {{"gamma_low", "gamma_high"},
-                                           {"gamma_high", "gamma_low"},
-                                           {"alpha", "beta"},
-                                           {"beta", "alpha"},
-                                           {"ransac_max_iterations", "ransac_min_iterations"}},
-                                          {"ransac_seed"});
+  const int ranged = testing::ExpectRangesAgreeWithCheck(
+      [] { return std::make_unique<NodeProbe>(); }, testing::LocaliserRangePartners(),
+      testing::LocaliserRangeExempt());
   EXPECT_GE(ranged - localiser_ranged, 15);
 }
 

@@ -123,14 +123,8 @@ struct LocaliserProbe : testing::RangeProbe {
 
 TEST(LocaliserOptionsRegistry, RangesAgreeWithCheck) {
   const int ranged = testing::ExpectRangesAgreeWithCheck(
-      [] { return std::make_unique<LocaliserProbe>(); },
-      {{"gamma_low", "gamma_high"},
-       {"gamma_high", "gamma_low"},
-       {"alpha", "beta"},
-       {"beta", "alpha"},
-       {"ransac_max_iterations", "ransac_min_iterations"}},
-      // A uint64_t that Check() takes whole; only the front ends' int stops at 0.
-      {"ransac_seed"});
+      [] { return std::make_unique<LocaliserProbe>(); }, testing::LocaliserRangePartners(),
+      testing::LocaliserRangeExempt());
   EXPECT_GE(ranged, 30);
 }
 

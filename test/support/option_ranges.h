@@ -26,6 +26,22 @@ class RangeProbe {
   virtual void Check() const = 0;
 };
 
+// The localiser options that LocaliserOptions::Check() ties together, and the one whose
+// struct type is wider than the registry's (a uint64_t seed the int stops at 0).
+inline const std::map<std::string, std::string>& LocaliserRangePartners() {
+  static const std::map<std::string, std::string> partners = {
+      {"gamma_low", "gamma_high"},
+      {"gamma_high", "gamma_low"},
+      {"alpha", "beta"},
+      {"beta", "alpha"},
+      {"ransac_max_iterations", "ransac_min_iterations"}};
+  return partners;
+}
+inline const std::set<std::string>& LocaliserRangeExempt() {
+  static const std::set<std::string> exempt = {"ransac_seed"};
+  return exempt;
+}
+
 // Returns the number of ranged entries probed.
 inline int ExpectRangesAgreeWithCheck(const std::function<std::unique_ptr<RangeProbe>()>& make,
                                       const std::map<std::string, std::string>& partner,
