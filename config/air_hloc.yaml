@@ -32,7 +32,7 @@ max_rate: 0.0               # Hz, localise at most this often by image stamp (0:
 skip_hard_queries: false    # skip queries AIR rates hard while the VIO is healthy (the
                             # other queries then match all k* images: no early exit)
 skip_hard_max_age: 5.0      # s, VIO counts as healthy this long after a correction
-prior_retrieval: true       # re-rank retrieval by the pose the correction and VIO predict
+prior_retrieval: false      # re-rank retrieval by the pose the correction and VIO predict
 prior_max_failures: 3       # this many failures in a row: retrieval is global again
 relocalise_timeout: 5.0     # s, ~relocalise with no image waits this long for a frame
 relocalise_max_k: 100       # largest k a ~relocalise call may ask for (larger: refused)

@@ -170,8 +170,10 @@ void CheckGate(const tf2_ros::Buffer& buffer, const std::vector<GroundTruth>& tr
 }
 
 // The VIO prior (prior_retrieval): never before the first correction, used by most
-// frames once one exists, and dropped after prior_max_failures failures in a row.
-void CheckPrior(const std::vector<air_hloc::LocalisationResult>& results, int max_failures) {
+// frames once one exists, and dropped after prior_max_failures failures in a row; never
+// when it is off.
+void CheckPrior(const std::vector<air_hloc::LocalisationResult>& results, bool enabled,
+                int max_failures) {
   bool corrected = false;
   int after = 0, used = 0, streak = 0;
   for (const auto& r : results) {
@@ -187,7 +189,8 @@ void CheckPrior(const std::vector<air_hloc::LocalisationResult>& results, int ma
   }
   printf("prior: used by %d of the %d frames after the first correction\n", used, after);
   testing::Test::RecordProperty("prior_used", used);
-  if (after >= 5) EXPECT_GT(used, after / 2);
+  if (!enabled) EXPECT_EQ(used, 0);
+  if (enabled && after >= 5) EXPECT_GT(used, after / 2);
 }
 
 TEST(Replay, CorrectedPoseBeatsDriftingVio) {
@@ -209,7 +212,9 @@ TEST(Replay, CorrectedPoseBeatsDriftingVio) {
   double max_corrected_error, jump_at;
   pnh.param("max_corrected_position_error", max_corrected_error, 0.0);
   pnh.param("vio_jump_at_stamp", jump_at, 0.0);
-  int prior_max_failures = 3;  // the node's, as loaded from its config
+  bool prior_retrieval = false;  // the node's, as loaded from its config
+  int prior_max_failures = 3;
+  ros::param::get(node + "/prior_retrieval", prior_retrieval);
   ros::param::get(node + "/prior_max_failures", prior_max_failures);
   std::vector<GroundTruth> truth;
   ASSERT_TRUE(ReadGroundTruth(csv, &truth)) << "cannot read ground truth " << csv;
@@ -305,7 +310,7 @@ TEST(Replay, CorrectedPoseBeatsDriftingVio) {
 
   CheckPoses(buffer, truth, poses, camera_frame, base_frame);
   CheckGate(buffer, truth, results, camera_frame, max_corrected_error, ros::Time(jump_at));
-  CheckPrior(results, prior_max_failures);
+  CheckPrior(results, prior_retrieval, prior_max_failures);
 }
 
 }  // namespace
