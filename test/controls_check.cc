@@ -19,6 +19,7 @@
 #include <limits>
 #include <mutex>
 #include <thread>
+#include <vector>
 
 #include "air_hloc/LoadMap.h"
 #include "air_hloc/LocalisationResult.h"
@@ -66,8 +67,11 @@ class ControlsTest : public ::testing::Test {
           }
         });
     result_sub_ = nh_.subscribe<air_hloc::LocalisationResult>(
-        "/air_hloc/result", 10,
-        [this](const air_hloc::LocalisationResultConstPtr&) { ++result_count_; });
+        "/air_hloc/result", 10, [this](const air_hloc::LocalisationResultConstPtr& msg) {
+          ++result_count_;
+          std::lock_guard<std::mutex> lock(prior_mutex_);
+          prior_used_.push_back(msg->prior_used);
+        });
   }
 
   void TearDown() override {
@@ -107,8 +111,9 @@ class ControlsTest : public ::testing::Test {
            map_from_base.rotation.angularDistance(expected.rotation) < 1e-3;
   }
 
-  // Publishes the fixture frame as a live camera for `seconds`.
-  void PublishFrames(double seconds) {
+  // Publishes the fixture frame as a live camera for `seconds` (in frame_id's frame when
+  // one is given).
+  void PublishFrames(double seconds, const std::string& frame_id = "") {
     ros::Publisher image_pub = nh_.advertise<sensor_msgs::Image>("/camera/image_raw", 1);
     ros::Publisher info_pub = nh_.advertise<sensor_msgs::CameraInfo>("/camera/camera_info", 1);
     test::WaitFor([&] { return image_pub.getNumSubscribers() > 0; }, 10);
@@ -117,6 +122,7 @@ class ControlsTest : public ::testing::Test {
       sensor_msgs::CameraInfo info = frame_.camera_info;
       sensor_msgs::Image image = frame_.image;
       info.header.stamp = image.header.stamp = ros::Time::now();
+      if (!frame_id.empty()) info.header.frame_id = image.header.frame_id = frame_id;
       info_pub.publish(info);
       image_pub.publish(image);
       ros::WallDuration(0.25).sleep();
@@ -180,6 +186,8 @@ class ControlsTest : public ::testing::Test {
   ros::Subscriber tf_sub_, result_sub_;
   std::atomic<int> map_odom_count_{0};
   std::atomic<int> result_count_{0};
+  std::mutex prior_mutex_;
+  std::vector<bool> prior_used_;  // of each ~result, in order
 };
 
 TEST_F(ControlsTest, MapDisplayIsLatched) {
@@ -240,6 +248,32 @@ TEST_F(ControlsTest, InitialPoseSeedsTheCorrection) {
         return MapFromBaseIs(moved);
       },
       10));
+}
+
+// controls.test turns prior_retrieval on: after ~reset there is no success to trust, so
+// only the operator's seed can make the VIO prior re-rank the next frames.
+TEST_F(ControlsTest, InitialPoseSeedsTheRetrievalPrior) {
+  std_srvs::Trigger reset;
+  ASSERT_TRUE(ros::service::call("/air_hloc/reset", reset));
+  ros::WallDuration(0.5).sleep();  // a frame in hand finishes
+  ASSERT_TRUE(Seed());
+  {
+    std::lock_guard<std::mutex> lock(prior_mutex_);
+    prior_used_.clear();
+  }
+  // The camera as base_link: the only frame the test's VIO gives odom -> frame for, which
+  // the prediction needs.
+  std::thread camera([&] { PublishFrames(2.0, "base_link"); });
+  const bool answered = test::WaitFor(
+      [&] {
+        std::lock_guard<std::mutex> lock(prior_mutex_);
+        return !prior_used_.empty();
+      },
+      6.0);
+  camera.join();
+  ASSERT_TRUE(answered) << "no ~result after the seed";
+  std::lock_guard<std::mutex> lock(prior_mutex_);
+  EXPECT_TRUE(prior_used_.front()) << "the first frame after the seed retrieved globally";
 }
 
 TEST_F(ControlsTest, ResetDropsTheCorrection) {

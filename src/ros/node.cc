@@ -225,6 +225,7 @@ void LocaliserNode::ImageCallback(const sensor_msgs::ImageConstPtr& image) {
       last_accepted_stamp_ = ros::Time();
       pending_.reset();
       stats_.last_success = ros::Time();
+      stats_.last_seed = ros::Time();
     }
     if (!enabled_) {
       ++stats_.paused;
@@ -323,8 +324,8 @@ std::optional<PosePrior> LocaliserNode::VioPrior(const std::string& camera_frame
   if (!options_.prior_retrieval) return std::nullopt;
   {
     MutexLock lock(&mutex_);
-    if (stats_.last_success.isZero() ||
-        SecondsBetween(stamp, stats_.last_success) > options_.skip_hard_max_age ||
+    const ros::Time anchor = std::max(stats_.last_success, stats_.last_seed);
+    if (anchor.isZero() || SecondsBetween(stamp, anchor) > options_.skip_hard_max_age ||
         stats_.failure_streak >= options_.prior_max_failures) {
       return std::nullopt;
     }

@@ -74,6 +74,11 @@ void LocaliserNode::InitialPoseCallback(
     ROS_WARN("initialpose not applied: %s", verdict.reason.c_str());
     return;
   }
+  {
+    MutexLock lock(&mutex_);
+    stats_.last_seed = pose->header.stamp.isZero() ? ros::Time::now() : pose->header.stamp;
+    stats_.failure_streak = 0;
+  }
   const Eigen::Vector3d& t = seed.map_from_camera.translation;
   ROS_INFO("initialpose: %s seeded at (%.2f, %.2f, %.2f) in %s", options_.base_frame.c_str(), t.x(),
            t.y(), t.z(), options_.tf.map_frame.c_str());
@@ -89,6 +94,7 @@ bool LocaliserNode::ResetService(std_srvs::Trigger::Request&,
     tf_bridge_->Reset();
     // The VIO counts as healthy only after a new correction (skip_hard_queries).
     stats_.last_success = ros::Time();
+    stats_.last_seed = ros::Time();
   }
   response.success = true;
   response.message = had ? "map->odom correction dropped" : "there was no correction to drop";

@@ -207,7 +207,11 @@ class LocaliserNode {
     int last_inliers = 0;
     std::deque<int> recent_k_star;
     ros::Time last_success;  // image stamp of the last success
-    int failure_streak = 0;  // attempts not localised since the last success
+    int failure_streak = 0;  // attempts not localised since the last success (or seed)
+    // Stamp of the last initialpose that seeded the correction: the prior may use it, as an
+    // operator's word on where the robot is. It is not a success, so skip_hard_queries
+    // still lets the hard queries confirm it.
+    ros::Time last_seed;
     std::string last_input_error;
     std::string last_tf_error;  // empty after a successful correction
   } stats_ GUARDED_BY(mutex_);
