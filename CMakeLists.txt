@@ -127,6 +127,8 @@ add_library(air_hloc_core
   src/core/features/backend.cc
   src/core/features/onnx_config.cc
   src/core/features/onnx_features.cc
+  src/core/features/onnx_engine.cc
+  src/core/features/onnx_engine_opencv.cc
   src/core/retrieval/vlad.cc
   src/core/retrieval/air.cc
   src/core/retrieval/index.cc
@@ -367,6 +369,10 @@ if(AIR_HLOC_TESTS)
   add_dependencies(onnx_test air_hloc_test_onnx_models air_hloc_check_model air_hloc_build_map
     air_hloc_localise air_hloc_evaluate)
   target_compile_definitions(onnx_test PRIVATE AIR_HLOC_TEST_ONNX_DIR="${AIR_HLOC_TEST_ONNX_DIR}")
+  air_hloc_gtest(onnx_engine_test test/onnx_engine_test.cc)
+  add_dependencies(onnx_engine_test air_hloc_test_onnx_models)
+  target_compile_definitions(onnx_engine_test PRIVATE
+    AIR_HLOC_TEST_ONNX_DIR="${AIR_HLOC_TEST_ONNX_DIR}")
   air_hloc_gtest(cli_test test/cli_test.cc)
   add_dependencies(cli_test air_hloc_generate_scene air_hloc_build_map air_hloc_localise
     air_hloc_evaluate)

@@ -1,5 +1,6 @@
-// Learned backends through OpenCV's ONNX importer (cv::dnn): a SuperPoint-style dense
-// local feature extractor and an image -> vector global descriptor. The configuration
+// Learned backends through an ONNX engine (features/onnx_engine.h: cv::dnn, or ONNX
+// Runtime where built): a SuperPoint-style dense local feature extractor and an image ->
+// vector global descriptor. The configuration
 // (input size, normalisation, output names, post-processing) is text stored in the map
 // with the model's SHA-256 (features/backend.h), so queries run exactly what built the map.
 #pragma once
@@ -10,6 +11,7 @@
 #include <vector>
 
 #include "air_hloc/features/local_features.h"
+#include "air_hloc/features/onnx_engine.h"
 #include "air_hloc/retrieval/global_descriptor.h"
 
 namespace air_hloc {
@@ -47,13 +49,6 @@ struct OnnxConfig {
   void Check() const;  // Throws std::invalid_argument.
 };
 
-// cv::dnn backend and target names (dnn_backend / dnn_target options).
-struct DnnOptions {
-  std::string backend = "opencv";  // opencv, cuda (OpenCV built with CUDA, as on JetPack)
-  std::string target = "cpu";      // cpu, cuda, cuda_fp16
-  void Check() const;              // Throws std::invalid_argument.
-};
-
 // Post-processing steps, exposed for tests.
 // Cell logits (C = cell * cell + 1 channels, h x w cells, channel-major) -> an
 // (h * cell) x (w * cell) CV_32F probability map: softmax over the channels, dustbin
@@ -73,12 +68,10 @@ std::vector<ScoredKeypoint> SelectKeypoints(const cv::Mat& scores, int nms_radiu
 DescriptorMatrix SampleDescriptors(const float* map, int dim, int h, int w, int width, int height,
                                    const std::vector<ScoredKeypoint>& keypoints);
 
-class OnnxNet;  // the loaded network, behind a mutex (cv::dnn::Net::forward is not const)
-
 class OnnxDenseExtractor : public LocalFeatureExtractor {
  public:
-  // Loads the model and runs it once on a blank image, so a model that OpenCV cannot run
-  // fails here (with OpenCV's message) and the descriptor dimension is known.
+  // Loads the model and runs it once on a blank image, so a model that the engine cannot
+  // run fails here (with the engine's message) and the descriptor dimension is known.
   static bool Create(const std::string& model_path, const OnnxConfig& config, const DnnOptions& dnn,
                      const std::string& name, std::unique_ptr<OnnxDenseExtractor>* extractor,
                      std::string* error);
@@ -89,7 +82,7 @@ class OnnxDenseExtractor : public LocalFeatureExtractor {
 
  private:
   OnnxDenseExtractor() = default;
-  std::unique_ptr<OnnxNet> net_;
+  std::unique_ptr<OnnxEngine> net_;
   OnnxConfig config_;
   std::string name_;
   int dim_ = 0;
@@ -108,7 +101,7 @@ class OnnxGlobalDescriptor : public GlobalDescriptor {
 
  private:
   OnnxGlobalDescriptor() = default;
-  std::unique_ptr<OnnxNet> net_;
+  std::unique_ptr<OnnxEngine> net_;
   OnnxConfig config_;
   std::string name_;
   int dim_ = 0;

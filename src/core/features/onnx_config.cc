@@ -122,11 +122,4 @@ void OnnxConfig::Check() const {
   if (!(threshold >= 0)) throw std::invalid_argument("OnnxConfig: threshold must be >= 0");
 }
 
-void DnnOptions::Check() const {
-  if (backend != "opencv" && backend != "cuda")
-    throw std::invalid_argument("dnn_backend must be opencv or cuda, got '" + backend + "'");
-  if (target != "cpu" && target != "cuda" && target != "cuda_fp16")
-    throw std::invalid_argument("dnn_target must be cpu, cuda or cuda_fp16, got '" + target + "'");
-}
-
 }  // namespace air_hloc

@@ -5,49 +5,7 @@
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "air_hloc/util/mutex.h"
-
 namespace air_hloc {
-
-class OnnxNet {
- public:
-  bool Load(const std::string& path, const DnnOptions& dnn, std::string* error) {
-    MutexLock lock(&mutex_);
-    try {
-      dnn.Check();
-      net_ = cv::dnn::readNetFromONNX(path);
-      net_.setPreferableBackend(dnn.backend == "cuda" ? cv::dnn::DNN_BACKEND_CUDA
-                                                      : cv::dnn::DNN_BACKEND_OPENCV);
-      net_.setPreferableTarget(dnn.target == "cuda"        ? cv::dnn::DNN_TARGET_CUDA
-                               : dnn.target == "cuda_fp16" ? cv::dnn::DNN_TARGET_CUDA_FP16
-                                                           : cv::dnn::DNN_TARGET_CPU);
-    } catch (const std::exception& e) {
-      *error = "cannot load ONNX model " + path + ": " + e.what();
-      return false;
-    }
-    path_ = path;
-    return true;
-  }
-  // The named outputs for one input blob; false with OpenCV's message on failure.
-  bool Run(const cv::Mat& blob, const std::vector<std::string>& names, std::vector<cv::Mat>* outs,
-           std::string* error) {
-    MutexLock lock(&mutex_);
-    try {
-      net_.setInput(blob);
-      net_.forward(*outs, names);
-    } catch (const std::exception& e) {
-      *error = "ONNX model " + path_ + " failed: " + e.what();
-      return false;
-    }
-    return true;
-  }
-
- private:
-  // cv::dnn::Net::forward is not reentrant, and concurrent Localise calls share the net.
-  Mutex mutex_;
-  cv::dnn::Net net_ GUARDED_BY(mutex_);
-  std::string path_;
-};
 
 namespace {
 
@@ -176,8 +134,7 @@ bool OnnxDenseExtractor::Create(const std::string& model_path, const OnnxConfig&
   std::unique_ptr<OnnxDenseExtractor> e(new OnnxDenseExtractor);
   e->config_ = config;
   e->name_ = name;
-  e->net_ = std::make_unique<OnnxNet>();
-  if (!e->net_->Load(model_path, dnn, error)) return false;
+  if (!CreateOnnxEngine(model_path, dnn, &e->net_, error)) return false;
   const cv::Mat blank(config.input_height, config.input_width, CV_8UC3, cv::Scalar::all(128));
   std::vector<cv::Mat> outs;
   if (!e->net_->Run(MakeBlob(blank, config), {config.scores, config.descriptors}, &outs, error))
@@ -241,8 +198,7 @@ bool OnnxGlobalDescriptor::Create(const std::string& model_path, const OnnxConfi
   std::unique_ptr<OnnxGlobalDescriptor> g(new OnnxGlobalDescriptor);
   g->config_ = config;
   g->name_ = name;
-  g->net_ = std::make_unique<OnnxNet>();
-  if (!g->net_->Load(model_path, dnn, error)) return false;
+  if (!CreateOnnxEngine(model_path, dnn, &g->net_, error)) return false;
   const cv::Mat blank(config.input_height, config.input_width, CV_8UC3, cv::Scalar::all(128));
   std::vector<cv::Mat> outs;
   if (!g->net_->Run(MakeBlob(blank, config), {config.output}, &outs, error)) return false;
