@@ -169,6 +169,8 @@ add_library(air_hloc_eval
   src/core/map/builder.cc
   src/core/map/triangulation.cc
   src/core/dataset/seven_scenes.cc
+  src/core/dataset/cambridge.cc
+  src/core/dataset/dataset.cc
   src/core/dataset/hloc_io.cc
   src/core/eval/metrics.cc
   src/core/eval/localise_log.cc
@@ -342,6 +344,7 @@ if(AIR_HLOC_TESTS)
   air_hloc_gtest(pose_confidence_test test/pose_confidence_test.cc)
   air_hloc_gtest(trust_model_test test/trust_model_test.cc)
   air_hloc_gtest(seven_scenes_test test/seven_scenes_test.cc)
+  air_hloc_gtest(cambridge_test test/cambridge_test.cc)
   air_hloc_gtest(hloc_io_test test/hloc_io_test.cc)
   air_hloc_gtest(metrics_test test/metrics_test.cc)
   air_hloc_gtest(calibration_test test/calibration_test.cc)

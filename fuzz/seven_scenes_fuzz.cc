@@ -1,11 +1,13 @@
-// The 7-Scenes pose and intrinsics readers on arbitrary text: parse or fail with a
-// message; a parsed pose is a finite unit-quaternion rigid transform, a parsed camera has
-// a positive size and focal lengths.
+// The 7-Scenes pose and intrinsics readers and the Cambridge (VisualSFM NVM) camera parser
+// on arbitrary text: parse or fail with a message; a parsed pose is a finite
+// unit-quaternion rigid transform, a parsed camera has a positive size and focal lengths.
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <vector>
 
+#include "air_hloc/dataset/cambridge.h"
 #include "air_hloc/dataset/seven_scenes.h"
 #include "fuzz_util.h"
 
@@ -32,6 +34,17 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     AIR_HLOC_FUZZ_CHECK(!error.empty());
   }
   const std::string token(reinterpret_cast<const char*>(data), size);
+  std::vector<NvmCamera> nvm;
+  error.clear();
+  if (ParseNvmCameras(token, &nvm, nullptr, &error)) {
+    for (const NvmCamera& c : nvm) {
+      AIR_HLOC_FUZZ_CHECK(c.focal > 0 && std::isfinite(c.focal));
+      AIR_HLOC_FUZZ_CHECK(std::abs(c.cam_from_world.rotation.norm() - 1) < 1e-6);
+      AIR_HLOC_FUZZ_CHECK(c.cam_from_world.translation.allFinite());
+    }
+  } else {
+    AIR_HLOC_FUZZ_CHECK(!error.empty());
+  }
   int sequence = -1;
   if (ParseSequenceName(token, &sequence)) AIR_HLOC_FUZZ_CHECK(sequence >= 0);
   return 0;

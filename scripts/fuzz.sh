@@ -57,12 +57,15 @@ printf 'query/a.jpg PINHOLE 640 480 500 501 320 240\n' >"$s/pinhole"
 printf '# c\nq/b.png SIMPLE_RADIAL 320 240 300 160 120 0.01\nq/c.png OPENCV 64 48 50 50 32 24 0.1 0.01 0 0\n' >"$s/models"
 printf 'q/a.jpg 1 0 0 0 0.5 -1 2\nq/b.jpg 0.7071 0 0.7071 0 1e-3 4 5\n' >"$s/results"
 printf 'q/a.jpg SIMPLE_PINHOLE 10 10 5 5 5\n' >"$s/simple"
-# 7-Scenes pose matrices and intrinsics.
+# 7-Scenes pose matrices and intrinsics, and NVM models.
 s="$seeds/seven_scenes_fuzz"
 printf '1 0 0 0.5\n0 1 0 -1\n0 0 1 2\n0 0 0 1\n' >"$s/pose"
 printf '0.36 -0.93 0 1e-2\t\n0.93 0.36 0 3\n0 0 1 -4\n0 0 0 1\n' >"$s/rotated"
 printf '# width height fx fy cx cy\n640 480 585 585 320 240\n' >"$s/intrinsics"
 printf 'sequence12' >"$s/sequence"
+# Cambridge's VisualSFM model (NVM_V3 cameras).
+printf 'NVM_V3\n\n2\nseq1/frame00001.jpg 1670.5 0.9937 0.1 -0.05 0.02 1 2 3 -0.01 0\nseq1/frame00002.jpg 1671 1 0 0 0 0 0 0 0 0\n\n0\n' >"$s/nvm"
+printf 'NVM_V3 FixedK 500 320 510 240 0\n1\na.jpg 500 1 0 0 0 0 0 0 0 0\n' >"$s/nvm_fixedk"
 # ROS messages, serialised by genpy (uint16 Image length, Image, CameraInfo).
 /usr/bin/python3 - "$seeds/msg_conversion_fuzz" <<'PY'
 import io, struct, sys

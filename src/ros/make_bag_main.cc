@@ -20,7 +20,7 @@
 #include <string>
 #include <vector>
 
-#include "air_hloc/dataset/seven_scenes.h"
+#include "air_hloc/dataset/dataset.h"
 #include "air_hloc/ros/msg_conversion.h"
 #include "air_hloc/util/file_util.h"
 
@@ -152,9 +152,9 @@ bool ReadSequences(const Options& o, PosedImageSet* set, PosedImageSet* foreign,
                    Sequences* sequences) {
   std::string error;
   const Split split = o.split == "train" ? Split::kTrain : Split::kTest;
-  if (!ReadSevenScenes(o.dataset, split, set, &error) ||
+  if (!ReadDataset(o.dataset, split, set, &error) ||
       (!o.inject_dataset.empty() &&
-       !ReadSevenScenes(o.inject_dataset, Split::kTest, foreign, &error))) {
+       !ReadDataset(o.inject_dataset, Split::kTest, foreign, &error))) {
     std::cerr << "air_hloc_make_bag: " << error << "\n";
     return false;
   }
@@ -368,7 +368,8 @@ int Run(const Options& o) {
 int main(int argc, char** argv) {
   air_hloc::Options o;
   CLI::App app{"Turn a dataset's query sequences into a rosbag with a drifting VIO on /tf"};
-  app.add_option("--dataset", o.dataset, "dataset root (7-Scenes layout)")->required();
+  app.add_option("--dataset", o.dataset, "dataset root (7-Scenes or Cambridge Landmarks layout)")
+      ->required();
   app.add_option("--out", o.out, "output bag")->required();
   app.add_option("--ground-truth-csv", o.ground_truth_csv,
                  "side file with ground truth and VIO poses (default: OUT.ground_truth.csv)");

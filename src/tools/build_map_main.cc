@@ -1,10 +1,10 @@
-// air_hloc_build_map: posed mapping images (7-Scenes layout) -> one binary map file.
+// air_hloc_build_map: posed mapping images (7-Scenes or Cambridge layout) -> one binary map file.
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
 #include <vector>
 
-#include "air_hloc/dataset/seven_scenes.h"
+#include "air_hloc/dataset/dataset.h"
 #include "air_hloc/map/builder.h"
 #include "air_hloc/map/map_file.h"
 #include "air_hloc/util/file_util.h"
@@ -50,7 +50,9 @@ int ParseArgs(int argc, char** argv, BuildArgs* a) {
   using namespace air_hloc;
   CLI::App app{"Build an AIR-HLoc map from posed mapping images (the TrainSplit sequences)."};
   MapBuilderOptions& o = a->options;
-  app.add_option("--dataset", a->dataset, "dataset root in the 7-Scenes layout")->required();
+  app.add_option("--dataset", a->dataset,
+                 "dataset root, 7-Scenes or Cambridge Landmarks layout (docs/evaluation.md)")
+      ->required();
   app.add_option("--out", a->out, "map file to write")->required();
   app.add_flag("--no-depth", a->no_depth, "triangulate 3D points instead of lifting depth");
   AddFeatureFlags(&app, &o.sift, &o.vlad, &a->precision, &o.num_threads);
@@ -96,9 +98,14 @@ int ReadInputs(BuildArgs* a, air_hloc::PosedImageSet* images) {
       return 1;
     }
   }
-  if (!ReadSevenScenes(a->dataset, Split::kTrain, images, &error)) {
+  int skipped = 0;
+  if (!ReadDataset(a->dataset, Split::kTrain, images, &error, &skipped)) {
     std::cerr << kTool << error << "\n";
     return 1;
+  }
+  if (skipped > 0) {
+    std::cerr << "air_hloc_build_map: left out " << skipped
+              << " mapping images that the dataset's model has no pose for\n";
   }
   const size_t total = images->images.size();
   const size_t wanted = static_cast<size_t>(a->max_images);

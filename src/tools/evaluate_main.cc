@@ -4,8 +4,8 @@
 #include <iostream>
 #include <map>
 
+#include "air_hloc/dataset/dataset.h"
 #include "air_hloc/dataset/hloc_io.h"
-#include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/eval/localise_log.h"
 #include "air_hloc/eval/metrics.h"
 #include "air_hloc/util/file_util.h"
@@ -27,7 +27,9 @@ int main(int argc, char** argv) {
   CLI::App app{"Evaluate localisation results: ATE/ARE (mean, median) and recalls."};
   std::string results_path, dataset, per_query_path;
   app.add_option("--results", results_path, "results: name qw qx qy qz tx ty tz")->required();
-  app.add_option("--dataset", dataset, "7-Scenes dataset with the TestSplit ground truth")
+  app.add_option(
+         "--dataset", dataset,
+         "dataset (7-Scenes or Cambridge Landmarks layout) with the test split's ground truth")
       ->required();
   app.add_option("--per-query", per_query_path,
                  "also write name,condition,localised,ate_m,are_deg per query (inf: not "
@@ -44,7 +46,7 @@ int main(int argc, char** argv) {
   std::vector<PoseCovariance> covariances;
   if (!ReadResults(results_path, &results, &error) ||
       (!covariances_path.empty() && !ReadCovariances(covariances_path, &covariances, &error)) ||
-      !ReadSevenScenes(dataset, Split::kTest, &gt, &error) ||
+      !ReadDataset(dataset, Split::kTest, &gt, &error) ||
       !ComputePoseErrors(results, covariances, gt, &errors, &error)) {
     std::cerr << "air_hloc_evaluate: error: " << error << "\n";
     return 1;

@@ -6,8 +6,8 @@
 #include <random>
 #include <sstream>
 
+#include "air_hloc/dataset/dataset.h"
 #include "air_hloc/dataset/hloc_io.h"
-#include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/eval/localise_log.h"
 #include "air_hloc/eval/metrics.h"
 #include "air_hloc/localiser.h"
@@ -78,7 +78,9 @@ struct LocaliseArgs {
 // The tool's own flags; the localiser's and the map loading's come from the registry.
 void AddToolFlags(CLI::App* app, LocaliseArgs* a) {
   app->add_option("--map", a->map_path, "map file from air_hloc_build_map")->required();
-  auto* ds = app->add_option("--dataset", a->dataset, "7-Scenes dataset: localise its TestSplit");
+  auto* ds =
+      app->add_option("--dataset", a->dataset,
+                      "dataset (7-Scenes or Cambridge Landmarks layout): localise its test split");
   auto* ql =
       app->add_option("--queries", a->queries_path, "hloc query list: name MODEL w h params");
   app->add_option("--images", a->images_root, "image root for --queries");
@@ -153,9 +155,14 @@ int ReadQueries(const LocaliseArgs& a, std::vector<Query>* queries) {
   std::string error;
   if (!a.dataset.empty()) {
     PosedImageSet set;
-    if (!ReadSevenScenes(a.dataset, Split::kTest, &set, &error)) {
+    int skipped = 0;
+    if (!ReadDataset(a.dataset, Split::kTest, &set, &error, &skipped)) {
       std::cerr << kTool << error << "\n";
       return 1;
+    }
+    if (skipped > 0) {
+      std::cerr << "air_hloc_localise: left out " << skipped
+                << " queries that the dataset's model has no pose or calibration for\n";
     }
     for (const PosedImage& im : set.images)
       queries->push_back(

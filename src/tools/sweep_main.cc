@@ -9,7 +9,7 @@
 #include <set>
 #include <sstream>
 
-#include "air_hloc/dataset/seven_scenes.h"
+#include "air_hloc/dataset/dataset.h"
 #include "air_hloc/eval/sweep.h"
 #include "air_hloc/map/map_file.h"
 #include "air_hloc/options/localiser_options_registry.h"
@@ -65,7 +65,7 @@ bool ParseList(const std::string& text, std::vector<double>* values, std::string
 bool ReadQueries(const std::string& dataset, int max_queries, std::vector<SweepQuery>* queries,
                  std::string* error) {
   PosedImageSet set;
-  if (!ReadSevenScenes(dataset, Split::kTest, &set, error)) return false;
+  if (!ReadDataset(dataset, Split::kTest, &set, error)) return false;
   for (const PosedImage& im : set.images) {
     if (!im.has_pose) {
       *error = "test frame " + im.name + " has no ground-truth pose";
@@ -102,7 +102,9 @@ struct SweepArgs {
 
 void AddSweepFlags(CLI::App* app, SweepArgs* a, SweepOptions* options) {
   app->add_option("--map", a->map_path, "map file from air_hloc_build_map")->required();
-  app->add_option("--dataset", a->dataset, "7-Scenes dataset: its TestSplit are the queries")
+  app->add_option(
+         "--dataset", a->dataset,
+         "dataset (7-Scenes or Cambridge Landmarks layout): its test split are the queries")
       ->required();
   app->add_option("--out", a->out_dir, "output folder (created)")->required();
   app->add_option("--hloc-ks", a->hloc_ks_text, "HLoc's fixed k values")->capture_default_str();
