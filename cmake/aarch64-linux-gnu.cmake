@@ -26,5 +26,8 @@ set(CMAKE_FIND_ROOT_PATH_MODE_PACKAGE ONLY)
 set(CMAKE_EXE_LINKER_FLAGS_INIT
   "-Wl,-rpath-link,${AIR_HLOC_AARCH64_SYSROOT}/usr/lib/aarch64-linux-gnu -Wl,-rpath-link,${AIR_HLOC_AARCH64_SYSROOT}/lib/aarch64-linux-gnu")
 set(CMAKE_SHARED_LINKER_FLAGS_INIT "${CMAKE_EXE_LINKER_FLAGS_INIT}")
+# The host's h5cc would describe the host's HDF5. With a wrapper that cannot run, FindHDF5
+# searches the sysroot instead (Debian's hdf5/serial layout).
+set(HDF5_C_COMPILER_EXECUTABLE /bin/false)
 # ctest and the generated tool wrappers run target binaries through this.
 set(CMAKE_CROSSCOMPILING_EMULATOR qemu-aarch64-static -L "${AIR_HLOC_AARCH64_SYSROOT}")

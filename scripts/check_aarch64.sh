@@ -43,14 +43,15 @@ say() { echo "== check_aarch64 [$(($(date +%s) - start)) s]: $*"; }
 # Shared libraries the binaries load: their whole dependency closure is unpacked.
 RUNTIME_ROOTS=(libc6 libstdc++6 libgcc-s1 zlib1g libopencv-core406 libopencv-imgproc406
   libopencv-imgcodecs406 libopencv-features2d406 libopencv-calib3d406 libopencv-flann406
-  libceres3 libgoogle-glog0v6 libgflags2.2 libopenblas0-pthread
+  libopencv-dnn406 libceres3 libgoogle-glog0v6 libgflags2.2 libopenblas0-pthread libhdf5-103-1 libssl3
   libboost-dev)  # headers only (Boost.Math), but a metapackage: its closure holds them
 # Headers, link-time files and CMake configs: these packages only, not their dependencies
 # (an arm64 libopencv-dev would otherwise pull in Qt, GTK and the codecs of every module).
 BUILD_ONLY=(libc6-dev linux-libc-dev libcrypt-dev zlib1g-dev libeigen3-dev libcli11-dev
   libgtest-dev libopenblas-dev libopenblas-pthread-dev libceres-dev libgoogle-glog-dev
   libgflags-dev libsuitesparse-dev libopencv-dev libopencv-core-dev libopencv-imgproc-dev
-  libopencv-imgcodecs-dev libopencv-features2d-dev libopencv-calib3d-dev libopencv-flann-dev)
+  libopencv-imgcodecs-dev libopencv-features2d-dev libopencv-calib3d-dev libopencv-flann-dev
+  libopencv-dnn-dev libhdf5-dev libssl-dev libcurl4-openssl-dev libaec-dev)
 if [ "$SMOKE" = 1 ]; then
   RUNTIME_ROOTS=(libc6 libstdc++6 libgcc-s1 libopenblas0-pthread)
   BUILD_ONLY=(libc6-dev linux-libc-dev libcrypt-dev libeigen3-dev libgtest-dev libopenblas-dev
