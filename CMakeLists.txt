@@ -129,6 +129,7 @@ add_library(air_hloc_core
   src/core/features/onnx_features.cc
   src/core/features/onnx_engine.cc
   src/core/features/onnx_engine_opencv.cc
+  src/core/features/onnx_sparse.cc
   src/core/retrieval/vlad.cc
   src/core/retrieval/air.cc
   src/core/retrieval/index.cc
@@ -362,16 +363,23 @@ if(AIR_HLOC_TESTS)
   # Debian's python3-onnx (no downloaded weights).
   find_program(AIR_HLOC_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
   set(AIR_HLOC_TEST_ONNX_DIR ${CMAKE_CURRENT_BINARY_DIR}/test_onnx)
-  add_custom_command(OUTPUT ${AIR_HLOC_TEST_ONNX_DIR}/dense.onnx ${AIR_HLOC_TEST_ONNX_DIR}/global.onnx
+  set(AIR_HLOC_TEST_ONNX_FILES)
+  foreach(model dense sparse global)
+    list(APPEND AIR_HLOC_TEST_ONNX_FILES ${AIR_HLOC_TEST_ONNX_DIR}/${model}.onnx
+      ${AIR_HLOC_TEST_ONNX_DIR}/${model}.cfg)
+  endforeach()
+  add_custom_command(OUTPUT ${AIR_HLOC_TEST_ONNX_FILES}
     COMMAND ${AIR_HLOC_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/make_test_onnx.py
       --out ${AIR_HLOC_TEST_ONNX_DIR}
     DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/scripts/make_test_onnx.py
     COMMENT "ONNX test models" VERBATIM)
-  add_custom_target(air_hloc_test_onnx_models DEPENDS ${AIR_HLOC_TEST_ONNX_DIR}/dense.onnx)
-  air_hloc_gtest(onnx_test test/onnx_test.cc)
-  add_dependencies(onnx_test air_hloc_test_onnx_models air_hloc_check_model air_hloc_build_map
-    air_hloc_localise air_hloc_evaluate)
-  target_compile_definitions(onnx_test PRIVATE AIR_HLOC_TEST_ONNX_DIR="${AIR_HLOC_TEST_ONNX_DIR}")
+  add_custom_target(air_hloc_test_onnx_models DEPENDS ${AIR_HLOC_TEST_ONNX_FILES})
+  foreach(test onnx_test onnx_sparse_test)
+    air_hloc_gtest(${test} test/${test}.cc)
+    add_dependencies(${test} air_hloc_test_onnx_models air_hloc_check_model air_hloc_build_map
+      air_hloc_localise air_hloc_evaluate)
+    target_compile_definitions(${test} PRIVATE AIR_HLOC_TEST_ONNX_DIR="${AIR_HLOC_TEST_ONNX_DIR}")
+  endforeach()
   air_hloc_gtest(onnx_engine_test test/onnx_engine_test.cc)
   add_dependencies(onnx_engine_test air_hloc_test_onnx_models)
   target_compile_definitions(onnx_engine_test PRIVATE

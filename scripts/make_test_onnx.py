@@ -2,17 +2,26 @@
 """Writes tiny ONNX models with fixed weights for air_hloc's tests (no downloaded weights).
 
 Only operators that OpenCV 4.6's ONNX importer handles (Conv, Mul, Relu, AveragePool,
-Flatten), opset 11.
+Flatten; the sparse model also Reshape, Transpose, Softmax, MatMul, Add, MaxPool), opset 11.
 
   dense.onnx   SuperPoint-style local features. Input "image" 1x1xHxW (grey, [0, 1]).
                "scores" 1x65x(H/8)x(W/8): cell logits of a squared difference-of-Gaussians
                response (64 one-hot channels = the cell's pixels in row-major order, then
                a constant dustbin); "descriptors" 1xDx(H/8)x(W/8): zero-mean random
                projections of the 16x16 patch around each cell.
+  sparse.onnx  Sparse local features, as XFeat / ALIKED exports give them: one keypoint per
+               8x8 cell (N = H/8 * W/8), at the soft-argmax of the cell's squared
+               difference-of-Gaussians response (softmax of SPARSE_SOFTMAX_GAIN x the
+               response over the cell's 64 pixels, times their coordinates). Outputs
+               "keypoints" 1xNx2 (x, y in input pixels, pixel centres at integers),
+               "scores" 1xN (the cell's largest response), "descriptors" 1xNx35 (DCT
+               terms of the 16x16 patch around the cell, dct_basis()); the same values as
+               "keypoints_unbatched" Nx2 and "descriptors_dn" 1xDxN, for the other layouts.
   global.onnx  Global descriptor. Input "image" 1x3xHxW (RGB, normalised): random 8x8
                stride-8 filters, ReLU, 5x5 average pooling, flattened.
-The C++ reference in test/onnx_test.cc recomputes dense.onnx's response from the
-constants printed by --print-constants, so keep the two in step.
+Each model's backend configuration goes next to it (dense.cfg, sparse.cfg, global.cfg).
+The C++ references in test/onnx_test.cc and test/onnx_sparse_test.cc recompute dense.onnx's
+and sparse.onnx's outputs from the constants below, so keep them in step.
 """
 import argparse
 import os
@@ -22,13 +31,18 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-# Shared with test/onnx_test.cc.
+# Shared with test/support/onnx_reference.h.
 DOG_SIGMA_1 = 1.0
 DOG_SIGMA_2 = 2.0
 DOG_RADIUS = 4  # 9x9 kernel
 RESPONSE_GAIN = 400.0  # multiplies the squared response in the cell logits
 DUSTBIN_LOGIT = 2.0
 DESCRIPTOR_DIM = 32
+SPARSE_SOFTMAX_GAIN = 4000.0  # sharp: close to the cell's argmax, but sub-pixel
+SPARSE_FREQUENCIES = 6  # sparse descriptors: the 16x16 patch's 6x6 lowest DCT terms but DC
+SPARSE_DIM = SPARSE_FREQUENCIES ** 2 - 1
+# sparse.cfg's score threshold: about half the cells of the generated scenes' images.
+SPARSE_THRESHOLD = 0.002
 GLOBAL_CHANNELS = 16
 
 
@@ -41,6 +55,15 @@ def gaussian(sigma, radius):
 
 def dog_kernel():
     return (gaussian(DOG_SIGMA_1, DOG_RADIUS) - gaussian(DOG_SIGMA_2, DOG_RADIUS)).astype(np.float32)
+
+
+def dct_basis():
+    """SPARSE_DIM x 16 x 16: cos(pi (x + 0.5) u / 16) cos(pi (y + 0.5) v / 16) for v, u in
+    0..SPARSE_FREQUENCIES-1 (v-major), DC left out, so brightness offsets do not count."""
+    t = (np.arange(16) + 0.5) * np.pi / 16
+    basis = [np.outer(np.cos(t * v), np.cos(t * u)) for v in range(SPARSE_FREQUENCIES)
+             for u in range(SPARSE_FREQUENCIES) if u or v]
+    return np.array(basis, np.float32)
 
 
 def conv(name, inp, out, weight, bias, stride=1, pad=0):
@@ -92,6 +115,60 @@ def dense_model(path, width, height):
     save(graph, path)
 
 
+def const(name, array):
+    return numpy_helper.from_array(np.asarray(array), name)
+
+
+def sparse_model(path, width, height):
+    """Space-to-depth by a one-hot Conv (Reshape/Transpose of 5-D tensors is riskier in
+    OpenCV 4.6), then per cell: Softmax, MatMul by the pixels' (x, y), plus the cell origin."""
+    cells_w, cells_h = width // 8, height // 8
+    n = cells_w * cells_h
+    nodes, inits = [], []
+    node, i = conv("dog", "image", "response", dog_kernel()[None, None], np.zeros(1), pad=DOG_RADIUS)
+    nodes.append(node)
+    inits += i
+    nodes.append(helper.make_node("Mul", ["response", "response"], ["energy"]))
+    one_hot = np.zeros((64, 1, 8, 8), np.float32)
+    for c in range(64):
+        one_hot[c, 0, c // 8, c % 8] = SPARSE_SOFTMAX_GAIN
+    node, i = conv("cells", "energy", "cell_logits", one_hot, np.zeros(64), stride=8)
+    nodes.append(node)
+    inits += i
+    offsets = np.array([[c % 8, c // 8] for c in range(64)], np.float32)
+    origins = np.array([[(k % cells_w) * 8, (k // cells_w) * 8] for k in range(n)], np.float32)
+    inits += [const("logits_shape", np.array([1, 64, n], np.int64)),
+              const("pixel_xy", offsets), const("cell_origin", origins[None]),
+              const("scores_shape", np.array([1, n], np.int64)),
+              const("desc_shape", np.array([1, SPARSE_DIM, n], np.int64)),
+              const("unbatched_shape", np.array([n, 2], np.int64))]
+    nodes += [
+        helper.make_node("Reshape", ["cell_logits", "logits_shape"], ["logits_dn"]),
+        helper.make_node("Transpose", ["logits_dn"], ["logits"], perm=[0, 2, 1]),
+        helper.make_node("Softmax", ["logits"], ["weights"], axis=2),
+        helper.make_node("MatMul", ["weights", "pixel_xy"], ["in_cell"]),
+        helper.make_node("Add", ["in_cell", "cell_origin"], ["keypoints"]),
+        helper.make_node("Reshape", ["keypoints", "unbatched_shape"], ["keypoints_unbatched"]),
+        helper.make_node("MaxPool", ["energy"], ["cell_max"], kernel_shape=[8, 8], strides=[8, 8]),
+        helper.make_node("Reshape", ["cell_max", "scores_shape"], ["scores"]),
+    ]
+    node, i = conv("desc", "image", "desc_map", dct_basis()[:, None], np.zeros(SPARSE_DIM),
+                   stride=8, pad=4)
+    nodes.append(node)
+    inits += i
+    nodes += [helper.make_node("Reshape", ["desc_map", "desc_shape"], ["descriptors_dn"]),
+              helper.make_node("Transpose", ["descriptors_dn"], ["descriptors"], perm=[0, 2, 1])]
+    def out(name, shape):
+        return helper.make_tensor_value_info(name, TensorProto.FLOAT, shape)
+
+    graph = helper.make_graph(
+        nodes, "air_hloc_test_sparse", [out("image", [1, 1, height, width])],
+        [out("keypoints", [1, n, 2]), out("scores", [1, n]),
+         out("descriptors", [1, n, SPARSE_DIM]), out("keypoints_unbatched", [n, 2]),
+         out("descriptors_dn", [1, SPARSE_DIM, n])], inits)
+    save(graph, path)
+
+
 def global_model(path, width, height):
     rng = np.random.default_rng(12)
     w = rng.standard_normal((GLOBAL_CHANNELS, 3, 8, 8)).astype(np.float32)
@@ -112,9 +189,24 @@ def global_model(path, width, height):
     save(graph, path)
 
 
+def write_configs(out, width, height):
+    """The backend configuration of each model (docs/onnx.md) as the tests use it."""
+    size = "input_width=%d\ninput_height=%d\n" % (width, height)
+    configs = {
+        "dense.cfg": size + "color=gray\nmax_keypoints=512\nthreshold=0.02\n",
+        "sparse.cfg": size + "color=gray\nmax_keypoints=512\nthreshold=%g\n" % SPARSE_THRESHOLD,
+        "global.cfg": size + "color=rgb\nmean=0.485,0.456,0.406\nstd=0.229,0.224,0.225\n",
+    }
+    for name, text in configs.items():
+        path = os.path.join(out, name)
+        with open(path + ".tmp", "w") as f:
+            f.write(text)
+        os.replace(path + ".tmp", path)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", required=True, help="folder for dense.onnx and global.onnx")
+    parser.add_argument("--out", required=True, help="folder for dense.onnx, sparse.onnx, global.onnx and their .cfg")
     parser.add_argument("--width", type=int, default=320)
     parser.add_argument("--height", type=int, default=240)
     args = parser.parse_args()
@@ -122,7 +214,9 @@ def main():
         sys.exit("make_test_onnx.py: --width and --height must be multiples of 40")
     os.makedirs(args.out, exist_ok=True)
     dense_model(os.path.join(args.out, "dense.onnx"), args.width, args.height)
+    sparse_model(os.path.join(args.out, "sparse.onnx"), args.width, args.height)
     global_model(os.path.join(args.out, "global.onnx"), args.width, args.height)
+    write_configs(args.out, args.width, args.height)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@
 #include "air_hloc/map/builder.h"
 #include "air_hloc/map/map_file.h"
 #include "air_hloc/util/file_util.h"
+#include "support/onnx_reference.h"
 #include "support/scene_recall.h"
 #include "support/temp_dir.h"
 #include "support/test_scene.h"
@@ -31,8 +32,7 @@ constexpr char kDenseConfig[] =
     "input_width=320\ninput_height=240\ncolor=gray\nmax_keypoints=512\nthreshold=0.02\n";
 constexpr char kGlobalConfig[] =
     "input_width=320\ninput_height=240\ncolor=rgb\nmean=0.485,0.456,0.406\nstd=0.229,0.224,0.225\n";
-constexpr double kDogSigma1 = 1.0, kDogSigma2 = 2.0, kGain = 400.0, kDustbin = 2.0;
-constexpr int kDogRadius = 4;
+constexpr double kGain = 400.0, kDustbin = 2.0;
 
 OnnxConfig Config(const char* text) {
   OnnxConfig c;
@@ -111,17 +111,7 @@ TEST(OnnxConfigTest, ParsesValidatesAndRoundTrips) {
 // make_test_onnx.py's dense model recomputed with OpenCV: grey / 255, a 9 x 9 zero-padded
 // difference of Gaussians, squared, times the gain; 8 x 8 cells plus a constant dustbin.
 cv::Mat ReferenceScoreMap(const cv::Mat& gray) {
-  auto gaussian = [](double sigma) {
-    cv::Mat g(2 * kDogRadius + 1, 1, CV_64F);
-    for (int i = -kDogRadius; i <= kDogRadius; ++i)
-      g.at<double>(i + kDogRadius) = std::exp(-i * i / (2 * sigma * sigma));
-    g /= cv::sum(g)[0];
-    return cv::Mat(g * g.t());
-  };
-  const cv::Mat dog = gaussian(kDogSigma1) - gaussian(kDogSigma2);
-  cv::Mat image, response;
-  gray.convertTo(image, CV_64F, 1.0 / 255);
-  cv::filter2D(image, response, CV_64F, dog, cv::Point(-1, -1), 0, cv::BORDER_CONSTANT);
+  const cv::Mat response = testing::DogResponse(gray);
   const cv::Mat logits = response.mul(response) * kGain;
   cv::Mat scores(gray.size(), CV_32F);
   for (int cy = 0; cy < gray.rows / 8; ++cy) {
@@ -329,7 +319,7 @@ TEST(OnnxToolsTest, CheckModelBuildMapLocaliseAndEvaluate) {
                        testing::SmallScene() + " --out " + d + "/r2.txt --quiet",
                    &rc);
   EXPECT_NE(rc, 0);
-  EXPECT_NE(out.find("give that model (--local-model)"), std::string::npos) << out;
+  EXPECT_NE(out.find("give that model (--local-model in the tools"), std::string::npos) << out;
 }
 
 }  // namespace

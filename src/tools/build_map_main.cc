@@ -17,6 +17,7 @@ constexpr char kTool[] = "air_hloc_build_map: error: ";
 
 struct BuildArgs {
   std::string dataset, out, precision = "float16", local_config, global_config;
+  std::string local_kind = "dense", local_name;
   air_hloc::MapBuilderOptions options;
   bool no_depth = false, quiet = false;
   int max_images = 0;
@@ -24,14 +25,18 @@ struct BuildArgs {
 
 void AddOnnxFlags(CLI::App* app, BuildArgs* a) {
   air_hloc::MapBuilderOptions& o = a->options;
-  o.local_onnx.name = "onnx_dense";
   o.global_onnx.name = "onnx";
   app->add_option("--local-onnx", o.local_onnx.model,
-                  "SuperPoint-style ONNX model for the local features instead of SIFT");
+                  "ONNX model for the local features instead of SIFT (see --local-onnx-kind)");
   app->add_option("--local-onnx-config", a->local_config,
                   "its configuration file (key=value lines, docs/onnx.md)");
-  app->add_option("--local-name", o.local_onnx.name, "name of the ONNX local features")
+  app->add_option("--local-onnx-kind", a->local_kind,
+                  "what the local model outputs: dense (score and descriptor maps, SuperPoint) "
+                  "or sparse (keypoints, scores, descriptors: XFeat, ALIKED)")
+      ->check(CLI::IsMember({"dense", "sparse"}))
       ->capture_default_str();
+  app->add_option("--local-name", a->local_name,
+                  "name of the ONNX local features (default: onnx_dense or onnx_sparse)");
   app->add_option("--global-onnx", o.global_onnx.model,
                   "ONNX model for the global descriptor instead of VLAD");
   app->add_option("--global-onnx-config", a->global_config, "its configuration file");
@@ -72,6 +77,8 @@ int ParseArgs(int argc, char** argv, BuildArgs* a) {
     return app.exit(e);
   }
   o.use_depth = !a->no_depth;
+  o.local_onnx_kind = "onnx_" + a->local_kind;
+  o.local_onnx.name = a->local_name.empty() ? o.local_onnx_kind : a->local_name;
   if (!ApplyPrecisionFlag(kTool, a->precision, &o.sift)) return 2;
   if (a->max_images < 0) {
     std::cerr << kTool << "--max-images must be >= 0 (0: all)\n";

@@ -18,7 +18,8 @@ namespace air_hloc {
 struct Map;
 
 // Local kinds: "sift" (built-in SIFT/RootSIFT with Map::sift), "onnx_dense" (a
-// SuperPoint-style ONNX model, OnnxDenseExtractor), "external" (features imported from
+// SuperPoint-style ONNX model, OnnxDenseExtractor), "onnx_sparse" (a model that outputs
+// keypoints, scores and descriptors, OnnxSparseExtractor), "external" (features imported from
 // hloc files; no query-side extractor is known). Global kinds: "vlad" (built-in,
 // Map::vlad), "onnx" (OnnxGlobalDescriptor), "external" (imported global descriptors).
 // The global descriptor's name (netvlad, eigenplaces, ...) is Map::global_model.
@@ -60,7 +61,8 @@ struct OnnxBackendSetup {
   std::string config;  // OnnxConfig text; empty: OnnxConfig's defaults
   std::string name;
 };
-// kind "onnx_dense" or "onnx": the spec with the model's SHA-256 and the canonical config.
+// kind "onnx_dense", "onnx_sparse" or "onnx": the spec with the model's SHA-256 and the canonical
+// config.
 bool DescribeOnnxBackend(const std::string& kind, const OnnxBackendSetup& setup, BackendSpec* spec,
                          std::string* error);
 

@@ -34,10 +34,17 @@ struct OnnxConfig {
   // `output`, flattened.
   std::string scores = "scores";
   std::string descriptors = "descriptors";
+  // Sparse (features/onnx_sparse.h), with `scores` and `descriptors` above: `keypoints`
+  // names the N x 2 keypoint output; descriptor_layout says whether `descriptors` is N x D
+  // ("nd", as XFeat, ALIKED and LightGlue-ONNX export them) or D x N ("dn", as hloc stores
+  // them).
+  std::string keypoints = "keypoints";
+  std::string descriptor_layout = "nd";
   std::string output = "global";
   // Dense post-processing (SuperPoint's defaults): cell size, non-maximum suppression
   // radius (px), border (px) without keypoints, keypoint cap (strongest first), and the
-  // smallest score kept.
+  // smallest score kept. Sparse: max_keypoints and threshold the same; cell is the keypoint
+  // size stored (px of the model input).
   int cell = 8;
   int nms_radius = 4;
   int border = 4;
@@ -48,6 +55,12 @@ struct OnnxConfig {
   std::string ToText() const;
   void Check() const;  // Throws std::invalid_argument.
 };
+
+// The model input for an image, as the config says: colour conversion, resize
+// (INTER_AREA), scale, mean, std; a 1 x C x input_height x input_width CV_32F blob.
+cv::Mat OnnxInputBlob(const cv::Mat& image, const OnnxConfig& config);
+// False with *error unless the image is 8-bit with 1 or 3 channels.
+bool CheckOnnxInputImage(const cv::Mat& image, std::string* error);
 
 // Post-processing steps, exposed for tests.
 // Cell logits (C = cell * cell + 1 channels, h x w cells, channel-major) -> an

@@ -21,6 +21,9 @@ struct MapBuilderOptions {
   // (default): SIFT and VLAD. ONNX descriptors are stored at sift.descriptor_precision,
   // which must then not be uint8 (it holds non-negative RootSIFT values only).
   OnnxBackendSetup local_onnx;
+  // What local_onnx's model outputs: "onnx_dense" (score and descriptor maps) or
+  // "onnx_sparse" (keypoints, scores and descriptors).
+  std::string local_onnx_kind = "onnx_dense";
   OnnxBackendSetup global_onnx;
   DnnOptions dnn;
   MatcherOptions matcher;

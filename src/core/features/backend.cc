@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <memory>
 
+#include "air_hloc/features/onnx_sparse.h"
 #include "air_hloc/features/sift.h"
 #include "air_hloc/map/map.h"
 #include "air_hloc/retrieval/vlad.h"
@@ -73,7 +74,7 @@ bool DescribeOnnxBackend(const std::string& kind, const OnnxBackendSetup& setup,
                          std::string* error) {
   OnnxConfig config;
   if (!OnnxConfig::FromText(setup.config, &config, error)) return false;
-  BackendSpec out{kind, kind == "onnx_dense" ? setup.name : "", config.ToText(), ""};
+  BackendSpec out{kind, kind == "onnx" ? "" : setup.name, config.ToText(), ""};
   if (!FileSha256(setup.model, &out.model_sha256, error)) return false;
   *spec = out;
   return true;
@@ -85,8 +86,10 @@ namespace {
 bool CheckOnnxModel(const std::string& what, const BackendSpec& spec, const std::string& model,
                     OnnxConfig* config, std::string* error) {
   if (model.empty()) {
+    const std::string side = what == "local features" ? "local" : "global";
     *error = "the map's " + what + " come from an ONNX model (SHA-256 " + spec.model_sha256 +
-             "): give that model (--" + (what == "local features" ? "local" : "global") + "-model)";
+             "): give that model (--" + side + "-model in the tools, ~" + side +
+             "_model in the node)";
     return false;
   }
   std::string sha;
@@ -100,6 +103,19 @@ bool CheckOnnxModel(const std::string& what, const BackendSpec& spec, const std:
   return OnnxConfig::FromText(spec.config, config, error);
 }
 
+template <typename OnnxExtractor>
+bool MakeOnnxExtractor(const BackendSpec& spec, const BackendOptions& options,
+                       std::unique_ptr<LocalFeatureExtractor>* extractor, std::string* error) {
+  OnnxConfig config;
+  std::unique_ptr<OnnxExtractor> onnx;
+  if (!CheckOnnxModel("local features", spec, options.local_model, &config, error) ||
+      !OnnxExtractor::Create(options.local_model, config, options.dnn, spec.name, &onnx, error)) {
+    return false;
+  }
+  *extractor = std::move(onnx);
+  return true;
+}
+
 }  // namespace
 
 bool MakeLocalExtractor(const BackendSpec& spec, const SiftOptions& sift,
@@ -111,15 +127,10 @@ bool MakeLocalExtractor(const BackendSpec& spec, const SiftOptions& sift,
     return true;
   }
   if (spec.kind == "onnx_dense") {
-    OnnxConfig config;
-    std::unique_ptr<OnnxDenseExtractor> onnx;
-    if (!CheckOnnxModel("local features", spec, options.local_model, &config, error) ||
-        !OnnxDenseExtractor::Create(options.local_model, config, options.dnn, spec.name, &onnx,
-                                    error)) {
-      return false;
-    }
-    *extractor = std::move(onnx);
-    return true;
+    return MakeOnnxExtractor<OnnxDenseExtractor>(spec, options, extractor, error);
+  }
+  if (spec.kind == "onnx_sparse") {
+    return MakeOnnxExtractor<OnnxSparseExtractor>(spec, options, extractor, error);
   }
   if (spec.kind == "external") {
     *error = "the map's local features (" + spec.name +

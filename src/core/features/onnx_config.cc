@@ -61,6 +61,10 @@ bool OnnxConfig::FromText(const std::string& text, OnnxConfig* config, std::stri
       c.scores = value;
     } else if (key == "descriptors") {
       c.descriptors = value;
+    } else if (key == "keypoints") {
+      c.keypoints = value;
+    } else if (key == "descriptor_layout") {
+      c.descriptor_layout = value;
     } else if (key == "output") {
       c.output = value;
     } else if (key == "cell") {
@@ -97,9 +101,10 @@ std::string OnnxConfig::ToText() const {
   s.precision(17);
   s << "input_width=" << input_width << "\ninput_height=" << input_height << "\ncolor=" << color
     << "\nscale=" << scale << "\nmean=" << List(mean) << "\nstd=" << List(std)
-    << "\nscores=" << scores << "\ndescriptors=" << descriptors << "\noutput=" << output
-    << "\ncell=" << cell << "\nnms_radius=" << nms_radius << "\nborder=" << border
-    << "\nmax_keypoints=" << max_keypoints << "\nthreshold=" << threshold << "\n";
+    << "\nscores=" << scores << "\ndescriptors=" << descriptors << "\nkeypoints=" << keypoints
+    << "\ndescriptor_layout=" << descriptor_layout << "\noutput=" << output << "\ncell=" << cell
+    << "\nnms_radius=" << nms_radius << "\nborder=" << border << "\nmax_keypoints=" << max_keypoints
+    << "\nthreshold=" << threshold << "\n";
   return s.str();
 }
 
@@ -115,6 +120,8 @@ void OnnxConfig::Check() const {
     if (!(v > 0)) throw std::invalid_argument("OnnxConfig: std values must be > 0");
   }
   if (!(scale > 0)) throw std::invalid_argument("OnnxConfig: scale must be > 0");
+  if (descriptor_layout != "nd" && descriptor_layout != "dn")
+    throw std::invalid_argument("OnnxConfig: descriptor_layout must be nd or dn");
   if (cell < 1) throw std::invalid_argument("OnnxConfig: cell must be >= 1");
   if (nms_radius < 0 || border < 0)
     throw std::invalid_argument("OnnxConfig: nms_radius and border must be >= 0");

@@ -7,10 +7,7 @@
 
 namespace air_hloc {
 
-namespace {
-
-// The image as the config says: colour conversion, resize, scale, mean, std; NCHW blob.
-cv::Mat MakeBlob(const cv::Mat& image, const OnnxConfig& c) {
+cv::Mat OnnxInputBlob(const cv::Mat& image, const OnnxConfig& c) {
   cv::Mat converted;
   const int channels = image.channels();
   if (c.color == "gray") {
@@ -40,15 +37,13 @@ cv::Mat MakeBlob(const cv::Mat& image, const OnnxConfig& c) {
   return cv::dnn::blobFromImage(value);  // HWC -> NCHW, no further scaling
 }
 
-bool CheckImage(const cv::Mat& image, std::string* error) {
+bool CheckOnnxInputImage(const cv::Mat& image, std::string* error) {
   if (image.empty() || image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3)) {
     *error = "ONNX backend: expected an 8-bit image with 1 or 3 channels";
     return false;
   }
   return true;
 }
-
-}  // namespace
 
 cv::Mat CellLogitsToScoreMap(const float* logits, int channels, int cells_h, int cells_w,
                              int cell) {
@@ -137,7 +132,8 @@ bool OnnxDenseExtractor::Create(const std::string& model_path, const OnnxConfig&
   if (!CreateOnnxEngine(model_path, dnn, &e->net_, error)) return false;
   const cv::Mat blank(config.input_height, config.input_width, CV_8UC3, cv::Scalar::all(128));
   std::vector<cv::Mat> outs;
-  if (!e->net_->Run(MakeBlob(blank, config), {config.scores, config.descriptors}, &outs, error))
+  if (!e->net_->Run(OnnxInputBlob(blank, config), {config.scores, config.descriptors}, &outs,
+                    error))
     return false;
   if (outs.size() != 2 || outs[1].dims != 4 || outs[0].dims != 4) {
     *error = "ONNX model " + model_path + ": expected 4-D outputs '" + config.scores + "' and '" +
@@ -159,9 +155,10 @@ bool OnnxDenseExtractor::Create(const std::string& model_path, const OnnxConfig&
 
 bool OnnxDenseExtractor::Extract(const cv::Mat& image, LocalFeatures* features,
                                  std::string* error) const {
-  if (!CheckImage(image, error)) return false;
+  if (!CheckOnnxInputImage(image, error)) return false;
   std::vector<cv::Mat> outs;
-  if (!net_->Run(MakeBlob(image, config_), {config_.scores, config_.descriptors}, &outs, error))
+  if (!net_->Run(OnnxInputBlob(image, config_), {config_.scores, config_.descriptors}, &outs,
+                 error))
     return false;
   const cv::Mat& s = outs[0];
   const cv::Mat& d = outs[1];
@@ -201,7 +198,7 @@ bool OnnxGlobalDescriptor::Create(const std::string& model_path, const OnnxConfi
   if (!CreateOnnxEngine(model_path, dnn, &g->net_, error)) return false;
   const cv::Mat blank(config.input_height, config.input_width, CV_8UC3, cv::Scalar::all(128));
   std::vector<cv::Mat> outs;
-  if (!g->net_->Run(MakeBlob(blank, config), {config.output}, &outs, error)) return false;
+  if (!g->net_->Run(OnnxInputBlob(blank, config), {config.output}, &outs, error)) return false;
   g->dim_ = static_cast<int>(outs[0].total());
   *descriptor = std::move(g);
   return true;
@@ -209,9 +206,9 @@ bool OnnxGlobalDescriptor::Create(const std::string& model_path, const OnnxConfi
 
 bool OnnxGlobalDescriptor::Compute(const cv::Mat& image, const LocalFeatures& features,
                                    Eigen::VectorXf* descriptor, std::string* error) const {
-  if (!CheckImage(image, error)) return false;
+  if (!CheckOnnxInputImage(image, error)) return false;
   std::vector<cv::Mat> outs;
-  if (!net_->Run(MakeBlob(image, config_), {config_.output}, &outs, error)) return false;
+  if (!net_->Run(OnnxInputBlob(image, config_), {config_.output}, &outs, error)) return false;
   const cv::Mat& o = outs[0];
   if (static_cast<int>(o.total()) != dim_) {
     *error = "ONNX global model: output size changed";

@@ -4,9 +4,8 @@
 #include <cmath>
 #include <mutex>
 #include <numeric>
-#include <stdexcept>
-
 #include <opencv2/imgcodecs.hpp>
+#include <stdexcept>
 
 #include "air_hloc/util/parallel.h"
 
@@ -29,6 +28,9 @@ void MapBuilderOptions::Check() const {
     throw std::invalid_argument("MapBuilderOptions: max_epipolar_error must be > 0");
   if (num_threads < 0) throw std::invalid_argument("MapBuilderOptions: num_threads must be >= 0");
   dnn.Check();
+  if (local_onnx_kind != "onnx_dense" && local_onnx_kind != "onnx_sparse")
+    throw std::invalid_argument(
+        "MapBuilderOptions: local_onnx_kind must be onnx_dense or onnx_sparse");
   if (!local_onnx.model.empty() && sift.descriptor_precision == DescriptorPrecision::kUint8)
     throw std::invalid_argument(
         "MapBuilderOptions: uint8 descriptor storage holds RootSIFT only; use float16 or "
@@ -46,7 +48,7 @@ bool MakeBuilderBackends(const MapBuilderOptions& options, MapBackends* backends
   runtime.global_model = options.global_onnx.model;
   runtime.dnn = options.dnn;
   if (!options.local_onnx.model.empty() &&
-      !DescribeOnnxBackend("onnx_dense", options.local_onnx, &backends->local, error)) {
+      !DescribeOnnxBackend(options.local_onnx_kind, options.local_onnx, &backends->local, error)) {
     return false;
   }
   if (!MakeLocalExtractor(backends->local, options.sift, runtime, extractor, error)) return false;
