@@ -469,7 +469,21 @@ if(AIR_HLOC_TESTS)
         --compressed jpeg --max-frames 12
       DEPENDS air_hloc_make_bag ${AIR_HLOC_FIXTURE_DIR}/scene.stamp
       COMMENT "rostest fixtures: writing the compressed bag" VERBATIM)
+    # Maps of the generated ONNX models (test/onnx_node.test): dense and sparse local
+    # features, each with the ONNX global descriptor.
+    foreach(local dense sparse)
+      add_custom_command(OUTPUT ${AIR_HLOC_FIXTURE_DIR}/fixture_onnx_${local}.map
+        COMMAND air_hloc_build_map --dataset ${AIR_HLOC_FIXTURE_DIR}/scene
+          --out ${AIR_HLOC_FIXTURE_DIR}/fixture_onnx_${local}.map --quiet
+          --local-onnx ${AIR_HLOC_TEST_ONNX_DIR}/${local}.onnx --local-onnx-kind ${local}
+          --local-onnx-config ${AIR_HLOC_TEST_ONNX_DIR}/${local}.cfg
+          --global-onnx ${AIR_HLOC_TEST_ONNX_DIR}/global.onnx
+          --global-onnx-config ${AIR_HLOC_TEST_ONNX_DIR}/global.cfg
+        DEPENDS air_hloc_build_map ${AIR_HLOC_FIXTURE_DIR}/scene.stamp ${AIR_HLOC_TEST_ONNX_FILES}
+        COMMENT "rostest fixtures: building the ONNX ${local} map" VERBATIM)
+    endforeach()
     add_custom_target(air_hloc_test_fixtures DEPENDS ${AIR_HLOC_FIXTURE_DIR}/fixture.map
+      ${AIR_HLOC_FIXTURE_DIR}/fixture_onnx_dense.map ${AIR_HLOC_FIXTURE_DIR}/fixture_onnx_sparse.map
       ${AIR_HLOC_FIXTURE_DIR}/fixture.bag ${AIR_HLOC_FIXTURE_DIR}/fixture_gate.bag
       ${AIR_HLOC_FIXTURE_DIR}/fixture_foreign.bag ${AIR_HLOC_FIXTURE_DIR}/compressed.bag
       ${AIR_HLOC_FIXTURE_DIR}/fixture_small.map)
@@ -508,6 +522,7 @@ if(AIR_HLOC_TESTS)
     air_hloc_rostest_with(compressed_replay replay)
     air_hloc_rostest_with(nodelet service)
     air_hloc_rostest(startup)
+    air_hloc_rostest(onnx_node)
   endif()
 endif()
 
