@@ -1,6 +1,7 @@
 // Per-image time of the local-feature and global-descriptor backends, side by side on the
 // same images: the built-in SIFT and VLAD (the map's options and codebook) against ONNX
-// models through cv::dnn. Prints a markdown table (docs/benchmarks.md).
+// models (dense, optionally sparse, and global) through cv::dnn. Prints a markdown table
+// (docs/benchmarks.md).
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cstdio>
@@ -9,6 +10,7 @@
 
 #include "air_hloc/dataset/seven_scenes.h"
 #include "air_hloc/features/backend.h"
+#include "air_hloc/features/onnx_sparse.h"
 #include "air_hloc/map/map_file.h"
 #include "air_hloc/util/file_util.h"
 #include "air_hloc/util/timer.h"
@@ -28,6 +30,7 @@ int main(int argc, char** argv) {
   using namespace air_hloc;
   CLI::App app{"Time SIFT/VLAD against ONNX backends per image."};
   std::string dataset, map_path, local_model, local_config, global_model, global_config;
+  std::string sparse_model, sparse_config, sparse_text;
   int max_images = 50;
   DnnOptions dnn;
   app.add_option("--dataset", dataset, "7-Scenes layout; its TestSplit images are used")
@@ -35,6 +38,8 @@ int main(int argc, char** argv) {
   app.add_option("--map", map_path, "a SIFT/VLAD map (its SIFT options and codebook)")->required();
   app.add_option("--local-onnx", local_model, "dense ONNX model")->required();
   app.add_option("--local-config", local_config, "its configuration file")->required();
+  app.add_option("--sparse-onnx", sparse_model, "sparse ONNX model (optional)");
+  app.add_option("--sparse-config", sparse_config, "its configuration file");
   app.add_option("--global-onnx", global_model, "global ONNX model")->required();
   app.add_option("--global-config", global_config, "its configuration file")->required();
   app.add_option("--images", max_images, "images timed")->capture_default_str();
@@ -45,8 +50,9 @@ int main(int argc, char** argv) {
   std::string error, local_text, global_text;
   Map map;
   PosedImageSet set;
-  OnnxConfig lc, gc;
+  OnnxConfig lc, gc, sc;
   std::unique_ptr<OnnxDenseExtractor> dense;
+  std::unique_ptr<OnnxSparseExtractor> sparse;
   std::unique_ptr<OnnxGlobalDescriptor> global;
   if (!ReadMap(map_path, &map, &error) || !ReadSevenScenes(dataset, Split::kTest, &set, &error) ||
       !ReadFileToString(local_config, &local_text, &error) ||
@@ -54,7 +60,11 @@ int main(int argc, char** argv) {
       !OnnxConfig::FromText(local_text, &lc, &error) ||
       !OnnxConfig::FromText(global_text, &gc, &error) ||
       !OnnxDenseExtractor::Create(local_model, lc, dnn, "dense", &dense, &error) ||
-      !OnnxGlobalDescriptor::Create(global_model, gc, dnn, "global", &global, &error)) {
+      !OnnxGlobalDescriptor::Create(global_model, gc, dnn, "global", &global, &error) ||
+      (!sparse_model.empty() &&
+       (!ReadFileToString(sparse_config, &sparse_text, &error) ||
+        !OnnxConfig::FromText(sparse_text, &sc, &error) ||
+        !OnnxSparseExtractor::Create(sparse_model, sc, dnn, "sparse", &sparse, &error)))) {
     std::cerr << "air_hloc_backend_bench: error: " << error << "\n";
     return 1;
   }
@@ -65,12 +75,12 @@ int main(int argc, char** argv) {
     std::cerr << "air_hloc_backend_bench: error: " << error << "\n";
     return 1;
   }
-  std::vector<double> t_sift, t_vlad, t_dense, t_global;
-  std::vector<double> n_sift, n_dense;
+  std::vector<double> t_sift, t_vlad, t_dense, t_global, t_sparse;
+  std::vector<double> n_sift, n_dense, n_sparse;
   const int n = std::min<int>(max_images, set.images.size());
   for (int i = 0; i < n; ++i) {
     const cv::Mat image = cv::imread(set.images[i].image_path);
-    LocalFeatures fs, fd;
+    LocalFeatures fs, fd, fp;
     Eigen::VectorXf g;
     Timer t;
     if (!sift->Extract(image, &fs, &error)) return 1;
@@ -84,6 +94,12 @@ int main(int argc, char** argv) {
     t.Restart();
     if (!global->Compute(image, fd, &g, &error)) return 1;
     t_global.push_back(t.ElapsedMs());
+    if (sparse) {
+      t.Restart();
+      if (!sparse->Extract(image, &fp, &error)) return 1;
+      t_sparse.push_back(t.ElapsedMs());
+      n_sparse.push_back(fp.size());
+    }
     n_sift.push_back(fs.size());
     n_dense.push_back(fd.size());
   }
@@ -95,6 +111,10 @@ int main(int argc, char** argv) {
   std::printf("| VLAD (map codebook) | %.1f | %d-D |\n", Median(t_vlad), vlad->Dim());
   std::printf("| ONNX dense (%dx%d input) | %.1f | %.0f keypoints, %d-D |\n", lc.input_width,
               lc.input_height, Median(t_dense), Median(n_dense), dense->DescriptorDim());
+  if (sparse) {
+    std::printf("| ONNX sparse (%dx%d input) | %.1f | %.0f keypoints, %d-D |\n", sc.input_width,
+                sc.input_height, Median(t_sparse), Median(n_sparse), sparse->DescriptorDim());
+  }
   std::printf("| ONNX global (%dx%d input) | %.1f | %d-D |\n", gc.input_width, gc.input_height,
               Median(t_global), global->Dim());
   return 0;
