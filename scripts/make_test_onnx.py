@@ -75,6 +75,23 @@ def conv(name, inp, out, weight, bias, stride=1, pad=0):
     return node, inits
 
 
+def dog_energy(nodes, inits):
+    """image -> "energy", the squared difference-of-Gaussians response (both local models)."""
+    node, i = conv("dog", "image", "response", dog_kernel()[None, None], np.zeros(1),
+                   pad=DOG_RADIUS)
+    nodes += [node, helper.make_node("Mul", ["response", "response"], ["energy"])]
+    inits += i
+
+
+def cell_pixels(channels, gain):
+    """Stride-8 Conv weights: channel c < 64 is gain x pixel (c // 8, c % 8) of the 8x8 cell
+    (space-to-depth); any further channel is zero."""
+    weights = np.zeros((channels, 1, 8, 8), np.float32)
+    for c in range(64):
+        weights[c, 0, c // 8, c % 8] = gain
+    return weights
+
+
 def save(graph, path):
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 11)],
                               producer_name="air_hloc make_test_onnx.py")
@@ -88,16 +105,10 @@ def save(graph, path):
 def dense_model(path, width, height):
     rng = np.random.default_rng(11)
     nodes, inits = [], []
-    n, i = conv("dog", "image", "response", dog_kernel()[None, None], np.zeros(1), pad=DOG_RADIUS)
-    nodes.append(n)
-    inits += i
-    nodes.append(helper.make_node("Mul", ["response", "response"], ["energy"]))
-    cells = np.zeros((65, 1, 8, 8), np.float32)
-    for c in range(64):
-        cells[c, 0, c // 8, c % 8] = RESPONSE_GAIN
+    dog_energy(nodes, inits)
     bias = np.zeros(65, np.float32)
     bias[64] = DUSTBIN_LOGIT
-    n, i = conv("cells", "energy", "scores", cells, bias, stride=8)
+    n, i = conv("cells", "energy", "scores", cell_pixels(65, RESPONSE_GAIN), bias, stride=8)
     nodes.append(n)
     inits += i
     proj = rng.standard_normal((DESCRIPTOR_DIM, 1, 16, 16)).astype(np.float32)
@@ -125,14 +136,9 @@ def sparse_model(path, width, height):
     cells_w, cells_h = width // 8, height // 8
     n = cells_w * cells_h
     nodes, inits = [], []
-    node, i = conv("dog", "image", "response", dog_kernel()[None, None], np.zeros(1), pad=DOG_RADIUS)
-    nodes.append(node)
-    inits += i
-    nodes.append(helper.make_node("Mul", ["response", "response"], ["energy"]))
-    one_hot = np.zeros((64, 1, 8, 8), np.float32)
-    for c in range(64):
-        one_hot[c, 0, c // 8, c % 8] = SPARSE_SOFTMAX_GAIN
-    node, i = conv("cells", "energy", "cell_logits", one_hot, np.zeros(64), stride=8)
+    dog_energy(nodes, inits)
+    node, i = conv("cells", "energy", "cell_logits", cell_pixels(64, SPARSE_SOFTMAX_GAIN),
+                   np.zeros(64), stride=8)
     nodes.append(node)
     inits += i
     offsets = np.array([[c % 8, c // 8] for c in range(64)], np.float32)
@@ -206,7 +212,8 @@ def write_configs(out, width, height):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", required=True, help="folder for dense.onnx, sparse.onnx, global.onnx and their .cfg")
+    parser.add_argument("--out", required=True,
+                        help="folder for dense.onnx, sparse.onnx, global.onnx and their .cfg")
     parser.add_argument("--width", type=int, default=320)
     parser.add_argument("--height", type=int, default=240)
     args = parser.parse_args()
