@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numeric>
 #include <vector>
 
 namespace air_hloc {
@@ -116,7 +115,10 @@ bool SparseFeaturesFromOutputs(const OnnxConfig& config, const cv::Mat& keypoint
     const int i = kept[r];
     out.keypoints(r, 0) = static_cast<float>((kp[2 * i] + 0.5) * sx - 0.5);
     out.keypoints(r, 1) = static_cast<float>((kp[2 * i + 1] + 0.5) * sy - 0.5);
-    for (int j = 0; j < dim; ++j) out.descriptors(r, j) = nd ? desc[i * dim + j] : desc[j * n + i];
+    for (int j = 0; j < dim; ++j) {
+      out.descriptors(r, j) =
+          nd ? desc[static_cast<size_t>(i) * dim + j] : desc[static_cast<size_t>(j) * n + i];
+    }
     const float norm = out.descriptors.row(r).norm();
     if (norm > 0) out.descriptors.row(r) /= norm;
   }
@@ -153,17 +155,19 @@ bool OnnxSparseExtractor::Extract(const cv::Mat& image, LocalFeatures* features,
                                   std::string* error) const {
   if (!CheckOnnxInputImage(image, error)) return false;
   std::vector<cv::Mat> outs;
+  LocalFeatures out;
   if (!net_->Run(OnnxInputBlob(image, config_),
                  {config_.keypoints, config_.scores, config_.descriptors}, &outs, error) ||
-      !SparseFeaturesFromOutputs(config_, outs[0], outs[1], outs[2], image.cols, image.rows,
-                                 features, error)) {
+      !SparseFeaturesFromOutputs(config_, outs[0], outs[1], outs[2], image.cols, image.rows, &out,
+                                 error)) {
     return false;
   }
-  if (features->descriptors.cols() != dim_) {
+  if (out.descriptors.cols() != dim_) {
     *error = "ONNX sparse model: the descriptor dimension changed from " + std::to_string(dim_) +
-             " to " + std::to_string(features->descriptors.cols());
+             " to " + std::to_string(out.descriptors.cols());
     return false;
   }
+  *features = std::move(out);
   return true;
 }
 
