@@ -74,6 +74,7 @@ find_package(Boost REQUIRED)  # header-only: Boost.Math's chi-square quantile (c
 enable_language(C)
 find_package(HDF5 REQUIRED COMPONENTS C)  # hloc's feature files (libhdf5-dev)
 find_package(OpenSSL REQUIRED)  # SHA-256 of backend model files (libssl-dev)
+include(cmake/air_hloc_onnxruntime.cmake)  # optional second ONNX engine
 find_path(CBLAS_INCLUDE_DIR cblas.h PATHS /usr/include/x86_64-linux-gnu/openblas-pthread
           /usr/include/aarch64-linux-gnu/openblas-pthread /usr/include/openblas)
 find_library(OPENBLAS_LIBRARY NAMES openblas)
@@ -162,6 +163,12 @@ target_include_directories(air_hloc_core PUBLIC
   PRIVATE ${CBLAS_INCLUDE_DIR})
 target_link_libraries(air_hloc_core PUBLIC ${OpenCV_LIBS} Eigen3::Eigen Ceres::ceres
   Threads::Threads PRIVATE ${OPENBLAS_LIBRARY} ZLIB::ZLIB Boost::headers OpenSSL::Crypto)
+if(AIR_HLOC_ONNXRUNTIME_FOUND)
+  target_sources(air_hloc_core PRIVATE src/core/features/onnx_engine_ort.cc)
+  target_link_libraries(air_hloc_core PRIVATE air_hloc::onnxruntime)
+  set_source_files_properties(src/core/features/onnx_engine.cc PROPERTIES
+    COMPILE_DEFINITIONS AIR_HLOC_WITH_ONNXRUNTIME)
+endif()
 # The matcher's 32-byte vector helpers are always inlined, so GCC's notes that passing them
 # without AVX has another ABI never apply.
 set_source_files_properties(src/core/features/matcher.cc PROPERTIES COMPILE_OPTIONS -Wno-psabi)
@@ -380,10 +387,19 @@ if(AIR_HLOC_TESTS)
       air_hloc_localise air_hloc_evaluate)
     target_compile_definitions(${test} PRIVATE AIR_HLOC_TEST_ONNX_DIR="${AIR_HLOC_TEST_ONNX_DIR}")
   endforeach()
+  # One tiny model per common operator and opset (scripts/onnx_op_support.sh's table).
+  set(AIR_HLOC_TEST_OP_DIR ${CMAKE_CURRENT_BINARY_DIR}/test_op_models)
+  add_custom_command(OUTPUT ${AIR_HLOC_TEST_OP_DIR}/op.cfg
+    COMMAND ${AIR_HLOC_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/make_op_models.py
+      --out ${AIR_HLOC_TEST_OP_DIR}
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/scripts/make_op_models.py
+    COMMENT "ONNX operator models" VERBATIM)
+  add_custom_target(air_hloc_op_models DEPENDS ${AIR_HLOC_TEST_OP_DIR}/op.cfg)
   air_hloc_gtest(onnx_engine_test test/onnx_engine_test.cc)
-  add_dependencies(onnx_engine_test air_hloc_test_onnx_models)
+  add_dependencies(onnx_engine_test air_hloc_test_onnx_models air_hloc_op_models
+    air_hloc_check_model)
   target_compile_definitions(onnx_engine_test PRIVATE
-    AIR_HLOC_TEST_ONNX_DIR="${AIR_HLOC_TEST_ONNX_DIR}")
+    AIR_HLOC_TEST_ONNX_DIR="${AIR_HLOC_TEST_ONNX_DIR}" AIR_HLOC_TEST_OP_DIR="${AIR_HLOC_TEST_OP_DIR}")
   air_hloc_gtest(cli_test test/cli_test.cc)
   add_dependencies(cli_test air_hloc_generate_scene air_hloc_build_map air_hloc_localise
     air_hloc_evaluate)

@@ -43,6 +43,7 @@ int main(int argc, char** argv) {
   app.add_option("--global-onnx", global_model, "global ONNX model")->required();
   app.add_option("--global-config", global_config, "its configuration file")->required();
   app.add_option("--images", max_images, "images timed")->capture_default_str();
+  app.add_option("--dnn-engine", dnn.engine)->capture_default_str();
   app.add_option("--dnn-backend", dnn.backend)->capture_default_str();
   app.add_option("--dnn-target", dnn.target)->capture_default_str();
   CLI11_PARSE(app, argc, argv);

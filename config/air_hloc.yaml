@@ -110,5 +110,6 @@ num_threads: 0              # matching threads (0: all cores)
 # --- learned backends (docs/onnx.md): only for maps built with ONNX models ------------------
 local_model: ""             # the map's local-feature ONNX model (SHA-256 checked)
 global_model: ""            # the map's global-descriptor ONNX model (SHA-256 checked)
+dnn_engine: opencv          # ONNX engine: opencv (cv::dnn), onnxruntime (builds with it only)
 dnn_backend: opencv         # cv::dnn backend: opencv, cuda (OpenCV built with CUDA)
 dnn_target: cpu             # cpu, cuda, cuda_fp16

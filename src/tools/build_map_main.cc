@@ -44,6 +44,9 @@ void AddOnnxFlags(CLI::App* app, BuildArgs* a) {
                   "name of the ONNX global descriptor (netvlad, eigenplaces: the --preset it "
                   "matches)")
       ->capture_default_str();
+  app->add_option("--dnn-engine", o.dnn.engine,
+                  "ONNX engine: opencv (cv::dnn), onnxruntime (builds with ONNX Runtime only)")
+      ->capture_default_str();
   app->add_option("--dnn-backend", o.dnn.backend, "cv::dnn backend: opencv, cuda")
       ->capture_default_str();
   app->add_option("--dnn-target", o.dnn.target, "cv::dnn target: cpu, cuda, cuda_fp16")

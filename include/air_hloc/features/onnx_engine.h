@@ -17,12 +17,19 @@ namespace air_hloc {
 struct DnnOptions {
   std::string engine = "opencv";   // opencv (cv::dnn), onnxruntime (builds with it only)
   std::string backend = "opencv";  // cv::dnn: opencv, cuda (OpenCV built with CUDA, as on JetPack)
-  std::string target = "cpu";      // cpu, cuda, cuda_fp16
-  void Check() const;              // Throws std::invalid_argument.
+  std::string target = "cpu";      // cpu, cuda, cuda_fp16 (onnxruntime: cpu, cuda)
+  // Throws std::invalid_argument, also for onnxruntime in a build without it, so that a
+  // front end asking for it stops at start-up.
+  void Check() const;
 };
 
+// "opencv" or "onnxruntime".
+bool IsDnnEngineName(const std::string& name);
 // Whether this build has the ONNX Runtime engine.
 bool OnnxRuntimeBuilt();
+// "opencv-dnn 4.6.0", "onnxruntime 1.21.0" (the library's version), "onnxruntime (not
+// built)": what OnnxEngine::Name() gives, also without a model.
+std::string DnnEngineVersion(const std::string& engine);
 
 // A declared input or output of a model.
 struct OnnxTensorInfo {
@@ -34,7 +41,7 @@ struct OnnxTensorInfo {
 class OnnxEngine {
  public:
   virtual ~OnnxEngine() = default;
-  // "opencv-dnn 4.6.0", "onnxruntime 1.21.0".
+  // DnnEngineVersion() of the engine.
   virtual std::string Name() const = 0;
   // The model's declared inputs and outputs; false where the engine does not expose them
   // (cv::dnn: then only the outputs' names are listed, without type or shape).
@@ -58,5 +65,6 @@ bool CreateOpenCvEngine(const std::string& model_path, const DnnOptions& options
                         std::unique_ptr<OnnxEngine>* engine, std::string* error);
 bool CreateOnnxRuntimeEngine(const std::string& model_path, const DnnOptions& options,
                              std::unique_ptr<OnnxEngine>* engine, std::string* error);
+std::string OnnxRuntimeLibraryVersion();  // "1.31.1"; empty where not built
 
 }  // namespace air_hloc

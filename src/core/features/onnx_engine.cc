@@ -5,6 +5,13 @@
 #include <stdexcept>
 
 namespace air_hloc {
+namespace {
+
+constexpr char kNoOnnxRuntime[] =
+    "dnn_engine onnxruntime, but this build has no ONNX Runtime (CMake did not find it; "
+    "docs/onnx.md)";
+
+}  // namespace
 
 bool OnnxRuntimeBuilt() {
 #ifdef AIR_HLOC_WITH_ONNXRUNTIME
@@ -14,21 +21,30 @@ bool OnnxRuntimeBuilt() {
 #endif
 }
 
+bool IsDnnEngineName(const std::string& name) { return name == "opencv" || name == "onnxruntime"; }
+
 void DnnOptions::Check() const {
-  if (engine != "opencv" && engine != "onnxruntime")
+  if (!IsDnnEngineName(engine))
     throw std::invalid_argument("dnn_engine must be opencv or onnxruntime, got '" + engine + "'");
+  if (engine == "onnxruntime" && !OnnxRuntimeBuilt()) throw std::invalid_argument(kNoOnnxRuntime);
   if (backend != "opencv" && backend != "cuda")
     throw std::invalid_argument("dnn_backend must be opencv or cuda, got '" + backend + "'");
   if (target != "cpu" && target != "cuda" && target != "cuda_fp16")
     throw std::invalid_argument("dnn_target must be cpu, cuda or cuda_fp16, got '" + target + "'");
 }
 
+std::string DnnEngineVersion(const std::string& engine) {
+  if (engine == "opencv") return std::string("opencv-dnn ") + CV_VERSION;
+  return OnnxRuntimeBuilt() ? "onnxruntime " + OnnxRuntimeLibraryVersion()
+                            : "onnxruntime (not built)";
+}
+
 #ifndef AIR_HLOC_WITH_ONNXRUNTIME
+std::string OnnxRuntimeLibraryVersion() { return ""; }
+
 bool CreateOnnxRuntimeEngine(const std::string& model_path, const DnnOptions&,
                              std::unique_ptr<OnnxEngine>*, std::string* error) {
-  *error = "cannot load ONNX model " + model_path +
-           ": dnn_engine onnxruntime, but this build has no ONNX Runtime (CMake did not find "
-           "it; docs/onnx.md)";
+  *error = "cannot load ONNX model " + model_path + ": " + kNoOnnxRuntime;
   return false;
 }
 #endif

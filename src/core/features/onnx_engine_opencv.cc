@@ -27,7 +27,7 @@ class OpenCvEngine : public OnnxEngine {
     return true;
   }
 
-  std::string Name() const override { return std::string("opencv-dnn ") + CV_VERSION; }
+  std::string Name() const override { return DnnEngineVersion("opencv"); }
   // cv::dnn does not say what the model declares; its outputs' names are all it knows.
   bool DeclaredInputs(std::vector<OnnxTensorInfo>* inputs) const override {
     inputs->clear();
@@ -41,6 +41,10 @@ class OpenCvEngine : public OnnxEngine {
 
   bool Run(const cv::Mat& blob, const std::vector<std::string>& names, std::vector<cv::Mat>* outs,
            std::string* error) const override {
+    if (names.empty()) {  // cv::dnn's forward crashes on an empty list
+      *error = "ONNX model " + path_ + ": no outputs asked for";
+      return false;
+    }
     MutexLock lock(&mutex_);
     try {
       net_.setInput(blob);

@@ -188,6 +188,18 @@ void RegisterBackends(LocaliserOptions* o, OptionRegistry* r) {
          "ONNX model of the map's local features (maps built with one; SHA-256 checked)");
   r->Add("global_model", &o->backends.global_model,
          "ONNX model of the map's global descriptor (likewise)");
+  DnnOptions* dnn = &o->backends.dnn;
+  r->AddCustom("dnn_engine", OptionValue(dnn->engine),
+               "ONNX engine: opencv (cv::dnn), onnxruntime (builds with ONNX Runtime only)",
+               [dnn](const OptionValue& v, std::string* e) {
+                 const std::string& name = std::get<std::string>(v);
+                 if (IsDnnEngineName(name)) {
+                   dnn->engine = name;
+                   return true;
+                 }
+                 *e = "unknown engine '" + name + "' (opencv or onnxruntime)";
+                 return false;
+               });
   r->Add("dnn_backend", &o->backends.dnn.backend, "cv::dnn backend: opencv, cuda");
   r->Add("dnn_target", &o->backends.dnn.target, "cv::dnn target: cpu, cuda, cuda_fp16");
 }
