@@ -15,6 +15,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "air_hloc/features/onnx_features.h"
+#include "air_hloc/features/onnx_sparse.h"
 #include "air_hloc/localise/options.h"
 #include "air_hloc/util/file_util.h"
 #include "support/temp_dir.h"
@@ -24,6 +25,7 @@ namespace {
 
 const std::string kDense = std::string(AIR_HLOC_TEST_ONNX_DIR) + "/dense.onnx";
 const std::string kGlobal = std::string(AIR_HLOC_TEST_ONNX_DIR) + "/global.onnx";
+const std::string kSparse = std::string(AIR_HLOC_TEST_ONNX_DIR) + "/sparse.onnx";
 const std::string kOps = AIR_HLOC_TEST_OP_DIR;
 // Opset 13's Unsqueeze with its axes input [-1], as PyTorch exports x.unsqueeze(-1):
 // cv::dnn 4.6 accepts only non-negative axes (parseUnsqueeze).
@@ -206,6 +208,24 @@ OnnxConfig Config(const char* text) {
   return c;
 }
 
+// How many of a's keypoints b has within `tolerance` px (either order: equal scores may
+// be ranked either way), and the largest descriptor difference among those.
+int PairedKeypoints(const LocalFeatures& a, const LocalFeatures& b, float tolerance,
+                    float* worst_descriptor) {
+  int paired = 0;
+  *worst_descriptor = 0;
+  for (int i = 0; i < a.keypoints.rows(); ++i) {
+    for (int j = 0; j < b.keypoints.rows(); ++j) {
+      if ((a.keypoints.row(i) - b.keypoints.row(j)).cwiseAbs().maxCoeff() > tolerance) continue;
+      ++paired;
+      *worst_descriptor = std::max(
+          *worst_descriptor, (a.descriptors.row(i) - b.descriptors.row(j)).cwiseAbs().maxCoeff());
+      break;
+    }
+  }
+  return paired;
+}
+
 // The dense extractor through both engines: the same keypoints (positions exact: the score
 // maps differ by rounding only, far below the gaps NMS and the threshold decide on here),
 // descriptors within 1e-5 per component (they are L2-normalised).
@@ -225,20 +245,41 @@ TEST(OnnxRuntimeEngineTest, DenseFeaturesAgreeAcrossEngines) {
   ASSERT_TRUE(ort_dense->Extract(image, &b, &error)) << error;
   ASSERT_GT(a.keypoints.rows(), 100);
   ASSERT_EQ(a.keypoints.rows(), b.keypoints.rows());
-  // Keypoints of equal score may come in another order: pair them by position.
-  int same = 0;
   float worst = 0;
-  for (int i = 0; i < a.keypoints.rows(); ++i) {
-    for (int j = 0; j < b.keypoints.rows(); ++j) {
-      if ((a.keypoints.row(i) - b.keypoints.row(j)).cwiseAbs().maxCoeff() > 0) continue;
-      ++same;
-      worst = std::max(worst, (a.descriptors.row(i) - b.descriptors.row(j)).cwiseAbs().maxCoeff());
-      break;
-    }
-  }
-  std::printf("dense: %d of %d keypoints at the same position, descriptors within %g\n", same,
+  const int paired = PairedKeypoints(a, b, 0.0f, &worst);
+  std::printf("dense: %d of %d keypoints at the same position, descriptors within %g\n", paired,
               static_cast<int>(a.keypoints.rows()), worst);
-  EXPECT_EQ(same, a.keypoints.rows());
+  EXPECT_EQ(paired, a.keypoints.rows());
+  EXPECT_LE(worst, 1e-5f);
+}
+
+// The sparse model's keypoints are soft-argmax positions, so they differ by rounding too.
+TEST(OnnxRuntimeEngineTest, SparseFeaturesAgreeAcrossEngines) {
+  REQUIRE_ONNXRUNTIME();
+  std::unique_ptr<OnnxSparseExtractor> cv_sparse, ort_sparse;
+  std::string error, text;
+  OnnxConfig config;
+  ASSERT_TRUE(
+      ReadFileToString(std::string(AIR_HLOC_TEST_ONNX_DIR) + "/sparse.cfg", &text, &error) &&
+      OnnxConfig::FromText(text, &config, &error))
+      << error;
+  ASSERT_TRUE(
+      OnnxSparseExtractor::Create(kSparse, config, Engine("opencv"), "s", &cv_sparse, &error))
+      << error;
+  ASSERT_TRUE(
+      OnnxSparseExtractor::Create(kSparse, config, Engine("onnxruntime"), "s", &ort_sparse, &error))
+      << error;
+  const cv::Mat image = TexturedImage();
+  LocalFeatures a, b;
+  ASSERT_TRUE(cv_sparse->Extract(image, &a, &error)) << error;
+  ASSERT_TRUE(ort_sparse->Extract(image, &b, &error)) << error;
+  ASSERT_GT(a.keypoints.rows(), 100);
+  ASSERT_EQ(a.keypoints.rows(), b.keypoints.rows());
+  float worst = 0;
+  const int paired = PairedKeypoints(a, b, 1e-3f, &worst);
+  std::printf("sparse: %d of %d keypoints within 1e-3 px, descriptors within %g\n", paired,
+              static_cast<int>(a.keypoints.rows()), worst);
+  EXPECT_EQ(paired, a.keypoints.rows());
   EXPECT_LE(worst, 1e-5f);
 }
 

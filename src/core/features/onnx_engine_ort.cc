@@ -127,6 +127,10 @@ class OrtEngine : public OnnxEngine {
           "runs in fp16)";
       return false;
     }
+    // ORT's pool threads otherwise spin after each run, taking the cores from what runs next
+    // (SIFT ran 2x slower after ORT models on 2 cores; docs/benchmarks.md), and on a robot
+    // from the VIO.
+    options.AddConfigEntry("session.intra_op.allow_spinning", "0");
     if (dnn.target == "cuda") options.AppendExecutionProvider_CUDA(OrtCUDAProviderOptions{});
     session_ = std::make_unique<Ort::Session>(OrtEnv(), path.c_str(), options);
     Ort::AllocatorWithDefaultOptions allocator;
