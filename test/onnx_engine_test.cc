@@ -409,6 +409,13 @@ TEST(CheckModelToolTest, ReportsEachEngineAndExitsByTheOneAsked) {
   EXPECT_TRUE(Has(out, "declared output y: float 1 x 1 x 16 x 16 x 1")) << out;
   out = RunCommand(tool + kNegativeUnsqueeze + cfg + " --dnn-engine onnxruntime", &rc);
   EXPECT_EQ(rc, 0) << out;
+  // ORT's CUDA provider, first thing in a fresh process: it loads, or (a CPU-only library,
+  // as npm's) fails saying so, not with an error of ORT's logging.
+  out = RunCommand(
+      tool + kOps + "/Conv_opset13.onnx" + cfg + " --dnn-engine onnxruntime --dnn-target cuda",
+      &rc);
+  EXPECT_FALSE(Has(out, "DefaultLogger")) << out;
+  if (rc != 0) EXPECT_TRUE(Has(out, "Cuda") || Has(out, "CUDA")) << out;
   // Both run the Conv model: their outputs side by side.
   out = RunCommand(tool + kOps + "/Conv_opset13.onnx" + cfg, &rc);
   EXPECT_TRUE(Has(out, "compare output y: max |opencv - onnxruntime| = ")) << out;

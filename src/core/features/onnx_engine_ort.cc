@@ -120,6 +120,7 @@ class OrtEngine : public OnnxEngine {
  public:
   bool Load(const std::string& path, const DnnOptions& dnn, std::string* error) {
     path_ = path;
+    Ort::Env& env = OrtEnv();  // first: ORT logs through it while options are set
     Ort::SessionOptions options;
     if (dnn.target == "cuda_fp16") {
       *error =
@@ -132,7 +133,7 @@ class OrtEngine : public OnnxEngine {
     // from the VIO.
     options.AddConfigEntry("session.intra_op.allow_spinning", "0");
     if (dnn.target == "cuda") options.AppendExecutionProvider_CUDA(OrtCUDAProviderOptions{});
-    session_ = std::make_unique<Ort::Session>(OrtEnv(), path.c_str(), options);
+    session_ = std::make_unique<Ort::Session>(env, path.c_str(), options);
     Ort::AllocatorWithDefaultOptions allocator;
     for (size_t i = 0; i < session_->GetInputCount(); ++i) {
       inputs_.push_back(Describe(session_->GetInputNameAllocated(i, allocator).get(),
