@@ -12,6 +12,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "air_hloc/features/onnx_engine.h"
 #include "air_hloc/map/map_file.h"
 #include "air_hloc/options/localiser_options_registry.h"
 #include "support/option_ranges.h"
@@ -183,6 +184,10 @@ TEST(NodeOptions, BadValuesFailCheckWithOneLine) {
   check_fails("relocalise_max_k", 2000000000, "~relocalise_max_k");
   check_fails("time_jump_threshold", 0.0, "~time_jump_threshold");
   check_fails("time_jump_threshold", 1e10, "~time_jump_threshold");
+  check_fails("dnn_engine", std::string("tensorrt"), "~dnn_engine");
+  // Asked for in a build without it: the node stops at start-up, saying so.
+  if (!OnnxRuntimeBuilt())
+    check_fails("dnn_engine", std::string("onnxruntime"), "this build has no ONNX Runtime");
 }
 
 TEST(NodeOptions, UnknownKeysAreReported) {
