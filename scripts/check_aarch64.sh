@@ -2,9 +2,10 @@
 # aarch64 (Jetson Orin class) build and tests without a board: builds a sysroot from Debian
 # 12's arm64 packages (downloaded and unpacked, never installed next to the amd64 ones),
 # cross-compiles the core library, the CLI tools and the gtests (no ROS) with
-# crossbuild-essential-arm64 and cmake/aarch64-linux-gnu.cmake, runs the gtests and the
-# demo's generate/build/localise/evaluate steps under qemu-aarch64-static, and compares the
-# demo poses with an x86 build's.
+# crossbuild-essential-arm64 and cmake/aarch64-linux-gnu.cmake, and runs under
+# qemu-aarch64-static: the gtests; the demo's build/localise/evaluate steps on the scene an
+# x86 build generated, whose poses must agree with the x86 build's; and the generator,
+# whose ground truth must be byte-identical to x86's.
 #
 # Usage: scripts/check_aarch64.sh [--smoke]
 #   --smoke   CI's short part: the architecture-specific kernels only (float16 codec with
@@ -206,22 +207,44 @@ run_gtests() {
   return $failed
 }
 
-# The demo's steps, with bin/ holding the tools and run= a launcher prefix.
+# The demo's steps on the scene in $3 (generated there first when $4 is "generate"), with
+# $1 holding the tools and the rest a launcher prefix.
 demo_steps() {
-  local bin="$1" out="$2" run=("${@:3}")
+  local bin="$1" out="$2" scene="$3" generate="$4" run=("${@:5}")
   rm -rf "$out" && mkdir -p "$out"
-  # shellcheck disable=SC2086
-  "${run[@]}" "$bin/air_hloc_generate_scene" --out "$out/scene" --seed 1 $SCENE_ARGS \
-    >"$out/generate.txt"
-  "${run[@]}" "$bin/air_hloc_build_map" --dataset "$out/scene" --out "$out/demo.map" \
+  if [ "$generate" = generate ]; then
+    # shellcheck disable=SC2086
+    "${run[@]}" "$bin/air_hloc_generate_scene" --out "$scene" --seed 1 $SCENE_ARGS \
+      >"$out/generate.txt"
+  fi
+  "${run[@]}" "$bin/air_hloc_build_map" --dataset "$scene" --out "$out/demo.map" \
     --quiet >"$out/build.txt"
   for mode in fixed air; do
-    "${run[@]}" "$bin/air_hloc_localise" --map "$out/demo.map" --dataset "$out/scene" \
+    "${run[@]}" "$bin/air_hloc_localise" --map "$out/demo.map" --dataset "$scene" \
       --mode "$mode" --k 10 --threads 1 --out "$out/results_$mode.txt" --quiet \
       >"$out/localise_$mode.txt"
     "${run[@]}" "$bin/air_hloc_evaluate" --results "$out/results_$mode.txt" \
-      --dataset "$out/scene" >"$out/evaluate_$mode.txt"
+      --dataset "$scene" >"$out/evaluate_$mode.txt"
   done
+}
+
+# The generator under emulation against x86's: the same poses and calibration (byte for
+# byte), and how many rendered images differ (JPEG encoding is not bit-exact across
+# architectures, so the demo itself runs both builds on x86's images).
+compare_scenes() {
+  local a="$1" b="$2" f differ=0 images=0 geometry=0
+  while IFS= read -r f; do
+    case "$f" in
+      *.color.jpg | *.color.png)
+        images=$((images + 1))
+        cmp -s "$a/$f" "$b/$f" || differ=$((differ + 1))
+        ;;
+      *) cmp -s "$a/$f" "$b/$f" || { echo "  generator: $f differs"; geometry=1; } ;;
+    esac
+  done < <(cd "$a" && find . -type f | sort)
+  echo "  generator: $differ of $images images differ in some bytes; poses and calibration" \
+    "$([ $geometry = 0 ] && echo identical || echo DIFFER)"
+  return $geometry
 }
 
 TOOLS=(air_hloc_generate_scene air_hloc_build_map air_hloc_localise air_hloc_evaluate
@@ -258,20 +281,28 @@ if [ -z "$X86BIN" ]; then
 fi
 
 # The demo first (the poses are the main check), then the gtests.
+DEMO="$ROOT/build/aarch64-demo"
 say "demo on x86 ($X86BIN)"
 # Its own libair_hloc_core.so first, whatever the tools' run path says.
-demo_steps "$X86BIN" "$ROOT/build/aarch64-demo/x86" env LD_LIBRARY_PATH="$X86BIN:$X86BIN/../lib"
-say "demo on aarch64 (emulated)"
-demo_steps "$XBUILD/bin" "$ROOT/build/aarch64-demo/aarch64" qemu-aarch64-static -L "$SYSROOT"
+demo_steps "$X86BIN" "$DEMO/x86" "$DEMO/x86/scene" generate \
+  env LD_LIBRARY_PATH="$X86BIN:$X86BIN/../lib"
+say "demo on aarch64 (emulated), on x86's scene"
+demo_steps "$XBUILD/bin" "$DEMO/aarch64" "$DEMO/x86/scene" reuse \
+  qemu-aarch64-static -L "$SYSROOT"
 compare_rc=0
 for mode in fixed air; do
   /usr/bin/python3 "$ROOT/scripts/compare_poses.py" --tol-m "$TOL_M" --tol-deg "$TOL_DEG" \
-    "$ROOT/build/aarch64-demo/x86/results_$mode.txt" \
-    "$ROOT/build/aarch64-demo/aarch64/results_$mode.txt" || compare_rc=1
+    "$DEMO/x86/results_$mode.txt" "$DEMO/aarch64/results_$mode.txt" || compare_rc=1
   for arch in x86 aarch64; do
-    echo "  $mode $arch: $(grep -m1 '^all ' "$ROOT/build/aarch64-demo/$arch/evaluate_$mode.txt" || true)"
+    echo "  $mode $arch: $(grep -m1 '^all ' "$DEMO/$arch/evaluate_$mode.txt" || true)"
   done
 done
+say "the generator under emulation"
+rm -rf "$DEMO/aarch64-scene"
+# shellcheck disable=SC2086
+qemu-aarch64-static -L "$SYSROOT" "$XBUILD/bin/air_hloc_generate_scene" \
+  --out "$DEMO/aarch64-scene" --seed 1 $SCENE_ARGS >/dev/null
+compare_scenes "$DEMO/x86/scene" "$DEMO/aarch64-scene" || compare_rc=1
 say "poses $([ $compare_rc = 0 ] && echo agree || echo DIFFER)"
 
 say "cross-building ${#GTESTS[@]} gtests"
