@@ -16,6 +16,7 @@
 #   AIR_HLOC_SKIP_INSTALL=1                            skip the apt-get steps
 #   AIR_HLOC_X86_BIN=DIR   x86 tools to compare with (default: a plain CMake build here)
 #   AIR_HLOC_AARCH64_SCENE_ARGS                        air_hloc_generate_scene options
+#   AIR_HLOC_AARCH64_GTESTS="a_test b_test"  only these gtests ("none": the demo alone)
 # Works on a fresh Debian 12 machine (root or sudo); everything it makes stays in build/.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
@@ -262,6 +263,9 @@ fi
 
 mapfile -t GTESTS < <(sed -n 's/^ *air_hloc_gtest(\([a-z0-9_]*\) .*/\1/p' "$ROOT/CMakeLists.txt" |
   grep -v -e msg_conversion -e camera_info_localise -e tf_bridge -e node_options)
+if [ -n "${AIR_HLOC_AARCH64_GTESTS:-}" ]; then
+  read -r -a GTESTS <<<"${AIR_HLOC_AARCH64_GTESTS/none/}"
+fi
 say "cross-building the core and ${#TOOLS[@]} tools"
 cross_build "${TOOLS[@]}"
 
@@ -305,10 +309,12 @@ qemu-aarch64-static -L "$SYSROOT" "$XBUILD/bin/air_hloc_generate_scene" \
 compare_scenes "$DEMO/x86/scene" "$DEMO/aarch64-scene" || compare_rc=1
 say "poses $([ $compare_rc = 0 ] && echo agree || echo DIFFER)"
 
-say "cross-building ${#GTESTS[@]} gtests"
-cross_build "${GTESTS[@]}"
 gtest_rc=0
-run_gtests "$XBUILD" "${GTESTS[@]}" || gtest_rc=1
-say "done: gtests $([ $gtest_rc = 0 ] && echo passed || echo FAILED)," \
+if [ ${#GTESTS[@]} -gt 0 ]; then
+  say "cross-building ${#GTESTS[@]} gtests"
+  cross_build "${GTESTS[@]}"
+  run_gtests "$XBUILD" "${GTESTS[@]}" || gtest_rc=1
+fi
+say "done: gtests $([ ${#GTESTS[@]} = 0 ] && echo "not run" || { [ $gtest_rc = 0 ] && echo passed || echo FAILED; })," \
   "poses $([ $compare_rc = 0 ] && echo agree || echo DIFFER)"
 [ $gtest_rc = 0 ] && [ $compare_rc = 0 ]

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "air_hloc/dataset/seven_scenes.h"
+#include "air_hloc/eval/trust_calibration.h"
 #include "air_hloc/map/builder.h"
 #include "air_hloc/util/file_util.h"
 #include "support/test_scene.h"
@@ -393,6 +394,42 @@ TEST(CalibrationTest, ObservePseudoQueryOnGeneratedScene) {
 
   EXPECT_FALSE(ObservePseudoQuery(localiser, map.NumImages(), excluded, k, &obs, &error));
   EXPECT_FALSE(ObservePseudoQuery(localiser, q, std::vector<bool>(3), k, &obs, &error));
+
+  // A composite: q's keypoints inside one rectangle, the foreign image's outside it, every
+  // keypoint from one of the two; whatever it localises to, it is a composite sample.
+  const int foreign = 3 * map.NumImages() / 4;
+  const double area = 0.25;
+  const LocalFeatures composite = MakeCompositeFeatures(map, q, foreign, area, 11);
+  LocalFeatures piece, rest;
+  map.CopyFeatures(q, &piece);
+  map.CopyFeatures(foreign, &rest);
+  ASSERT_GT(composite.size(), 0);
+  int from_piece = 0, from_rest = 0;
+  for (int i = 0; i < composite.size(); ++i) {
+    bool in_piece = false, in_rest = false;
+    for (int j = 0; j < piece.size() && !in_piece; ++j)
+      in_piece = piece.keypoints.row(j) == composite.keypoints.row(i) &&
+                 piece.descriptors.row(j) == composite.descriptors.row(i);
+    for (int j = 0; j < rest.size() && !in_rest; ++j)
+      in_rest = rest.keypoints.row(j) == composite.keypoints.row(i) &&
+                rest.descriptors.row(j) == composite.descriptors.row(i);
+    EXPECT_TRUE(in_piece || in_rest) << i;
+    from_piece += in_piece;
+    from_rest += in_rest;
+  }
+  EXPECT_GT(from_piece, 0);
+  EXPECT_GT(from_rest, from_piece);  // the piece is a quarter of the image
+  EXPECT_LT(from_piece, piece.size() / 2);
+  // The same seed draws the same rectangle.
+  EXPECT_EQ(MakeCompositeFeatures(map, q, foreign, area, 11).keypoints, composite.keypoints);
+  TrustSample sample;
+  ASSERT_TRUE(ObserveCompositeSample(localiser, q, foreign, area, 11, excluded, &sample, &error))
+      << error;
+  EXPECT_EQ(sample.kind, PseudoQueryKind::kComposite);
+  EXPECT_EQ(sample.name, map.images[q].name);
+  EXPECT_FALSE(
+      ObserveCompositeSample(localiser, q, map.NumImages(), area, 11, excluded, &sample, &error));
+  EXPECT_NE(error.find("out of range"), std::string::npos) << error;
 }
 
 }  // namespace

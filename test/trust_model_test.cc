@@ -169,6 +169,26 @@ TEST(TrustCalibration, SeparatesPositivesFromNegativesWithAThresholdAboveEveryNe
   EXPECT_LE(wrong, 2);
 }
 
+TEST(TrustCalibration, LocalisedCompositesAreNegativesAtAnyError) {
+  std::vector<TrustSample> samples = SyntheticSamples(100, 10, 4);
+  TrustSample composite = samples.front();  // an in-map-looking, accurate pose
+  composite.kind = PseudoQueryKind::kComposite;
+  samples.push_back(composite);
+  composite.localised = false;  // not localised: no sample at all
+  samples.push_back(composite);
+  TrustCalibrationOptions options;
+  TrustModel model;
+  TrustCalibrationReport report;
+  std::string error;
+  ASSERT_TRUE(FitTrustModel(options, samples, &model, &report, &error)) << error;
+  EXPECT_EQ(report.positives, 100);
+  EXPECT_EQ(report.negatives, 11);
+  options.composite_min_area = 0.5;
+  options.composite_max_area = 0.4;
+  EXPECT_FALSE(FitTrustModel(options, samples, &model, &report, &error));
+  EXPECT_NE(error.find("composite"), std::string::npos) << error;
+}
+
 TEST(TrustCalibration, TooFewNegativesGivesAScoreEverythingPasses) {
   TrustCalibrationOptions options;
   TrustModel model;

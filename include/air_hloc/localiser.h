@@ -58,6 +58,10 @@ class Localiser {
   // Stages, public for evaluation (sweeps, calibration) that reuses their results.
   bool ExtractQuery(const cv::Mat& image, LocalFeatures* features, Eigen::VectorXf* global,
                     std::string* error) const;
+  // The global descriptor of features alone, without their image: VLAD's; false with
+  // *error for a model that needs the image (ONNX).
+  bool DescribeFeatures(const LocalFeatures& features, Eigen::VectorXf* global,
+                        std::string* error) const;
   // Every map image, most similar first.
   std::vector<RetrievalHit> Retrieve(const Eigen::VectorXf& global) const;
   // Makes matches->pairs() hold the query's matches with ranked[0, n), matching in

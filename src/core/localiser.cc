@@ -87,6 +87,11 @@ bool Localiser::ExtractQuery(const cv::Mat& image, LocalFeatures* features, Eige
   return global_->Compute(image, *features, global, error);
 }
 
+bool Localiser::DescribeFeatures(const LocalFeatures& features, Eigen::VectorXf* global,
+                                 std::string* error) const {
+  return global_->Compute(cv::Mat(), features, global, error);
+}
+
 std::vector<RetrievalHit> Localiser::Retrieve(const Eigen::VectorXf& global) const {
   return RetrieveAll(map_.global_descriptors, global);
 }

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <random>
 #include <set>
 #include <sstream>
 
@@ -52,8 +53,50 @@ std::string Percentiles(const std::vector<double>& v) {
   return buf;
 }
 
-// The trust model (in-map score and covariance calibration) from held-out and
-// place-removed pseudo-queries localised as air_hloc_localise --mode air would.
+// One pseudo-query's line (localised ones only).
+void Report(const air_hloc::TrustSample& s, size_t j, size_t n, bool quiet) {
+  using air_hloc::PseudoQueryKind;
+  if (quiet || !s.localised) return;
+  const char* kind = s.kind == PseudoQueryKind::kHeldOut        ? "held out"
+                     : s.kind == PseudoQueryKind::kPlaceRemoved ? "place removed"
+                                                                : "composite";
+  std::fprintf(stderr, "[trust %zu/%zu] %s %s: %.3f m %.2f deg, %d inliers\n", j + 1, n,
+               s.name.c_str(), kind, s.position_m, s.rotation_deg, s.evidence.inliers);
+}
+
+// The composite of pseudo-query j: its piece inside the rest of a pseudo-query half the
+// list away whose place it does not see; both that place and j's neighbourhood are removed
+// from retrieval. False (composites off, said once) for a global model that needs images.
+bool AddComposite(const air_hloc::Localiser& localiser, const air_hloc::TrustCalibrationOptions& tc,
+                  const std::vector<int>& ids, size_t j, const std::vector<bool>& held_out,
+                  const std::vector<bool>& sees_place, bool quiet,
+                  std::vector<air_hloc::TrustSample>* samples) {
+  using namespace air_hloc;
+  const Map& map = localiser.map();
+  int foreign = -1;
+  for (size_t t = 0; t < ids.size() && foreign < 0; ++t) {
+    const int candidate = ids[(j + ids.size() / 2 + t) % ids.size()];
+    if (!sees_place[candidate]) foreign = candidate;
+  }
+  if (foreign < 0) return true;  // every other pseudo-query sees this place
+  std::vector<bool> excluded = ImagesSeeingPlace(map, foreign);
+  for (size_t i = 0; i < excluded.size(); ++i) excluded[i] = excluded[i] || held_out[i];
+  std::mt19937_64 rng(0x9e3779b97f4a7c15ULL ^ static_cast<uint64_t>(ids[j]));
+  const double area =
+      std::uniform_real_distribution<double>(tc.composite_min_area, tc.composite_max_area)(rng);
+  TrustSample s;
+  std::string error;
+  if (!ObserveCompositeSample(localiser, ids[j], foreign, area, rng(), excluded, &s, &error)) {
+    std::fprintf(stderr, "trust: composite pseudo-queries skipped: %s\n", error.c_str());
+    return false;
+  }
+  samples->push_back(std::move(s));
+  Report(samples->back(), j, ids.size(), quiet);
+  return true;
+}
+
+// The trust model (in-map score and covariance calibration) from held-out,
+// place-removed and composite pseudo-queries localised as air_hloc_localise --mode air would.
 int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& query_options,
                    const air_hloc::PseudoQueryOptions& pq,
                    const air_hloc::TrustCalibrationOptions& tc, int num, bool quiet,
@@ -70,6 +113,7 @@ int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& q
   std::string error;
   std::vector<TrustSample> samples;
   const std::vector<int> ids = SelectPseudoQueries(map, num);
+  bool composites = tc.composites;
   for (size_t j = 0; j < ids.size(); ++j) {
     const double radius =
         pq.exclude_radii.empty() ? 0.0 : pq.exclude_radii[j % pq.exclude_radii.size()];
@@ -84,14 +128,11 @@ int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& q
         std::cerr << kTool << error << "\n";
         return 1;
       }
-      if (!quiet && s.localised) {
-        std::fprintf(stderr, "[trust %zu/%zu] %s %s: %.3f m %.2f deg, %d inliers\n", j + 1,
-                     ids.size(), s.name.c_str(),
-                     kind == PseudoQueryKind::kHeldOut ? "held out" : "place removed", s.position_m,
-                     s.rotation_deg, s.evidence.inliers);
-      }
       samples.push_back(std::move(s));
+      Report(samples.back(), j, ids.size(), quiet);
     }
+    if (composites)
+      composites = AddComposite(*localiser, tc, ids, j, held_out, removed, quiet, &samples);
   }
   if (!samples_path.empty() && !WriteTrustSamplesCsv(samples_path, samples, &error)) {
     std::cerr << kTool << error << "\n";
@@ -104,14 +145,17 @@ int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& q
     std::cerr << kTool << error << "\n";
     return 1;
   }
-  std::printf("trust: %zu pseudo-queries x 2 in %.0f s: %d positives, %d negatives, %d left out\n",
-              ids.size(), timer.ElapsedMs() / 1000, report.positives, report.negatives,
-              report.left_out);
+  std::printf("trust: %zu pseudo-queries x %d in %.0f s: %d positives, %d negatives, %d left out\n",
+              ids.size(), composites ? 3 : 2, timer.ElapsedMs() / 1000, report.positives,
+              report.negatives, report.left_out);
   if (!report.reason.empty()) std::printf("trust: %s\n", report.reason.c_str());
   std::printf("trust: in-map score positives %s\n", Percentiles(report.positive_scores).c_str());
   std::printf("trust: in-map score negatives %s\n", Percentiles(report.negative_scores).c_str());
-  std::printf("trust: min_score %.4f rejects %.1f %% of positives, accepts %.1f %% of negatives\n",
-              model->min_score, 100 * report.positives_rejected, 100 * report.negatives_accepted);
+  std::printf(
+      "trust: min_score %.4f rejects %.1f %% of positives, accepts %.1f %% of negatives "
+      "(%.1f %% of the %d composites)\n",
+      model->min_score, 100 * report.positives_rejected, 100 * report.negatives_accepted,
+      100 * report.composites_accepted, report.composites);
   std::printf("trust: weights");
   for (int i = 0; i < TrustEvidence::kNumFeatures; ++i)
     std::printf(" %s=%.3f", TrustEvidence::FeatureName(i), model->weights(i));
@@ -131,7 +175,7 @@ struct CalibrateArgs {
   air_hloc::PseudoQueryOptions pq;
   air_hloc::TrustCalibrationOptions tc;
   int trust_queries = 200;
-  bool dry_run = false, quiet = false, no_trust = false;
+  bool dry_run = false, quiet = false, no_trust = false, composites = false;
 };
 
 void AddThresholdFlags(CLI::App* app, CalibrateArgs* a) {
@@ -160,6 +204,10 @@ void AddThresholdFlags(CLI::App* app, CalibrateArgs* a) {
 }
 
 void AddTrustFlags(CLI::App* app, CalibrateArgs* a) {
+  app->add_flag("--trust-composites", a->composites,
+                "add composite pseudo-queries (a piece of one mapping image inside another "
+                "place) to the trust model's negatives: rejects shared pictures seen from "
+                "another place, at a cost in in-map recall (docs/evaluation.md)");
   app->add_flag("--no-trust", a->no_trust,
                 "skip the in-map score and covariance calibration (the map keeps none)");
   app->add_option("--trust-pseudo-queries", a->trust_queries,
@@ -334,6 +382,7 @@ int main(int argc, char** argv) {
   map.calibrated = result.thresholds;
   map.trust = TrustModel();
   if (!args.no_trust) {
+    args.tc.composites = args.composites;
     try {
       args.tc.Check();
     } catch (const std::invalid_argument& e) {

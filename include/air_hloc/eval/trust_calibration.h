@@ -8,8 +8,14 @@
 //   so that the map no longer holds its place, as for a query from another place; what it
 //   still gets localised against is repeated or shared structure (a picture that hangs
 //   twice).
-// Any localised pose more than negative_min_* off is a negative, whichever kind it came
-// from; poses in between are left out.
+// - composite: a piece of one mapping image (a random rectangle, the size of a picture on a
+//   wall) inside the rest of another image from elsewhere, with that other place and the
+//   piece's own neighbourhood removed from retrieval. It stands for a query from another
+//   place that shows a poster, a shop front or a picture that also hangs in the map: the
+//   pose it gets may be right for the piece but is wrong for the robot, so every localised
+//   composite is a negative.
+// Any other localised pose more than negative_min_* off is a negative, whichever kind it
+// came from; poses in between are left out.
 #pragma once
 
 #include <string>
@@ -21,7 +27,7 @@
 
 namespace air_hloc {
 
-enum class PseudoQueryKind { kHeldOut = 0, kPlaceRemoved = 1 };
+enum class PseudoQueryKind { kHeldOut = 0, kPlaceRemoved = 1, kComposite = 2 };
 
 struct TrustSample {
   std::string name;
@@ -46,8 +52,8 @@ struct TrustCalibrationOptions {
   // L2 penalty on the standardised weights (not the bias) of the logistic regression;
   // each class carries total weight 1, so that the rarer negatives count as much.
   double ridge = 0.01;
-  // min_score is set just above the highest negative score once this fraction of the
-  // negatives may pass (0: none), and never below floor_score.
+  // min_score is set just above the highest score of the negatives that are wrong poses
+  // once this fraction of them may pass (0: none), and never below floor_score.
   double max_false_accept = 0.0;
   double floor_score = 0.05;
   // Fewer than this many positives or negatives: no model (valid = false), as before.
@@ -58,6 +64,16 @@ struct TrustCalibrationOptions {
   // probability.
   double coverage = 0.95;
   int min_covariance_samples = 20;
+  // Composite pseudo-queries (above): off by default (on the shared datasets they stop
+  // every out-of-map pose but cost 6-15 points of in-map recall: docs/benchmarks.md 12),
+  // and the area of the piece, as a fraction of the image, drawn uniformly from [min, max].
+  // min_score is raised above the composites only as far as it rejects at most max_positive_reject
+  // of the positives: composites can look exactly like an in-map view of one picture, so no
+  // threshold rejects them all.
+  bool composites = false;
+  double composite_min_area = 0.1;
+  double composite_max_area = 0.35;
+  double max_positive_reject = 0.01;
 
   void Check() const;  // Throws std::invalid_argument.
 };
@@ -67,8 +83,10 @@ struct TrustCalibrationReport {
   int negatives = 0;
   int left_out = 0;  // localised, neither positive nor negative
   // On the calibration samples, with the fitted model.
-  double positives_rejected = 0;  // fraction
-  double negatives_accepted = 0;  // fraction
+  double positives_rejected = 0;   // fraction
+  double negatives_accepted = 0;   // fraction
+  int composites = 0;              // of the negatives
+  double composites_accepted = 0;  // fraction
   std::vector<double> positive_scores, negative_scores;
   // Covariance: fraction of positives inside their 95 % ellipsoid before (residual
   // covariance) and after calibration, and the samples used.
@@ -91,6 +109,18 @@ std::vector<bool> ImagesSeeingPlace(const Map& map, int idx, double min_fraction
 // index or mask.
 bool ObserveTrustSample(const Localiser& localiser, int idx, const std::vector<bool>& excluded,
                         PseudoQueryKind kind, TrustSample* sample, std::string* error);
+
+// The composite of mapping image idx's features inside a rectangle of area_fraction of its
+// image (aspect and place drawn from seed) and foreign_idx's features outside it.
+LocalFeatures MakeCompositeFeatures(const Map& map, int idx, int foreign_idx, double area_fraction,
+                                    uint64_t seed);
+
+// Localises that composite (its global descriptor from its features, so VLAD maps only)
+// with the excluded images left out, and fills *sample (kind kComposite). False with
+// *error for a bad index or mask, or a global model that needs images.
+bool ObserveCompositeSample(const Localiser& localiser, int idx, int foreign_idx,
+                            double area_fraction, uint64_t seed, const std::vector<bool>& excluded,
+                            TrustSample* sample, std::string* error);
 
 // Fits weights, bias and min_score (model->valid = true), or leaves the model invalid with
 // report->reason when the samples are too few. False with *error on bad options.

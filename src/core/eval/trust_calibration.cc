@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <random>
 #include <stdexcept>
 #include <unordered_set>
 
@@ -19,13 +20,56 @@ constexpr int kF = TrustEvidence::kNumFeatures;
 using FeatureVector = Eigen::Matrix<double, kF, 1>;
 
 bool IsPositive(const TrustCalibrationOptions& o, const TrustSample& s) {
-  return s.localised && s.position_m <= o.positive_max_position_m &&
-         s.rotation_deg <= o.positive_max_rotation_deg;
+  return s.localised && s.kind != PseudoQueryKind::kComposite &&
+         s.position_m <= o.positive_max_position_m && s.rotation_deg <= o.positive_max_rotation_deg;
 }
 
 bool IsNegative(const TrustCalibrationOptions& o, const TrustSample& s) {
-  return s.localised && (s.position_m >= o.negative_min_position_m ||
-                         s.rotation_deg >= o.negative_min_rotation_deg);
+  return s.localised &&
+         (s.kind == PseudoQueryKind::kComposite || s.position_m >= o.negative_min_position_m ||
+          s.rotation_deg >= o.negative_min_rotation_deg);
+}
+
+// Localises the features of a pseudo-query made from mapping image idx and fills *sample
+// against idx's stored pose.
+bool ObserveFeatures(const Localiser& localiser, int idx, const LocalFeatures& features,
+                     const Eigen::VectorXf& global, const std::vector<bool>& excluded,
+                     PseudoQueryKind kind, TrustSample* sample, std::string* error) {
+  const Map& map = localiser.map();
+  const MapImage& image = map.images[idx];
+  LocaliseOverrides overrides;
+  overrides.excluded_images = excluded;
+  LocaliseResult r;
+  if (!localiser.LocaliseFeatures(features, global, map.cameras[image.camera_id], overrides, &r)) {
+    *error = image.name + ": " + r.message;
+    return false;
+  }
+  TrustSample s;
+  s.name = image.name;
+  s.kind = kind;
+  s.localised = r.localised();
+  if (r.localised()) {
+    s.evidence = r.trust;
+    s.position_m = PositionErrorMeters(image.cam_from_world, r.pose.cam_from_world);
+    s.rotation_deg = RotationErrorDegrees(image.cam_from_world, r.pose.cam_from_world);
+    s.covariance = r.pose.covariance;
+    s.covariance_valid = r.pose.covariance_valid;
+    s.error = PoseErrorVector(image.cam_from_world, r.pose.cam_from_world);
+  }
+  *sample = std::move(s);
+  return true;
+}
+
+const char* KindName(PseudoQueryKind kind) {
+  switch (kind) {
+    case PseudoQueryKind::kHeldOut:
+      return "held_out";
+    case PseudoQueryKind::kPlaceRemoved:
+      return "place_removed";
+    case PseudoQueryKind::kComposite:
+      return "composite";
+  }
+  return "?";
 }
 
 // Weighted, ridge-penalised logistic regression by Newton's method on standardised
@@ -60,6 +104,32 @@ double Coverage(const std::vector<const TrustSample*>& samples, const F& f) {
   return static_cast<double>(inside) / samples.size();
 }
 
+// Just above the negatives that may not pass (all but max_false_accept of them), halfway
+// in log-odds to the next positive above, so that the rule does not sit on a sample.
+double ThresholdAbove(std::vector<double> negatives, const std::vector<double>& positives,
+                      double max_false_accept) {
+  std::sort(negatives.begin(), negatives.end(), std::greater<double>());
+  const size_t may_pass = static_cast<size_t>(std::floor(max_false_accept * negatives.size()));
+  const double above = may_pass < negatives.size() ? negatives[may_pass] : 0.0;
+  double next_positive = 1.0;
+  for (double p : positives)
+    if (p > above) next_positive = std::min(next_positive, p);
+  auto logit = [](double p) {
+    p = std::min(std::max(p, 1e-12), 1 - 1e-12);
+    return std::log(p / (1 - p));
+  };
+  const double mid = 0.5 * (logit(above) + logit(next_positive));
+  return 1.0 / (1.0 + std::exp(-mid));
+}
+
+// The highest threshold that rejects at most max_reject of the positives.
+double PositiveBudgetScore(std::vector<double> positives, double max_reject) {
+  if (positives.empty()) return 1.0;
+  std::sort(positives.begin(), positives.end());
+  const size_t may_fail = static_cast<size_t>(std::floor(max_reject * positives.size()));
+  return positives[std::min(may_fail, positives.size() - 1)];
+}
+
 }  // namespace
 
 void TrustCalibrationOptions::Check() const {
@@ -78,6 +148,12 @@ void TrustCalibrationOptions::Check() const {
     throw std::invalid_argument("TrustCalibrationOptions: minimum counts must be >= 1");
   if (!(coverage > 0 && coverage < 1))
     throw std::invalid_argument("TrustCalibrationOptions: coverage must be in (0, 1)");
+  if (!(max_positive_reject >= 0 && max_positive_reject < 1))
+    throw std::invalid_argument("TrustCalibrationOptions: max_positive_reject must be in [0, 1)");
+  if (!(composite_min_area > 0 && composite_min_area <= composite_max_area &&
+        composite_max_area < 1))
+    throw std::invalid_argument(
+        "TrustCalibrationOptions: composite areas must satisfy 0 < min <= max < 1");
 }
 
 std::vector<bool> ImagesSeeingPlace(const Map& map, int idx, double min_fraction) {
@@ -122,31 +198,62 @@ bool ObserveTrustSample(const Localiser& localiser, int idx, const std::vector<b
     *error = "pseudo-query index " + std::to_string(idx) + " is out of range";
     return false;
   }
-  const MapImage& image = map.images[idx];
   LocalFeatures features;
   map.CopyFeatures(idx, &features);
   const Eigen::VectorXf global = map.global_descriptors.row(idx).transpose();
-  LocaliseOverrides overrides;
-  overrides.excluded_images = excluded;
-  LocaliseResult r;
-  if (!localiser.LocaliseFeatures(features, global, map.cameras[image.camera_id], overrides, &r)) {
-    *error = image.name + ": " + r.message;
+  return ObserveFeatures(localiser, idx, features, global, excluded, kind, sample, error);
+}
+
+LocalFeatures MakeCompositeFeatures(const Map& map, int idx, int foreign_idx, double area_fraction,
+                                    uint64_t seed) {
+  const Camera& camera = map.cameras[map.images[idx].camera_id];
+  std::mt19937_64 rng(seed);
+  const double aspect = std::uniform_real_distribution<double>(0.6, 1.6)(rng);
+  const double area = area_fraction * camera.width * camera.height;
+  const double w = std::min<double>(camera.width, std::sqrt(area * aspect));
+  const double h = std::min<double>(camera.height, area / w);
+  const double x0 = std::uniform_real_distribution<double>(0, camera.width - w)(rng);
+  const double y0 = std::uniform_real_distribution<double>(0, camera.height - h)(rng);
+  auto inside = [&](const Eigen::Vector2f& p) {
+    return p.x() >= x0 && p.x() < x0 + w && p.y() >= y0 && p.y() < y0 + h;
+  };
+  LocalFeatures piece, foreign, out;
+  map.CopyFeatures(idx, &piece);
+  map.CopyFeatures(foreign_idx, &foreign);
+  std::vector<std::pair<const LocalFeatures*, int>> keep;
+  for (int i = 0; i < piece.size(); ++i)
+    if (inside(piece.keypoints.row(i).transpose())) keep.push_back({&piece, i});
+  for (int i = 0; i < foreign.size(); ++i) {
+    const Eigen::Vector2f p = foreign.keypoints.row(i).transpose();
+    if (!inside(p) && p.x() >= 0 && p.y() >= 0 && p.x() < camera.width && p.y() < camera.height)
+      keep.push_back({&foreign, i});
+  }
+  const int n = static_cast<int>(keep.size());
+  out.keypoints.resize(n, 2);
+  out.scales.resize(n);
+  out.descriptors.resize(n, piece.descriptors.cols());
+  for (int k = 0; k < n; ++k) {
+    out.keypoints.row(k) = keep[k].first->keypoints.row(keep[k].second);
+    out.scales(k) = keep[k].first->scales(keep[k].second);
+    out.descriptors.row(k) = keep[k].first->descriptors.row(keep[k].second);
+  }
+  return out;
+}
+
+bool ObserveCompositeSample(const Localiser& localiser, int idx, int foreign_idx,
+                            double area_fraction, uint64_t seed, const std::vector<bool>& excluded,
+                            TrustSample* sample, std::string* error) {
+  const Map& map = localiser.map();
+  if (idx < 0 || idx >= map.NumImages() || foreign_idx < 0 || foreign_idx >= map.NumImages()) {
+    *error = "composite pseudo-query indices " + std::to_string(idx) + ", " +
+             std::to_string(foreign_idx) + " out of range";
     return false;
   }
-  TrustSample s;
-  s.name = image.name;
-  s.kind = kind;
-  s.localised = r.localised();
-  if (r.localised()) {
-    s.evidence = r.trust;
-    s.position_m = PositionErrorMeters(image.cam_from_world, r.pose.cam_from_world);
-    s.rotation_deg = RotationErrorDegrees(image.cam_from_world, r.pose.cam_from_world);
-    s.covariance = r.pose.covariance;
-    s.covariance_valid = r.pose.covariance_valid;
-    s.error = PoseErrorVector(image.cam_from_world, r.pose.cam_from_world);
-  }
-  *sample = std::move(s);
-  return true;
+  const LocalFeatures features = MakeCompositeFeatures(map, idx, foreign_idx, area_fraction, seed);
+  Eigen::VectorXf global;
+  if (!localiser.DescribeFeatures(features, &global, error)) return false;
+  return ObserveFeatures(localiser, idx, features, global, excluded, PseudoQueryKind::kComposite,
+                         sample, error);
 }
 
 bool FitTrustModel(const TrustCalibrationOptions& options, const std::vector<TrustSample>& samples,
@@ -215,26 +322,31 @@ bool FitTrustModel(const TrustCalibrationOptions& options, const std::vector<Tru
   fitted.weights = beta.tail(kF);
   fitted.valid = true;
 
-  // The threshold: just above the negatives that may not pass.
+  // The threshold: above every error-defined negative (or all but max_false_accept of
+  // them), and above the composites as far as the positives' budget allows.
   report->positive_scores.clear();
   report->negative_scores.clear();
+  std::vector<double> wrong, composite;
   for (const TrustSample* s : pos) report->positive_scores.push_back(fitted.Score(s->evidence));
-  for (const TrustSample* s : neg) report->negative_scores.push_back(fitted.Score(s->evidence));
-  std::vector<double> sorted = report->negative_scores;
-  std::sort(sorted.begin(), sorted.end(), std::greater<double>());
-  const size_t may_pass = static_cast<size_t>(std::floor(options.max_false_accept * sorted.size()));
-  const double above = may_pass < sorted.size() ? sorted[may_pass] : 0.0;
-  // Halfway (in log-odds) to the next positive above it, so that the rule does not sit on
-  // a calibration sample.
-  double next_positive = 1.0;
-  for (double p : report->positive_scores)
-    if (p > above) next_positive = std::min(next_positive, p);
-  auto logit = [](double p) {
-    p = std::min(std::max(p, 1e-12), 1 - 1e-12);
-    return std::log(p / (1 - p));
-  };
-  const double mid = 0.5 * (logit(above) + logit(next_positive));
-  fitted.min_score = std::max(options.floor_score, 1.0 / (1.0 + std::exp(-mid)));
+  for (const TrustSample* s : neg) {
+    report->negative_scores.push_back(fitted.Score(s->evidence));
+    (s->kind == PseudoQueryKind::kComposite ? composite : wrong)
+        .push_back(report->negative_scores.back());
+  }
+  const double budget = PositiveBudgetScore(report->positive_scores, options.max_positive_reject);
+  const double above_composites =
+      composite.empty()
+          ? 0.0
+          : ThresholdAbove(composite, report->positive_scores, options.max_false_accept);
+  fitted.min_score =
+      std::max({options.floor_score,
+                ThresholdAbove(wrong, report->positive_scores, options.max_false_accept),
+                std::min(above_composites, budget)});
+  int passing = 0;
+  for (double p : composite) passing += p >= fitted.min_score;
+  report->composites = static_cast<int>(composite.size());
+  report->composites_accepted =
+      composite.empty() ? 0.0 : static_cast<double>(passing) / composite.size();
   int rejected = 0, accepted = 0;
   for (double p : report->positive_scores) rejected += p < fitted.min_score;
   for (double p : report->negative_scores) accepted += p >= fitted.min_score;
@@ -342,7 +454,7 @@ bool WriteTrustSamplesCsv(const std::string& path, const std::vector<TrustSample
   char buf[64];
   for (const TrustSample& s : samples) {
     out += CsvQuote(s.name);
-    out += s.kind == PseudoQueryKind::kHeldOut ? ",held_out" : ",place_removed";
+    out += std::string(",") + KindName(s.kind);
     std::snprintf(buf, sizeof(buf), ",%d,%.6g,%.6g", s.localised ? 1 : 0, s.position_m,
                   s.rotation_deg);
     out += buf;
