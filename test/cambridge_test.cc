@@ -11,8 +11,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "air_hloc/dataset/dataset.h"
-#include "air_hloc/eval/metrics.h"
-#include "air_hloc/localiser.h"
+#include "support/scene_recall.h"
 #include "support/test_scene.h"
 
 namespace air_hloc {
@@ -113,19 +112,7 @@ TEST_F(CambridgeTest, QueriesReadThisWayLocalise) {
   PosedImageSet test;
   std::string error;
   ASSERT_TRUE(ReadCambridge(root_, Split::kTest, &test, nullptr, &error)) << error;
-  LocaliserOptions options;
-  options.air.mode = RetrievalMode::kFixed;
-  Localiser localiser(testing::SmallSceneMap().map, options);
-  std::vector<PoseResult> results;
-  for (const PosedImage& q : test.images) {
-    LocaliseResult r;
-    ASSERT_TRUE(localiser.Localise(cv::imread(q.image_path), test.cameras[q.camera_id], &r))
-        << r.message;
-    if (r.localised()) results.push_back({q.name, r.pose.cam_from_world});
-  }
-  std::vector<PoseError> errors;
-  ASSERT_TRUE(ComputePoseErrors(results, test, &errors, &error)) << error;
-  EXPECT_GE(Summarise(errors, DefaultRecallThresholds()).recalls[0], 0.9);
+  EXPECT_GE(testing::QueryRecalls(testing::SmallSceneMap().map, test)[0], 0.9);
 }
 
 TEST_F(CambridgeTest, ImagesTheModelLacksAreLeftOutAndCounted) {

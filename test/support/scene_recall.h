@@ -15,13 +15,13 @@
 namespace air_hloc {
 namespace testing {
 
-inline std::vector<double> SmallSceneRecalls(const Map& map,
-                                             const LocaliserOptions& base = LocaliserOptions()) {
+// The same for any query set (e.g. the scene's queries read through another layout).
+inline std::vector<double> QueryRecalls(const Map& map, const PosedImageSet& queries,
+                                        const LocaliserOptions& base = LocaliserOptions()) {
   LocaliserOptions options = base;
   options.air.mode = RetrievalMode::kFixed;
   options.air.k = 10;
   Localiser localiser(map, options);
-  const PosedImageSet& queries = SmallSceneMap().queries;
   std::vector<PoseResult> results;
   for (const PosedImage& q : queries.images) {
     LocaliseResult r;
@@ -33,6 +33,11 @@ inline std::vector<double> SmallSceneRecalls(const Map& map,
   std::string error;
   EXPECT_TRUE(ComputePoseErrors(results, queries, &errors, &error)) << error;
   return Summarise(errors, DefaultRecallThresholds()).recalls;
+}
+
+inline std::vector<double> SmallSceneRecalls(const Map& map,
+                                             const LocaliserOptions& base = LocaliserOptions()) {
+  return QueryRecalls(map, SmallSceneMap().queries, base);
 }
 
 }  // namespace testing
