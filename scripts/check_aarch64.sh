@@ -261,13 +261,14 @@ if [ "$SMOKE" = 1 ]; then
   exit 0
 fi
 
-mapfile -t GTESTS < <(sed -n 's/^ *air_hloc_gtest(\([a-z0-9_]*\) .*/\1/p' "$ROOT/CMakeLists.txt" |
-  grep -v -e msg_conversion -e camera_info_localise -e tf_bridge -e node_options)
+say "cross-building the core and ${#TOOLS[@]} tools"
+cross_build "${TOOLS[@]}"
+# Every gtest of the plain (catkin-free) build, as its CTest registry lists them (the ROS
+# ones are not registered there).
+mapfile -t GTESTS < <(cd "$XBUILD" && ctest -N | sed -n 's/^ *Test *#[0-9]*: *\([A-Za-z0-9_]*\)$/\1/p')
 if [ -n "${AIR_HLOC_AARCH64_GTESTS:-}" ]; then
   read -r -a GTESTS <<<"${AIR_HLOC_AARCH64_GTESTS/none/}"
 fi
-say "cross-building the core and ${#TOOLS[@]} tools"
-cross_build "${TOOLS[@]}"
 
 # The x86 reference: $AIR_HLOC_X86_BIN (tools of an x86 build of the same code, e.g. the
 # catkin devel folder), else a plain CMake build here.
