@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -840,17 +841,36 @@ TEST_F(MapFileTest, AFifoFailsWithoutBlocking) {
   }
 }
 
-// In a death-test child: limits the address space to what the process uses plus the
-// mapping of the file and a quarter of it again (not enough for a full copy of its bulk,
-// which is also larger than the 64 MiB heaps that glibc reserves per thread arena), loads
-// the map and exits 0 when the load failed with an out-of-memory message.
-[[noreturn]] void LoadWithAddressSpaceFor(const std::string& path, uint64_t file_size) {
+// Limits the address space to what the process uses plus the mapping of a file of
+// file_size and a quarter of it again (not enough for a full copy of its bulk, which is also
+// larger than the 64 MiB heaps that glibc reserves per thread arena).
+bool LimitAddressSpace(uint64_t file_size) {
   long pages = 0;
   std::ifstream("/proc/self/statm") >> pages;
   const rlim_t limit =
       static_cast<rlim_t>(pages) * sysconf(_SC_PAGESIZE) + file_size + file_size / 4;
   const struct rlimit rl = {limit, limit};
-  if (setrlimit(RLIMIT_AS, &rl) != 0) std::_Exit(3);
+  return setrlimit(RLIMIT_AS, &rl) == 0;
+}
+
+// Whether that limit stops an allocation of twice the file here. Under an emulator such as
+// qemu-user the process's size is the emulator's, so the limit does not bind.
+bool AddressSpaceLimitBinds(uint64_t file_size) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    if (!LimitAddressSpace(file_size)) std::_Exit(3);
+    void* p = std::malloc(2 * file_size);
+    std::_Exit(p == nullptr ? 0 : 1);
+  }
+  int status = 0;
+  if (pid < 0 || waitpid(pid, &status, 0) != pid) return false;
+  return WIFEXITED(status) && WEXITSTATUS(status) == 0;
+}
+
+// In a death-test child: loads the map under that limit and exits 0 when the load failed
+// with an out-of-memory message.
+[[noreturn]] void LoadWithAddressSpaceFor(const std::string& path, uint64_t file_size) {
+  if (!LimitAddressSpace(file_size)) std::_Exit(3);
   Map map;
   std::string message;
   const bool ok = ReadMap(path, &map, &message);
@@ -876,6 +896,7 @@ TEST_F(MapFileTest, OutOfMemoryDuringALoadIsAnError) {
   ASSERT_TRUE(WriteMap(path, big, &error)) << error;
   big = Map();
   const uint64_t file_size = fs::file_size(path);
+  if (!AddressSpaceLimitBinds(file_size)) GTEST_SKIP() << "RLIMIT_AS does not bind here";
   ::testing::FLAGS_gtest_death_test_style = "fast";
   EXPECT_EXIT(LoadWithAddressSpaceFor(path, file_size), ::testing::ExitedWithCode(0),
               "out of memory");
