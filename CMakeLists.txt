@@ -305,8 +305,13 @@ if(AIR_HLOC_TESTS)
   if(CMAKE_CROSSCOMPILING AND CMAKE_CROSSCOMPILING_EMULATOR)
     set(AIR_HLOC_TEST_TOOL_DIR ${CMAKE_BINARY_DIR}/emulated_bin)
     string(REPLACE ";" " " emulator "${CMAKE_CROSSCOMPILING_EMULATOR}")
+    # Every tool a test runs (cli, colmap_import, onnx and onnx_engine tests).
     foreach(tool air_hloc_generate_scene air_hloc_build_map air_hloc_localise air_hloc_evaluate
-        air_hloc_sweep air_hloc_calibrate)
+        air_hloc_sweep air_hloc_calibrate air_hloc_check_model air_hloc_import
+        air_hloc_export_colmap)
+      if(NOT TARGET ${tool})
+        continue()
+      endif()
       file(GENERATE OUTPUT ${AIR_HLOC_TEST_TOOL_DIR}/${tool}
         CONTENT "#!/bin/sh\nexec ${emulator} $<TARGET_FILE:${tool}> \"$@\"\n"
         FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE

@@ -430,6 +430,29 @@ TEST(CalibrationTest, ObservePseudoQueryOnGeneratedScene) {
   EXPECT_FALSE(
       ObserveCompositeSample(localiser, q, map.NumImages(), area, 11, excluded, &sample, &error));
   EXPECT_NE(error.find("out of range"), std::string::npos) << error;
+
+  // A crop (no foreign image): only q's own keypoints, a subset of them, and a held-out
+  // crop of half the image still localises near q's stored pose (a positive).
+  const LocalFeatures crop = MakeCompositeFeatures(map, q, -1, 0.5, 11);
+  ASSERT_GT(crop.size(), 0);
+  EXPECT_LT(crop.size(), piece.size());
+  for (int i = 0; i < crop.size(); ++i) {
+    bool found = false;
+    for (int j = 0; j < piece.size() && !found; ++j)
+      found = piece.keypoints.row(j) == crop.keypoints.row(i) &&
+              piece.descriptors.row(j) == crop.descriptors.row(i);
+    EXPECT_TRUE(found) << i;
+  }
+  ASSERT_TRUE(ObserveCompositeSample(localiser, q, -1, 0.5, 11, excluded, &sample, &error))
+      << error;
+  EXPECT_EQ(sample.kind, PseudoQueryKind::kCropped);
+  ASSERT_TRUE(sample.localised);
+  EXPECT_LT(sample.position_m, 0.25);
+  EXPECT_LT(sample.rotation_deg, 2.0);
+  TrustCalibrationOptions bad_crop;
+  bad_crop.crop_min_area = 0.8;
+  bad_crop.crop_max_area = 0.6;
+  EXPECT_THROW(bad_crop.Check(), std::invalid_argument);
 }
 
 }  // namespace

@@ -120,7 +120,8 @@ TEST_F(CliTest, WholeChainRuns) {
               "--dataset " + scene + " --out " + dir_ + "/m.map --vlad-clusters 16 --quiet");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   r = RunTool("air_hloc_localise", "--map " + dir_ + "/m.map --dataset " + scene + " --out " +
-                                       dir_ + "/r.txt --log " + dir_ + "/log.csv --quiet --k 5");
+                                       dir_ + "/r.txt --log " + dir_ + "/log.csv --quiet --k 5" +
+                                       " --covariance-out " + dir_ + "/cov.csv");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   std::ifstream log(dir_ + "/log.csv");
   std::string header;
@@ -153,6 +154,23 @@ TEST_F(CliTest, WholeChainRuns) {
   }
   EXPECT_EQ(queries, rows);
   EXPECT_GT(localised, 0);
+
+  // With covariances: a NEES line for all queries and one for each condition row.
+  r = RunTool("air_hloc_evaluate", "--results " + dir_ + "/r.txt --dataset " + scene +
+                                       " --covariances " + dir_ + "/cov.csv");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("\nNEES: "), std::string::npos) << r.output;
+  std::istringstream lines(r.output);
+  std::getline(lines, header);  // the column names
+  int conditions = 0;
+  for (std::string line; std::getline(lines, line);) {
+    const std::string label = line.substr(0, line.find(' '));
+    if (label.empty() || label == "all" || label == "NEES" || label.rfind("NEES", 0) == 0) continue;
+    ++conditions;
+    EXPECT_NE(r.output.find("\nNEES " + label + ": "), std::string::npos) << label << "\n"
+                                                                          << r.output;
+  }
+  EXPECT_GT(conditions, 1) << r.output;  // the generated queries are day, blur and night
 }
 
 // Position errors (m) per query from air_hloc_evaluate --per-query; inf where not localised.

@@ -278,6 +278,27 @@ TEST_F(MapFileTest, TrustModelRoundTripsAndOlderMapsHaveNone) {
   EXPECT_EQ(read.trust.covariance_scale, 7.5);
   EXPECT_EQ(read.trust.rotation_floor_rad2, 1e-6);
   EXPECT_EQ(read.trust.position_floor_m2, 4e-4);
+  EXPECT_EQ(read.trust.unusable_num_features, 0);
+  EXPECT_EQ(UnusableTrustModelWarning(read.trust), "");
+  // A model over another number of features (a map calibrated by another build) is not
+  // applied, and says so.
+  {
+    std::string bytes;
+    ASSERT_TRUE(ReadFileToString(path, &bytes, &error)) << error;
+    const auto [offset, size] = testing::FindSection(bytes, "TRST");
+    ASSERT_GE(size, 5u);
+    const int32_t other = TrustEvidence::kNumFeatures - 1;
+    std::memcpy(&bytes[offset + 1], &other, sizeof(other));  // after the valid byte
+    testing::FixChecksum(&bytes);
+    const std::string stale = dir_.path() + "/stale_trust.airhloc";
+    ASSERT_TRUE(WriteFileAtomically(stale, bytes, &error)) << error;
+    ASSERT_TRUE(ReadMap(stale, &read, &error)) << error;
+    EXPECT_FALSE(read.trust.valid);
+    EXPECT_EQ(read.trust.unusable_num_features, other);
+    const std::string warning = UnusableTrustModelWarning(read.trust);
+    EXPECT_NE(warning.find(std::to_string(other) + " features"), std::string::npos) << warning;
+    EXPECT_NE(warning.find("air_hloc_calibrate"), std::string::npos) << warning;
+  }
   // A model with a bad value is refused with a message naming it.
   with.trust.covariance_scale = -1;
   ASSERT_TRUE(WriteMap(path, with, &error)) << error;

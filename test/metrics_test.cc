@@ -230,6 +230,7 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   rows[0].result.pose.covariance_valid = true;
   rows[0].result.prior_demoted = 2;
   rows[0].result.trust.map_agreement = 0.75;
+  rows[0].result.trust.view_agreement = 0.625;
   rows[1].name = "b";
   rows[1].result.difficulty = Difficulty::kMedium;
   rows[1].result.message = "too few inliers, 12 < 20 (\"weak\")";
@@ -248,7 +249,7 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
             std::string(kLocaliseLogHeader) +
                 ",pairs_matched,correspondences,distinct_support,confidence,escalated,trust_score,"
                 "off_plane,image_coverage,supporting_images,covariance_valid,prior_demoted,"
-                "map_agreement,message");
+                "map_agreement,view_agreement,message");
 
   const std::vector<std::string> header = SplitCsv(lines[0]);
   const std::vector<std::string> r0 = SplitCsv(lines[1]);
@@ -274,7 +275,10 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   EXPECT_EQ(r0[21], "1");
   EXPECT_EQ(r0[22], "2");
   EXPECT_NEAR(std::stod(r0[23]), 0.75, 1e-9);
-  EXPECT_EQ(r0[24], "");
+  EXPECT_NEAR(std::stod(r0[24]), 0.625, 1e-9);
+  const size_t message = header.size() - 1;  // the last column
+  EXPECT_EQ(header[message], "message");
+  EXPECT_EQ(r0[message], "");
 
   const std::vector<std::string> r1 = SplitCsv(lines[2]);
   ASSERT_EQ(r1.size(), header.size());
@@ -283,13 +287,13 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   EXPECT_EQ(r1[16], "0");
   EXPECT_EQ(r1[17], "-1.0000");  // no trust model
   EXPECT_EQ(r1[21], "0");
-  EXPECT_EQ(r1[24], rows[1].result.message);
+  EXPECT_EQ(r1[message], rows[1].result.message);
 
   const std::vector<std::string> r2 = SplitCsv(lines[3]);
   ASSERT_EQ(r2.size(), header.size());
   EXPECT_EQ(r2[0], "c,d");
   EXPECT_EQ(r2[2], "hard");
-  EXPECT_EQ(r2[24], "line break");
+  EXPECT_EQ(r2[message], "line break");
 }
 
 }  // namespace

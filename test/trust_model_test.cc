@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "air_hloc/eval/metrics.h"
@@ -63,7 +64,7 @@ TEST(TrustEvidence, CoverageAndSupportingImagesCount) {
   in.inlier_points3d = {{0, 0, 2}, {0.1, 0, 2}, {0, 0.1, 2}};
   in.num_correspondences = 3;
   in.image_inliers = {30, 11, 12, 0};
-  in.predicted_points = 10;
+  in.predicted_points2d.assign(10, Eigen::Vector2d(5, 5));
   in.explained_predicted = 4;
   TrustEvidence ev;
   std::string error;
@@ -72,6 +73,41 @@ TEST(TrustEvidence, CoverageAndSupportingImagesCount) {
   EXPECT_EQ(ev.supporting_images, 2);
   EXPECT_DOUBLE_EQ(ev.image_agreement, 0.5);
   EXPECT_DOUBLE_EQ(ev.map_agreement, 0.4);
+  // The only cell the map predicts holds an inlier.
+  EXPECT_DOUBLE_EQ(ev.view_agreement, 1.0);
+}
+
+TEST(TrustEvidence, ViewAgreementIsTheShareOfPredictedCellsThatTheInliersReach) {
+  // 80 x 80 px cells on a 640 x 480 image. The inliers lie on one picture (the top-left
+  // cell); the map predicts points in four cells, one of them with too few to count.
+  TrustInputs in;
+  in.inlier_points2d = {{10, 10}, {20, 30}, {60, 70}};
+  in.inlier_points3d = {{0, 0, 2}, {0.1, 0, 2}, {0, 0.1, 2}};
+  in.num_correspondences = 3;
+  for (const Eigen::Vector2d cell_corner : {Eigen::Vector2d(0, 0), Eigen::Vector2d(400, 0),
+                                            Eigen::Vector2d(0, 400), Eigen::Vector2d(560, 400)}) {
+    const int n = cell_corner.x() == 560 ? 2 : 5;  // the last cell: below kMinCellPredicted
+    for (int i = 0; i < n; ++i)
+      in.predicted_points2d.push_back(cell_corner + Eigen::Vector2d(10 + i, 10));
+  }
+  // A projection outside the image (or NaN) counts nowhere.
+  in.predicted_points2d.push_back({-1, 5});
+  in.predicted_points2d.push_back({std::nan(""), 5});
+  TrustEvidence ev;
+  std::string error;
+  ASSERT_TRUE(ComputeTrustEvidence(in, TestCamera(), Rigid3d(), 0.02, &ev, &error)) << error;
+  EXPECT_DOUBLE_EQ(ev.view_agreement, 1.0 / 3);
+  // Inliers in the other predicted cells too: the pose explains the whole predicted view.
+  in.inlier_points2d.push_back({410, 20});
+  in.inlier_points2d.push_back({15, 415});
+  in.inlier_points3d.resize(5, Eigen::Vector3d(0, 0.2, 2));
+  in.num_correspondences = 5;
+  ASSERT_TRUE(ComputeTrustEvidence(in, TestCamera(), Rigid3d(), 0.02, &ev, &error)) << error;
+  EXPECT_DOUBLE_EQ(ev.view_agreement, 1.0);
+  // Nothing predicted: no evidence either way.
+  in.predicted_points2d.clear();
+  ASSERT_TRUE(ComputeTrustEvidence(in, TestCamera(), Rigid3d(), 0.02, &ev, &error)) << error;
+  EXPECT_DOUBLE_EQ(ev.view_agreement, 0.0);
 }
 
 TEST(TrustEvidence, BadInputIsAnError) {

@@ -314,10 +314,10 @@ TrustInputs Localiser::CollectTrustInputs(const LocalFeatures& query, const Came
       const Eigen::Vector2d uv = camera.NormalizedToImage(pc.hnormalized());
       if (uv.x() < 0 || uv.y() < 0 || uv.x() >= camera.width || uv.y() >= camera.height) continue;
       predicted.insert(pid);
+      inputs.predicted_points2d.push_back(uv);
       inputs.explained_predicted += explained.count(pid) > 0;
     }
   }
-  inputs.predicted_points = static_cast<int>(predicted.size());
   inputs.num_correspondences = corr.size();
   return inputs;
 }

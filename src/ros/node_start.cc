@@ -24,11 +24,12 @@ bool LoadNodeMap(const std::string& path, const NodeOptions& options,
     *error = "cannot load the map " + path + ": " + e.what();
     return false;
   }
-  warning->clear();
+  *warning = UnusableTrustModelWarning(loaded->trust);
   if (loaded->IsMemoryMapped() && !loaded->mapped_features->unguarded_reason.empty()) {
-    *warning = "the mapped map " + path + " is not protected against an in-place overwrite (" +
-               loaded->mapped_features->unguarded_reason +
-               "): replace it by rename only, or set ~map_mmap false";
+    if (!warning->empty()) *warning += "; ";
+    *warning += "the mapped map " + path + " is not protected against an in-place overwrite (" +
+                loaded->mapped_features->unguarded_reason +
+                "): replace it by rename only, or set ~map_mmap false";
   }
   *map = std::move(loaded);
   return true;

@@ -59,35 +59,44 @@ void Report(const air_hloc::TrustSample& s, size_t j, size_t n, bool quiet) {
   if (quiet || !s.localised) return;
   const char* kind = s.kind == PseudoQueryKind::kHeldOut        ? "held out"
                      : s.kind == PseudoQueryKind::kPlaceRemoved ? "place removed"
-                                                                : "composite";
+                     : s.kind == PseudoQueryKind::kComposite    ? "composite"
+                                                                : "cropped";
   std::fprintf(stderr, "[trust %zu/%zu] %s %s: %.3f m %.2f deg, %d inliers\n", j + 1, n,
                s.name.c_str(), kind, s.position_m, s.rotation_deg, s.evidence.inliers);
 }
 
-// The composite of pseudo-query j: its piece inside the rest of a pseudo-query half the
-// list away whose place it does not see; both that place and j's neighbourhood are removed
-// from retrieval. False (composites off, said once) for a global model that needs images.
-bool AddComposite(const air_hloc::Localiser& localiser, const air_hloc::TrustCalibrationOptions& tc,
-                  const std::vector<int>& ids, size_t j, const std::vector<bool>& held_out,
-                  const std::vector<bool>& sees_place, bool quiet,
-                  std::vector<air_hloc::TrustSample>* samples) {
+// A piece of pseudo-query j: inside the rest of a pseudo-query half the list away whose
+// place it does not see (composite: that place and j's neighbourhood removed from
+// retrieval), or alone (crop: j's neighbourhood removed). False (pieces off, said once) for
+// a global model that needs images.
+bool AddPiece(const air_hloc::Localiser& localiser, const air_hloc::TrustCalibrationOptions& tc,
+              bool composite, const std::vector<int>& ids, size_t j,
+              const std::vector<bool>& held_out, const std::vector<bool>& sees_place, bool quiet,
+              std::vector<air_hloc::TrustSample>* samples) {
   using namespace air_hloc;
   const Map& map = localiser.map();
   int foreign = -1;
-  for (size_t t = 0; t < ids.size() && foreign < 0; ++t) {
-    const int candidate = ids[(j + ids.size() / 2 + t) % ids.size()];
-    if (!sees_place[candidate]) foreign = candidate;
+  std::vector<bool> excluded = held_out;
+  if (composite) {
+    for (size_t t = 0; t < ids.size() && foreign < 0; ++t) {
+      const int candidate = ids[(j + ids.size() / 2 + t) % ids.size()];
+      if (!sees_place[candidate]) foreign = candidate;
+    }
+    if (foreign < 0) return true;  // every other pseudo-query sees this place
+    excluded = ImagesSeeingPlace(map, foreign);
+    for (size_t i = 0; i < excluded.size(); ++i) excluded[i] = excluded[i] || held_out[i];
   }
-  if (foreign < 0) return true;  // every other pseudo-query sees this place
-  std::vector<bool> excluded = ImagesSeeingPlace(map, foreign);
-  for (size_t i = 0; i < excluded.size(); ++i) excluded[i] = excluded[i] || held_out[i];
-  std::mt19937_64 rng(0x9e3779b97f4a7c15ULL ^ static_cast<uint64_t>(ids[j]));
+  std::mt19937_64 rng((composite ? 0x9e3779b97f4a7c15ULL : 0xc2b2ae3d27d4eb4fULL) ^
+                      static_cast<uint64_t>(ids[j]));
   const double area =
-      std::uniform_real_distribution<double>(tc.composite_min_area, tc.composite_max_area)(rng);
+      composite ? std::uniform_real_distribution<double>(tc.composite_min_area,
+                                                         tc.composite_max_area)(rng)
+                : std::uniform_real_distribution<double>(tc.crop_min_area, tc.crop_max_area)(rng);
   TrustSample s;
   std::string error;
   if (!ObserveCompositeSample(localiser, ids[j], foreign, area, rng(), excluded, &s, &error)) {
-    std::fprintf(stderr, "trust: composite pseudo-queries skipped: %s\n", error.c_str());
+    std::fprintf(stderr, "trust: %s pseudo-queries skipped: %s\n",
+                 composite ? "composite" : "cropped", error.c_str());
     return false;
   }
   samples->push_back(std::move(s));
@@ -113,7 +122,7 @@ int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& q
   std::string error;
   std::vector<TrustSample> samples;
   const std::vector<int> ids = SelectPseudoQueries(map, num);
-  bool composites = tc.composites;
+  bool composites = tc.composites, crops = tc.crops;
   for (size_t j = 0; j < ids.size(); ++j) {
     const double radius =
         pq.exclude_radii.empty() ? 0.0 : pq.exclude_radii[j % pq.exclude_radii.size()];
@@ -132,7 +141,8 @@ int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& q
       Report(samples.back(), j, ids.size(), quiet);
     }
     if (composites)
-      composites = AddComposite(*localiser, tc, ids, j, held_out, removed, quiet, &samples);
+      composites = AddPiece(*localiser, tc, true, ids, j, held_out, removed, quiet, &samples);
+    if (crops) crops = AddPiece(*localiser, tc, false, ids, j, held_out, removed, quiet, &samples);
   }
   if (!samples_path.empty() && !WriteTrustSamplesCsv(samples_path, samples, &error)) {
     std::cerr << kTool << error << "\n";
@@ -146,7 +156,7 @@ int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& q
     return 1;
   }
   std::printf("trust: %zu pseudo-queries x %d in %.0f s: %d positives, %d negatives, %d left out\n",
-              ids.size(), composites ? 3 : 2, timer.ElapsedMs() / 1000, report.positives,
+              ids.size(), 2 + composites + crops, timer.ElapsedMs() / 1000, report.positives,
               report.negatives, report.left_out);
   if (!report.reason.empty()) std::printf("trust: %s\n", report.reason.c_str());
   std::printf("trust: in-map score positives %s\n", Percentiles(report.positive_scores).c_str());
@@ -208,6 +218,10 @@ void AddTrustFlags(CLI::App* app, CalibrateArgs* a) {
                 "add composite pseudo-queries (a piece of one mapping image inside another "
                 "place) to the trust model's negatives: rejects shared pictures seen from "
                 "another place, at a cost in in-map recall (docs/evaluation.md)");
+  app->add_flag("--trust-crops", a->tc.crops,
+                "add cropped pseudo-queries (part of a mapping image, held out) to the trust "
+                "model's positives and the covariance fit: harder in-map views than whole "
+                "images (docs/evaluation.md)");
   app->add_flag("--no-trust", a->no_trust,
                 "skip the in-map score and covariance calibration (the map keeps none)");
   app->add_option("--trust-pseudo-queries", a->trust_queries,

@@ -20,6 +20,15 @@ void PrintRow(const std::string& label, const air_hloc::EvaluationSummary& s) {
   std::printf("\n");
 }
 
+// One NEES line; condition empty for all queries.
+void PrintNees(const std::string& condition, const air_hloc::NeesSummary& n) {
+  std::printf(
+      "NEES%s%s: %d of %d localised queries have a covariance; inside their 95 %% ellipsoid "
+      "(chi2 6 dof): %.1f %%; NEES median %.2f, p95 %.2f (consistent: 95 %%, 5.35, 12.59)\n",
+      condition.empty() ? "" : " ", condition.c_str(), n.num_with_covariance, n.num_localised,
+      100 * n.inside_95, n.median, n.p95);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -88,11 +97,12 @@ int main(int argc, char** argv) {
       PrintRow(condition, Summarise(subset, thresholds));
   }
   if (!covariances_path.empty()) {
-    const NeesSummary n = SummariseNees(errors);
-    std::printf(
-        "NEES: %d of %d localised queries have a covariance; inside their 95 %% ellipsoid "
-        "(chi2 6 dof): %.1f %%; NEES median %.2f, p95 %.2f (consistent: 95 %%, 5.35, 12.59)\n",
-        n.num_with_covariance, n.num_localised, 100 * n.inside_95, n.median, n.p95);
+    PrintNees("", SummariseNees(errors));
+    // Per condition too: a covariance can be honest by day and overconfident at night.
+    if (by_condition.size() > 1) {
+      for (const auto& [condition, subset] : by_condition)
+        PrintNees(condition, SummariseNees(subset));
+    }
   }
   return 0;
 }

@@ -10,6 +10,7 @@
 
 #include "air_hloc/localiser.h"
 #include "air_hloc/map/map_file.h"
+#include "air_hloc/pose/trust_model.h"
 #include "air_hloc/util/timer.h"
 
 namespace air_hloc {
@@ -29,6 +30,14 @@ inline int LoadMapAndLocaliser(const std::string& tool_error, const std::string&
     return 1;
   }
   if (load_ms) *load_ms = timer.ElapsedMs();
+  const std::string warning = UnusableTrustModelWarning(map->trust);
+  if (!warning.empty()) {
+    // "tool: error: " -> "tool: warning: "
+    std::string prefix = tool_error;
+    const size_t at = prefix.rfind("error: ");
+    if (at != std::string::npos) prefix.replace(at, 7, "warning: ");
+    std::cerr << prefix << warning << "\n";
+  }
   try {
     *localiser = std::make_unique<Localiser>(*map, options);
   } catch (const std::invalid_argument& e) {

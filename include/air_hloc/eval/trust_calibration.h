@@ -14,6 +14,9 @@
 //   place that shows a poster, a shop front or a picture that also hangs in the map: the
 //   pose it gets may be right for the piece but is wrong for the robot, so every localised
 //   composite is a negative.
+// - cropped: the features inside a random rectangle of one mapping image alone, held out as
+//   above. It stands for an in-map query that sees part of what a mapping image saw (one
+//   wall, a corner cut): harder positives than whole images, which keep every feature.
 // Any other localised pose more than negative_min_* off is a negative, whichever kind it
 // came from; poses in between are left out.
 #pragma once
@@ -27,7 +30,7 @@
 
 namespace air_hloc {
 
-enum class PseudoQueryKind { kHeldOut = 0, kPlaceRemoved = 1, kComposite = 2 };
+enum class PseudoQueryKind { kHeldOut = 0, kPlaceRemoved = 1, kComposite = 2, kCropped = 3 };
 
 struct TrustSample {
   std::string name;
@@ -74,6 +77,10 @@ struct TrustCalibrationOptions {
   double composite_min_area = 0.1;
   double composite_max_area = 0.35;
   double max_positive_reject = 0.01;
+  // Cropped pseudo-queries (above), and the area of the crop as a fraction of the image.
+  bool crops = false;
+  double crop_min_area = 0.3;
+  double crop_max_area = 0.7;
 
   void Check() const;  // Throws std::invalid_argument.
 };
@@ -111,12 +118,14 @@ bool ObserveTrustSample(const Localiser& localiser, int idx, const std::vector<b
                         PseudoQueryKind kind, TrustSample* sample, std::string* error);
 
 // The composite of mapping image idx's features inside a rectangle of area_fraction of its
-// image (aspect and place drawn from seed) and foreign_idx's features outside it.
+// image (aspect and place drawn from seed) and foreign_idx's features outside it; with
+// foreign_idx < 0, the features inside the rectangle alone (a crop).
 LocalFeatures MakeCompositeFeatures(const Map& map, int idx, int foreign_idx, double area_fraction,
                                     uint64_t seed);
 
 // Localises that composite (its global descriptor from its features, so VLAD maps only)
-// with the excluded images left out, and fills *sample (kind kComposite). False with
+// with the excluded images left out, and fills *sample (kind kComposite, or kCropped for
+// foreign_idx < 0). False with
 // *error for a bad index or mask, or a global model that needs images.
 bool ObserveCompositeSample(const Localiser& localiser, int idx, int foreign_idx,
                             double area_fraction, uint64_t seed, const std::vector<bool>& excluded,

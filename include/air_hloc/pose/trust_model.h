@@ -37,14 +37,21 @@ struct TrustEvidence {
   // Of the matched images' 3D points that project into the query under the pose, the
   // fraction the pose's inliers explain.
   double map_agreement = 0;
+  // Of the grid cells where the matched images predict at least kMinCellPredicted of their
+  // points, the fraction that hold an inlier. A pose on a picture that also hangs elsewhere
+  // explains the picture's cells only: the map's surroundings of the picture land on other
+  // things. Unlike map_agreement it does not fall with the match rate (night, blur), as long
+  // as each part of the view keeps some inliers.
+  double view_agreement = 0;
   double distinct_support = 0;  // pose_confidence.h
   double confidence = 0;        // pose_confidence.h
 
   static constexpr int kGridCols = 8;
   static constexpr int kGridRows = 6;
   static constexpr int kMinImageSupport = 12;
+  static constexpr int kMinCellPredicted = 3;
   // The model's inputs, in TrustModel::weights order (log of the counts).
-  static constexpr int kNumFeatures = 9;
+  static constexpr int kNumFeatures = 10;
   Eigen::Matrix<double, kNumFeatures, 1> Features() const;
   static const char* FeatureName(int i);
 };
@@ -56,9 +63,9 @@ struct TrustInputs {
   std::vector<Eigen::Vector3d> inlier_points3d;
   int num_correspondences = 0;
   std::vector<int> image_inliers;
-  // The matched images' distinct 3D points inside the query's view under the pose, and how
-  // many of them are among the inliers.
-  int predicted_points = 0;
+  // The matched images' distinct 3D points inside the query's view under the pose (their
+  // projections, px), and how many of them are among the inliers.
+  std::vector<Eigen::Vector2d> predicted_points2d;
   int explained_predicted = 0;
   double distinct_support = 0;
   double confidence = 0;
@@ -76,6 +83,9 @@ bool ComputeTrustEvidence(const TrustInputs& inputs, const Camera& camera,
 // the residual one, as before.
 struct TrustModel {
   bool valid = false;
+  // A stored model over another number of features (a map calibrated by another build) is
+  // not applied: valid stays false and this holds its feature count (0: none such).
+  int unusable_num_features = 0;
   // In-map score p = 1 / (1 + exp(-(bias + weights . (x - mean) / scale))), x =
   // TrustEvidence::Features(): logistic regression on the calibration's positives and
   // negatives. A pose with p < min_score is reported as not localised.
@@ -98,5 +108,9 @@ struct TrustModel {
   // Finite values, positive scales; false with *error naming the field.
   bool Validate(std::string* error) const;
 };
+
+// Empty, or a warning for the log: the map holds a trust model this build cannot apply, so
+// out-of-map poses are judged by pose_confidence.h alone until the map is recalibrated.
+std::string UnusableTrustModelWarning(const TrustModel& model);
 
 }  // namespace air_hloc

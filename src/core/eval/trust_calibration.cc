@@ -68,6 +68,8 @@ const char* KindName(PseudoQueryKind kind) {
       return "place_removed";
     case PseudoQueryKind::kComposite:
       return "composite";
+    case PseudoQueryKind::kCropped:
+      return "cropped";
   }
   return "?";
 }
@@ -154,6 +156,9 @@ void TrustCalibrationOptions::Check() const {
         composite_max_area < 1))
     throw std::invalid_argument(
         "TrustCalibrationOptions: composite areas must satisfy 0 < min <= max < 1");
+  if (!(crop_min_area > 0 && crop_min_area <= crop_max_area && crop_max_area < 1))
+    throw std::invalid_argument(
+        "TrustCalibrationOptions: crop areas must satisfy 0 < min <= max < 1");
 }
 
 std::vector<bool> ImagesSeeingPlace(const Map& map, int idx, double min_fraction) {
@@ -219,7 +224,7 @@ LocalFeatures MakeCompositeFeatures(const Map& map, int idx, int foreign_idx, do
   };
   LocalFeatures piece, foreign, out;
   map.CopyFeatures(idx, &piece);
-  map.CopyFeatures(foreign_idx, &foreign);
+  if (foreign_idx >= 0) map.CopyFeatures(foreign_idx, &foreign);
   std::vector<std::pair<const LocalFeatures*, int>> keep;
   for (int i = 0; i < piece.size(); ++i)
     if (inside(piece.keypoints.row(i).transpose())) keep.push_back({&piece, i});
@@ -244,7 +249,7 @@ bool ObserveCompositeSample(const Localiser& localiser, int idx, int foreign_idx
                             double area_fraction, uint64_t seed, const std::vector<bool>& excluded,
                             TrustSample* sample, std::string* error) {
   const Map& map = localiser.map();
-  if (idx < 0 || idx >= map.NumImages() || foreign_idx < 0 || foreign_idx >= map.NumImages()) {
+  if (idx < 0 || idx >= map.NumImages() || foreign_idx >= map.NumImages()) {
     *error = "composite pseudo-query indices " + std::to_string(idx) + ", " +
              std::to_string(foreign_idx) + " out of range";
     return false;
@@ -252,7 +257,8 @@ bool ObserveCompositeSample(const Localiser& localiser, int idx, int foreign_idx
   const LocalFeatures features = MakeCompositeFeatures(map, idx, foreign_idx, area_fraction, seed);
   Eigen::VectorXf global;
   if (!localiser.DescribeFeatures(features, &global, error)) return false;
-  return ObserveFeatures(localiser, idx, features, global, excluded, PseudoQueryKind::kComposite,
+  return ObserveFeatures(localiser, idx, features, global, excluded,
+                         foreign_idx < 0 ? PseudoQueryKind::kCropped : PseudoQueryKind::kComposite,
                          sample, error);
 }
 

@@ -306,6 +306,7 @@ bool ParseTrust(const Span& span, TrustModel* t, std::string* error) {
     // A model over other evidence (another build's) cannot be applied: the map loads as
     // one without a model, and air_hloc_calibrate fits a new one.
     *t = TrustModel();
+    t->unusable_num_features = num_features;
     return true;
   }
   for (auto* v : {&t->mean, &t->scale, &t->weights}) {

@@ -12,15 +12,15 @@ Eigen::Matrix<double, TrustEvidence::kNumFeatures, 1> TrustEvidence::Features() 
   Eigen::Matrix<double, kNumFeatures, 1> x;
   x << std::log1p(static_cast<double>(inliers)), inlier_ratio, image_coverage, off_plane,
       depth_spread, std::log1p(static_cast<double>(supporting_images)),
-      std::log1p(std::max(0.0, distinct_support)), confidence, map_agreement;
+      std::log1p(std::max(0.0, distinct_support)), confidence, map_agreement, view_agreement;
   return x;
 }
 
 const char* TrustEvidence::FeatureName(int i) {
   static const char* const kNames[kNumFeatures] = {
-      "log_inliers",  "inlier_ratio",          "image_coverage",       "off_plane",
-      "depth_spread", "log_supporting_images", "log_distinct_support", "confidence",
-      "map_agreement"};
+      "log_inliers",   "inlier_ratio",          "image_coverage",       "off_plane",
+      "depth_spread",  "log_supporting_images", "log_distinct_support", "confidence",
+      "map_agreement", "view_agreement"};
   return i >= 0 && i < kNumFeatures ? kNames[i] : "?";
 }
 
@@ -49,6 +49,16 @@ double OffPlaneFraction(const std::vector<Eigen::Vector3d>& points,
     best_on = std::max(best_on, on);
   }
   return 1.0 - static_cast<double>(best_on) / n;
+}
+
+// The image-grid cell of a pixel, or -1 outside the image.
+int GridCell(const Eigen::Vector2d& uv, const Camera& camera) {
+  const double fx = uv.x() / camera.width * TrustEvidence::kGridCols;
+  const double fy = uv.y() / camera.height * TrustEvidence::kGridRows;
+  // Also false for NaN.
+  if (!(fx >= 0 && fy >= 0 && fx < TrustEvidence::kGridCols && fy < TrustEvidence::kGridRows))
+    return -1;
+  return static_cast<int>(fy) * TrustEvidence::kGridCols + static_cast<int>(fx);
 }
 
 double Quantile(std::vector<double> values, double q) {
@@ -81,16 +91,28 @@ bool ComputeTrustEvidence(const TrustInputs& inputs, const Camera& camera,
   ev.distinct_support = inputs.distinct_support;
   ev.confidence = inputs.confidence;
 
-  // Spread over the image.
-  std::vector<char> cells(TrustEvidence::kGridCols * TrustEvidence::kGridRows, 0);
+  // Spread over the image, and how much of the predicted view the inliers reach.
+  constexpr int kCells = TrustEvidence::kGridCols * TrustEvidence::kGridRows;
+  std::vector<char> inlier_cells(kCells, 0);
   for (const Eigen::Vector2d& uv : inputs.inlier_points2d) {
-    const int cx = static_cast<int>(uv.x() / camera.width * TrustEvidence::kGridCols);
-    const int cy = static_cast<int>(uv.y() / camera.height * TrustEvidence::kGridRows);
-    if (cx < 0 || cy < 0 || cx >= TrustEvidence::kGridCols || cy >= TrustEvidence::kGridRows)
-      continue;
-    cells[cy * TrustEvidence::kGridCols + cx] = 1;
+    const int cell = GridCell(uv, camera);
+    if (cell >= 0) inlier_cells[cell] = 1;
   }
-  ev.image_coverage = static_cast<double>(std::count(cells.begin(), cells.end(), 1)) / cells.size();
+  ev.image_coverage =
+      static_cast<double>(std::count(inlier_cells.begin(), inlier_cells.end(), 1)) / kCells;
+  std::vector<int> predicted_per_cell(kCells, 0);
+  for (const Eigen::Vector2d& uv : inputs.predicted_points2d) {
+    const int cell = GridCell(uv, camera);
+    if (cell >= 0) ++predicted_per_cell[cell];
+  }
+  int predicted_cells = 0, reached_cells = 0;
+  for (int c = 0; c < kCells; ++c) {
+    if (predicted_per_cell[c] < TrustEvidence::kMinCellPredicted) continue;
+    ++predicted_cells;
+    reached_cells += inlier_cells[c];
+  }
+  ev.view_agreement =
+      predicted_cells > 0 ? static_cast<double>(reached_cells) / predicted_cells : 0;
 
   // Spread in depth, and how much of the support lies off one plane.
   std::vector<double> depths;
@@ -106,10 +128,10 @@ bool ComputeTrustEvidence(const TrustInputs& inputs, const Camera& camera,
     ev.off_plane = OffPlaneFraction(inputs.inlier_points3d, tolerance);
   }
 
-  ev.map_agreement =
-      inputs.predicted_points > 0
-          ? std::min(1.0, static_cast<double>(inputs.explained_predicted) / inputs.predicted_points)
-          : 0;
+  ev.map_agreement = inputs.predicted_points2d.empty()
+                         ? 0
+                         : std::min(1.0, static_cast<double>(inputs.explained_predicted) /
+                                             inputs.predicted_points2d.size());
   // Agreement of the matched images.
   for (int count : inputs.image_inliers)
     ev.supporting_images += count >= TrustEvidence::kMinImageSupport;
@@ -148,6 +170,14 @@ bool TrustModel::Validate(std::string* error) const {
       !std::isfinite(rotation_floor_rad2) || !std::isfinite(position_floor_m2))
     return fail("covariance floors must be finite and >= 0");
   return true;
+}
+
+std::string UnusableTrustModelWarning(const TrustModel& model) {
+  if (model.valid || model.unusable_num_features == 0) return "";
+  return "the map's trust model uses " + std::to_string(model.unusable_num_features) +
+         " features and this build " + std::to_string(TrustEvidence::kNumFeatures) +
+         ": it is not applied, so poses from outside the map are rejected only by the "
+         "repeated-structure confidence; run air_hloc_calibrate on the map";
 }
 
 }  // namespace air_hloc
