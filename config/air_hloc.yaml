@@ -78,6 +78,7 @@ escalate_on_failure: true   # AIR: no pose from the k* images -> match the rest 
 escalate_unverified: true   # AIR + early exit: no verified pose by k* -> the rest of the top k too
 escalation_depth: 2         # AIR: no pose from k images -> 2k (3: then 3k; 1: stop at k)
 escalate_weak_beyond_k: false  # AIR: a weak pose at k goes beyond k too
+escalate_untrusted: false  # AIR: a pose the map's trust model rejects escalates too
 early_exit_min_inliers: 60  # a pose counts as verified with this many inliers...
 early_exit_min_next_inlier_ratio: 0.3  # ...this fraction of the next image's matches agreeing
 early_exit_min_next_agreeing: 12       # ...at least this many of them

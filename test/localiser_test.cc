@@ -43,7 +43,8 @@ class LocaliserTest : public ::testing::Test {
   static MatchSchedule FakeDeepSchedule(const LocaliserOptions& options, int k, int k_star,
                                         int num_ranked,
                                         const std::function<PoseAttempt(int n)>& pose_of,
-                                        int* matched) {
+                                        int* matched,
+                                        const std::function<bool(int n)>& trusted = nullptr) {
     AirDecision decision;
     decision.k = k;
     decision.k_star = k_star;
@@ -60,6 +61,7 @@ class LocaliserTest : public ::testing::Test {
       *total = 0;
       return 0;
     };
+    steps.trusted = trusted;
     return RunMatchSchedule(options, options.air.mode, decision, steps);
   }
 
@@ -136,6 +138,34 @@ TEST_F(LocaliserTest, ScheduleEscalatesBeyondKOnlyWhileKGivesNoPose) {
   s = FakeDeepSchedule(o, 10, 5, 50, PoseFrom(8, 30, 0.5), &matched);
   EXPECT_EQ(s.pairs_used, 10);
   EXPECT_EQ(s.deeper, 0);
+}
+
+// A pose the trust model rejects is no pose: on to k, then beyond k, until one it trusts;
+// without escalate_untrusted (or a model) the first pose stops the schedule.
+TEST_F(LocaliserTest, ScheduleEscalatesWhileThePoseIsUntrusted) {
+  LocaliserOptions o = AirOptionsFor(false, true);
+  EXPECT_FALSE(o.escalate_untrusted);  // the default
+  o.escalate_untrusted = true;
+  o.escalation_depth = 3;
+  int matched = 0;
+  auto trusted_from = [](int from) { return [from](int n) { return n >= from; }; };
+  // A pose from k* on, trusted only from 20 pairs: k* -> k -> 2k.
+  MatchSchedule s =
+      FakeDeepSchedule(o, 10, 5, 50, PoseFrom(1, 100, 0.9), &matched, trusted_from(20));
+  EXPECT_TRUE(s.escalated);
+  EXPECT_EQ(s.pairs_used, 20);
+  EXPECT_EQ(s.deeper, 1);
+  // Trusted at k* already: nothing more.
+  s = FakeDeepSchedule(o, 10, 5, 50, PoseFrom(1, 100, 0.9), &matched, trusted_from(1));
+  EXPECT_EQ(s.pairs_used, 5);
+  // Never trusted: as far as escalation_depth goes, then reported as it is.
+  s = FakeDeepSchedule(o, 10, 5, 50, PoseFrom(1, 100, 0.9), &matched, trusted_from(1000));
+  EXPECT_EQ(s.pairs_used, 30);
+  // Off: the pose at k* stops the schedule however the model judges it.
+  o.escalate_untrusted = false;
+  s = FakeDeepSchedule(o, 10, 5, 50, PoseFrom(1, 100, 0.9), &matched, trusted_from(20));
+  EXPECT_EQ(s.pairs_used, 5);
+  EXPECT_FALSE(s.escalated);
 }
 
 // With escalate_weak_beyond_k: on while the pose is missing or weak.

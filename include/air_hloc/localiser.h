@@ -96,6 +96,12 @@ class Localiser {
                                 Correspondences* corr) const;
   void AssessTrust(const LocalFeatures& query, const Camera& camera,
                    const std::vector<PairMatches>& pairs, LocaliseResult* result) const;
+  // The trust evidence of a pose on the pairs; false with *error for a bad camera.
+  bool EvidenceOf(const LocalFeatures& query, const Camera& camera,
+                  const std::vector<PairMatches>& pairs, const PoseEstimate& pose,
+                  TrustEvidence* evidence, std::string* error) const;
+  // The map's trust model in use, and its threshold; null when none.
+  const TrustModel* TrustModelInUse(double* min_score) const;
   // The second pass of ReextractOptions over a query that *result did not localise.
   void Reextract(const cv::Mat& image, const Eigen::VectorXf& global, const Camera& camera,
                  const LocaliseOverrides& overrides, LocaliseResult* result) const;

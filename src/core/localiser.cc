@@ -322,14 +322,26 @@ TrustInputs Localiser::CollectTrustInputs(const LocalFeatures& query, const Came
   return inputs;
 }
 
+bool Localiser::EvidenceOf(const LocalFeatures& query, const Camera& camera,
+                           const std::vector<PairMatches>& pairs, const PoseEstimate& pose,
+                           TrustEvidence* evidence, std::string* error) const {
+  TrustInputs inputs = CollectTrustInputs(query, camera, pairs, pose.cam_from_world);
+  inputs.distinct_support = pose.distinct_support;
+  inputs.confidence = pose.confidence;
+  return ComputeTrustEvidence(inputs, camera, pose.cam_from_world, options_.trust.plane_tolerance_m,
+                              evidence, error);
+}
+
+const TrustModel* Localiser::TrustModelInUse(double* min_score) const {
+  if (!map_.trust.valid || !options_.trust.use_map_model) return nullptr;
+  *min_score = options_.trust.min_score >= 0 ? options_.trust.min_score : map_.trust.min_score;
+  return &map_.trust;
+}
+
 void Localiser::AssessTrust(const LocalFeatures& query, const Camera& camera,
                             const std::vector<PairMatches>& pairs, LocaliseResult* result) const {
   if (!result->localised()) return;
-  TrustInputs inputs = CollectTrustInputs(query, camera, pairs, result->pose.cam_from_world);
-  inputs.distinct_support = result->pose.distinct_support;
-  inputs.confidence = result->pose.confidence;
-  if (!ComputeTrustEvidence(inputs, camera, result->pose.cam_from_world,
-                            options_.trust.plane_tolerance_m, &result->trust, &result->message)) {
+  if (!EvidenceOf(query, camera, pairs, result->pose, &result->trust, &result->message)) {
     result->status = LocaliseStatus::kNotLocalised;
     return;
   }
@@ -337,11 +349,10 @@ void Localiser::AssessTrust(const LocalFeatures& query, const Camera& camera,
   if (!model.valid) return;
   // Scored also when the model is off, so that benchmarks can see the distributions.
   result->trust_score = model.Score(result->trust);
-  if (!options_.trust.use_map_model) return;
+  double min_score = 0;
+  if (TrustModelInUse(&min_score) == nullptr) return;
   if (result->pose.covariance_valid)
     result->pose.covariance = model.CalibrateCovariance(result->pose.covariance);
-  const double min_score =
-      options_.trust.min_score >= 0 ? options_.trust.min_score : model.min_score;
   if (result->trust_score < min_score) {
     char buf[200];
     std::snprintf(buf, sizeof(buf),
@@ -430,6 +441,18 @@ void Localiser::RunSchedule(const LocalFeatures& query, const Camera& camera,
     return CountAgreeing(map_, query, camera, matches->pairs()[i], cam_from_world,
                          options_.ransac.max_error, total);
   };
+  // Before guided matching, which only adds support: a pose rejected here may still pass
+  // after it, so this sends a query on rather than refusing it.
+  double min_score = 0;
+  if (const TrustModel* model = TrustModelInUse(&min_score)) {
+    steps.trusted = [&, model, min_score](int n) {
+      TrustEvidence evidence;
+      std::string error;
+      return EvidenceOf(query, camera, FirstPairs(*matches, n), steps.pose_of_first(n).pose,
+                        &evidence, &error) &&
+             model->Score(evidence) >= min_score;
+    };
+  }
   const MatchSchedule schedule = RunMatchSchedule(options_, air_.mode, decision, steps);
   result->pairs_matched = schedule.pairs_used;
   result->escalated = schedule.escalated;

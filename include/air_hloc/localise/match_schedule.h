@@ -52,6 +52,9 @@ struct ScheduleSteps {
   std::function<const PoseAttempt&(int n)> pose_of_first;
   // Correspondences of pair i that cam_from_world explains; *total gets the pair's count.
   std::function<int(int i, const Rigid3d& cam_from_world, int* total)> count_agreeing;
+  // Whether the pose from pairs [0, n), a success, passes the map's trust model (null:
+  // every pose does).
+  std::function<bool(int n)> trusted;
   // Images in the ranking (at least the decision's k): escalation beyond k stops there.
   int num_ranked = 0;
 };
@@ -63,7 +66,8 @@ bool IsStrongPose(const EarlyExitOptions& options, const PoseAttempt& attempt);
 // The k* of the decision; in AIR mode with early exit, matched in batches in rank order
 // until a verified pose exists; with escalation, on to k when the pairs give no pose (or,
 // with escalate_unverified, no verified one); from k, on to 2k, 3k, ... (escalation_depth)
-// while there is no pose (escalate_weak_beyond_k: no strong one).
+// while there is no pose (escalate_weak_beyond_k: no strong one). With escalate_untrusted, a
+// pose the trust model rejects is no pose.
 MatchSchedule RunMatchSchedule(const LocaliserOptions& options, RetrievalMode mode,
                                const AirDecision& decision, const ScheduleSteps& steps);
 

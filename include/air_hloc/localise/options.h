@@ -135,6 +135,13 @@ struct LocaliserOptions {
   // every pose is weak, as for early exit). Far from the mapping path this recovers more,
   // at a cost on queries near it (docs/benchmarks.md §14).
   bool escalate_weak_beyond_k = false;
+  // A pose that the map's trust model would reject counts as no pose for escalation, to k
+  // and beyond k (only with a trust model in use). Far from the mapping path such poses
+  // are often right but rest on too few images, and more images add support. Off: a pose
+  // on one picture that hangs twice also gains support from more images, and the model
+  // then accepted one such wrong pose on gallery and more out-of-map poses
+  // (docs/benchmarks.md §14).
+  bool escalate_untrusted = false;
   // Fewer RANSAC inliers than confidence.min_inliers: not localised. The confidence
   // against repeated structure (pose/pose_confidence.h) counts support in distinct
   // appearances, and a second pose from the correspondences the first leaves unexplained

@@ -34,14 +34,21 @@ MatchSchedule RunEarlyExit(const EarlyExitOptions& ee, int k_star, const Schedul
 // From k on: the next k images while the matched ones give no pose (or, with
 // escalate_weak_beyond_k, no strong one). A wide baseline leaves few correct matches in
 // each image, so more images add them up; only the queries without such a pose pay.
+// Whether the pose from pairs [0, n) is one the query would be reported with.
+bool Accepted(const LocaliserOptions& options, const ScheduleSteps& steps, int n) {
+  if (!steps.pose_of_first(n).success) return false;
+  return !options.escalate_untrusted || !steps.trusted || steps.trusted(n);
+}
+
 void EscalateBeyondK(const LocaliserOptions& options, int k, const ScheduleSteps& steps,
                      MatchSchedule* schedule) {
   if (k < 1 || schedule->pairs_used < k) return;
   for (int depth = 2; depth <= options.escalation_depth; ++depth) {
     const int n = std::min(depth * k, steps.num_ranked);
     if (n <= schedule->pairs_used) return;
-    const PoseAttempt& pose = steps.pose_of_first(schedule->pairs_used);
-    if (options.escalate_weak_beyond_k ? IsStrongPose(options.early_exit, pose) : pose.success)
+    const int m = schedule->pairs_used;
+    if (Accepted(options, steps, m) && (!options.escalate_weak_beyond_k ||
+                                        IsStrongPose(options.early_exit, steps.pose_of_first(m))))
       return;
     steps.match_first(n);
     schedule->pairs_used = n;
@@ -69,7 +76,7 @@ MatchSchedule RunMatchSchedule(const LocaliserOptions& options, RetrievalMode mo
   const bool unverified =
       options.early_exit.enabled && options.escalate_unverified && !schedule.verified;
   if (air && decision.k > schedule.pairs_used &&
-      ((options.escalate_on_failure && !steps.pose_of_first(schedule.pairs_used).success) ||
+      ((options.escalate_on_failure && !Accepted(options, steps, schedule.pairs_used)) ||
        unverified)) {
     steps.match_first(decision.k);
     schedule.pairs_used = decision.k;

@@ -86,6 +86,9 @@ void RegisterSchedule(LocaliserOptions* o, OptionRegistry* r) {
   r->Add("escalate_weak_beyond_k", &o->escalate_weak_beyond_k,
          "AIR: a weak pose at k (below early exit's inlier and confidence bar) goes beyond k "
          "too");
+  r->Add("escalate_untrusted", &o->escalate_untrusted,
+         "AIR: a pose the map's trust model rejects counts as no pose for escalation (to k "
+         "and beyond k)");
   r->Add("early_exit_min_inliers", &ee->min_inliers,
          "early exit: a pose counts as verified with this many inliers...")
       .Min(4);
