@@ -119,6 +119,12 @@ TEST_F(CliTest, WholeChainRuns) {
   r = RunTool("air_hloc_build_map",
               "--dataset " + scene + " --out " + dir_ + "/m.map --vlad-clusters 16 --quiet");
   ASSERT_EQ(r.exit_code, 0) << r.output;
+  // Calibration in place, with the cropped pseudo-queries: three per mapping image.
+  r = RunTool("air_hloc_calibrate", "--map " + dir_ + "/m.map --quiet --trust-crops");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("gamma_low"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find(" x 3 in "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("view_agreement="), std::string::npos) << r.output;
   r = RunTool("air_hloc_localise", "--map " + dir_ + "/m.map --dataset " + scene + " --out " +
                                        dir_ + "/r.txt --log " + dir_ + "/log.csv --quiet --k 5" +
                                        " --covariance-out " + dir_ + "/cov.csv");
