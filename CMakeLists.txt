@@ -407,7 +407,7 @@ if(AIR_HLOC_TESTS)
     AIR_HLOC_TEST_ONNX_DIR="${AIR_HLOC_TEST_ONNX_DIR}" AIR_HLOC_TEST_OP_DIR="${AIR_HLOC_TEST_OP_DIR}")
   air_hloc_gtest(cli_test test/cli_test.cc)
   add_dependencies(cli_test air_hloc_generate_scene air_hloc_build_map air_hloc_localise
-    air_hloc_evaluate)
+    air_hloc_evaluate air_hloc_calibrate)
 
   if(AIR_HLOC_WITH_ROS)
     air_hloc_gtest(msg_conversion_test test/msg_conversion_test.cc)
