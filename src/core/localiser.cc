@@ -442,9 +442,10 @@ void Localiser::RunSchedule(const LocalFeatures& query, const Camera& camera,
                          options_.ransac.max_error, total);
   };
   // Before guided matching, which only adds support: a pose rejected here may still pass
-  // after it, so this sends a query on rather than refusing it.
+  // after it, so this sends a query on rather than refusing it. Only the option asks.
   double min_score = 0;
-  if (const TrustModel* model = TrustModelInUse(&min_score)) {
+  const TrustModel* model = options_.escalate_untrusted ? TrustModelInUse(&min_score) : nullptr;
+  if (model != nullptr) {
     steps.trusted = [&, model, min_score](int n) {
       TrustEvidence evidence;
       std::string error;

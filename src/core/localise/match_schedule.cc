@@ -31,15 +31,16 @@ MatchSchedule RunEarlyExit(const EarlyExitOptions& ee, int k_star, const Schedul
   return schedule;
 }
 
-// From k on: the next k images while the matched ones give no pose (or, with
-// escalate_weak_beyond_k, no strong one). A wide baseline leaves few correct matches in
-// each image, so more images add them up; only the queries without such a pose pay.
-// Whether the pose from pairs [0, n) is one the query would be reported with.
+// Whether the pose from pairs [0, n) is one the query would be reported with (with
+// escalate_untrusted, also by the trust model).
 bool Accepted(const LocaliserOptions& options, const ScheduleSteps& steps, int n) {
   if (!steps.pose_of_first(n).success) return false;
   return !options.escalate_untrusted || !steps.trusted || steps.trusted(n);
 }
 
+// From k on: the next k images while the matched ones give no accepted pose (or, with
+// escalate_weak_beyond_k, no strong one). A wide baseline leaves few correct matches in
+// each image, so more images add them up; only the queries without such a pose pay.
 void EscalateBeyondK(const LocaliserOptions& options, int k, const ScheduleSteps& steps,
                      MatchSchedule* schedule) {
   if (k < 1 || schedule->pairs_used < k) return;
