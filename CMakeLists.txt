@@ -184,6 +184,7 @@ add_library(air_hloc_eval
   src/core/eval/localise_log.cc
   src/core/eval/calibration.cc
   src/core/eval/trust_calibration.cc
+  src/core/eval/image_degradation.cc
   src/core/eval/csv_table.cc
   src/core/eval/sweep.cc
   src/core/io/colmap_model.cc
@@ -361,6 +362,7 @@ if(AIR_HLOC_TESTS)
   air_hloc_gtest(hloc_io_test test/hloc_io_test.cc)
   air_hloc_gtest(metrics_test test/metrics_test.cc)
   air_hloc_gtest(calibration_test test/calibration_test.cc)
+  air_hloc_gtest(image_degradation_test test/image_degradation_test.cc)
   air_hloc_gtest(scene_generator_test test/scene_generator_test.cc)
   air_hloc_gtest(localiser_test test/localiser_test.cc)
   air_hloc_gtest(option_registry_test test/option_registry_test.cc)

@@ -19,6 +19,7 @@ base_frame: base_link       # ~pose is map_from_base_link (base->camera from tf)
 correction_dof: 6           # 6: full correction; 4: x, y, z, yaw (VIO roll/pitch kept; z-up map)
 gate_probability: 0.999     # chi-square mass of the Mahalanobis gate around the predicted pose
 correction_agreement_frames: 2   # consecutive agreeing out-of-gate poses that move map->odom
+correction_agreement_min_seconds: 0.5  # ... spanning this long, away from an existing correction
 first_correction_confidence: 0.995  # a first pose this confident corrects alone (>1: never)
 vio_drift_rate: 0.02        # VIO position std per metre travelled since the last correction
 vio_rotation_drift_rate: 0.002  # rad per metre travelled

@@ -23,7 +23,7 @@ for ds in "$@"; do
     /usr/bin/time -f "%e" -o "$OUT/$name.build_s" "$BIN/air_hloc_build_map" --dataset "$ds" \
         --out "$map" --quiet > "$OUT/$name.build.txt"
     if [ -x "$BIN/air_hloc_calibrate" ]; then
-      "$BIN/air_hloc_calibrate" --map "$map" > "$OUT/$name.calibrate.txt"
+      "$BIN/air_hloc_calibrate" --map "$map" --trust-images "$ds" > "$OUT/$name.calibrate.txt"
     fi
   fi
   for run in fixed air fixed_1core air_1core; do

@@ -16,8 +16,8 @@ echo "== 1. Generate a demo scene ($OUT/scene)"
 
 echo "== 2. Build the map"
 "$BIN/air_hloc_build_map" --dataset "$OUT/scene" --out "$OUT/demo.map"
-echo "== 2b. Calibrate AIR's thresholds from the map (held-out mapping images, no query ground truth)"
-"$BIN/air_hloc_calibrate" --map "$OUT/demo.map" --quiet
+echo "== 2b. Calibrate AIR's thresholds and the trust model (held-out mapping images, blurred and darkened copies of them; no query ground truth)"
+"$BIN/air_hloc_calibrate" --map "$OUT/demo.map" --trust-images "$OUT/scene" --quiet
 
 for mode in fixed air; do
   echo "== 3. Localise the queries: $mode, k=10"

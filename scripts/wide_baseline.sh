@@ -19,7 +19,7 @@ map="${2:-$OUT/$name.map}"
 if [ ! -f "$map" ]; then
   /usr/bin/time -f "%e" -o "$OUT/$name.build_s" "$BIN/air_hloc_build_map" --dataset "$ds" \
       --out "$map" --threads 1 --quiet > "$OUT/$name.build.txt"
-  "$BIN/air_hloc_calibrate" --map "$map" --threads 1 --quiet > "$OUT/$name.calibrate.txt"
+  "$BIN/air_hloc_calibrate" --map "$map" --trust-images "$ds" --threads 1 --quiet > "$OUT/$name.calibrate.txt"
 fi
 DEFAULT_ROWS="fixed10|fixed k=10|--mode fixed --k 10;"
 DEFAULT_ROWS+="air10_d1|AIR k=10, escalation depth 1 (before)|--mode air --k 10 --escalation-depth 1;"

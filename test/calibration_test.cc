@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <limits>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
 
@@ -453,6 +454,30 @@ TEST(CalibrationTest, ObservePseudoQueryOnGeneratedScene) {
   bad_crop.crop_min_area = 0.8;
   bad_crop.crop_max_area = 0.6;
   EXPECT_THROW(bad_crop.Check(), std::invalid_argument);
+
+  // From pixels: q's own image, its features extracted afresh, held out, localises near its
+  // stored pose; a degraded copy is a degraded sample; no pixels is an error.
+  const cv::Mat pixels = cv::imread(root + "/" + map.images[q].name, cv::IMREAD_COLOR);
+  ASSERT_FALSE(pixels.empty()) << map.images[q].name;
+  ASSERT_TRUE(ObserveImageSample(localiser, q, pixels, excluded, PseudoQueryKind::kHeldOut, &sample,
+                                 &error))
+      << error;
+  ASSERT_TRUE(sample.localised);
+  EXPECT_LT(sample.position_m, 0.25);
+  EXPECT_EQ(sample.name, map.images[q].name);
+  const cv::Mat dark = DegradeImage(pixels, Degradation::kLowLight, DegradationOptions(), 5);
+  ASSERT_TRUE(
+      ObserveImageSample(localiser, q, dark, excluded, PseudoQueryKind::kDegraded, &sample, &error))
+      << error;
+  EXPECT_EQ(sample.kind, PseudoQueryKind::kDegraded);
+  EXPECT_FALSE(ObserveImageSample(localiser, q, cv::Mat(), excluded, PseudoQueryKind::kDegraded,
+                                  &sample, &error));
+  EXPECT_NE(error.find("empty image"), std::string::npos) << error;
+  EXPECT_FALSE(ObserveImageSample(localiser, map.NumImages(), pixels, excluded,
+                                  PseudoQueryKind::kDegraded, &sample, &error));
+  TrustCalibrationOptions bad_degradation;
+  bad_degradation.degradation.dark_min_gain = 0;
+  EXPECT_THROW(bad_degradation.Check(), std::invalid_argument);
 }
 
 }  // namespace

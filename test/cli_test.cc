@@ -119,11 +119,22 @@ TEST_F(CliTest, WholeChainRuns) {
   r = RunTool("air_hloc_build_map",
               "--dataset " + scene + " --out " + dir_ + "/m.map --vlad-clusters 16 --quiet");
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  // Calibration in place, with the cropped pseudo-queries: three per mapping image.
-  r = RunTool("air_hloc_calibrate", "--map " + dir_ + "/m.map --quiet --trust-crops");
+  // Mapping images that are not there: a clear error, and the map is left as it was.
+  std::string before, after, read_error;
+  ASSERT_TRUE(ReadFileToString(dir_ + "/m.map", &before, &read_error)) << read_error;
+  r = RunTool("air_hloc_calibrate",
+              "--map " + dir_ + "/m.map --quiet --trust-images " + dir_ + "/no_such_dataset");
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("cannot read mapping image"), std::string::npos) << r.output;
+  ASSERT_TRUE(ReadFileToString(dir_ + "/m.map", &after, &read_error)) << read_error;
+  EXPECT_TRUE(before == after);
+  // Calibration in place, with the cropped and the degraded pseudo-queries: four per
+  // mapping image.
+  r = RunTool("air_hloc_calibrate",
+              "--map " + dir_ + "/m.map --quiet --trust-crops --trust-images " + scene);
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("gamma_low"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find(" x 3 in "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find(" x 4 in "), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("view_agreement="), std::string::npos) << r.output;
   r = RunTool("air_hloc_localise", "--map " + dir_ + "/m.map --dataset " + scene + " --out " +
                                        dir_ + "/r.txt --log " + dir_ + "/log.csv --quiet --k 5" +
@@ -163,9 +174,22 @@ TEST_F(CliTest, WholeChainRuns) {
 
   // With covariances: a NEES line for all queries and one for each condition row.
   r = RunTool("air_hloc_evaluate", "--results " + dir_ + "/r.txt --dataset " + scene +
-                                       " --covariances " + dir_ + "/cov.csv");
+                                       " --covariances " + dir_ + "/cov.csv --per-query " + dir_ +
+                                       "/per_query_nees.csv");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("\nNEES: "), std::string::npos) << r.output;
+  // Each localised query's NEES, a finite non-negative number, in the last column.
+  std::ifstream with_nees(dir_ + "/per_query_nees.csv");
+  std::getline(with_nees, header);
+  EXPECT_EQ(header, "name,condition,localised,ate_m,are_deg,nees");
+  int with_value = 0;
+  for (std::string line; std::getline(with_nees, line);) {
+    if (line.find(",1,") == std::string::npos) continue;
+    const double nees = std::stod(line.substr(line.rfind(',') + 1));
+    EXPECT_TRUE(std::isfinite(nees) && nees >= 0) << line;
+    ++with_value;
+  }
+  EXPECT_EQ(with_value, localised);
   std::istringstream lines(r.output);
   std::getline(lines, header);  // the column names
   int conditions = 0;

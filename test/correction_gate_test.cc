@@ -111,7 +111,9 @@ TEST(CorrectionGate, OneWrongPoseDoesNotMoveTheCorrection) {
 
 TEST(CorrectionGate, FollowsAVioJumpOnceTwoFramesAgree) {
   Scenario s;
-  CorrectionGate gate{CorrectionGateOptions()};
+  CorrectionGateOptions frames_alone;
+  frames_alone.agreement_min_seconds = 0;
+  CorrectionGate gate{frames_alone};
   gate.Offer(s.Frame(0, 0.999));
   gate.Offer(s.Frame(1));
   // The VIO jumps 2 m: the same map poses now come with odom shifted, i.e. a new correction.
@@ -130,6 +132,39 @@ TEST(CorrectionGate, FollowsAVioJumpOnceTwoFramesAgree) {
   const GateDecision c = gate.Offer(jumped.Frame(4));
   EXPECT_EQ(c.status, GateStatus::kAccepted);
   EXPECT_TRUE(c.small_change);
+}
+
+TEST(CorrectionGate, AJumpAwayFromACorrectionNeedsTheAgreementToLast) {
+  Scenario s;
+  CorrectionGate gate{CorrectionGateOptions()};  // 2 frames over 0.5 s; frames 0.25 s apart
+  gate.Offer(s.Frame(0, 0.999));
+  gate.Offer(s.Frame(1));
+  // Two consecutive views of a picture that hangs twice: the same wrong pose, agreeing with
+  // each other, then a view of the place again. The correction never moves.
+  for (int i = 2; i <= 3; ++i) {
+    GateInput in = s.Frame(i);
+    in.map_from_camera = Shifted(in.map_from_camera, Eigen::Vector3d(1.5, 1.0, 0));
+    const GateDecision d = gate.Offer(in);
+    EXPECT_EQ(d.status, GateStatus::kCandidate) << "frame " << i;
+    EXPECT_LT(Distance(gate.map_from_odom(), s.map_from_odom), 1e-6) << "frame " << i;
+    if (i == 3)
+      EXPECT_NE(d.reason.find("agreeing for 0.25 s of 0.50 s"), std::string::npos) << d.reason;
+  }
+  EXPECT_EQ(gate.Offer(s.Frame(4)).status, GateStatus::kAccepted);
+  EXPECT_LT(Distance(gate.map_from_odom(), s.map_from_odom), 1e-6);
+  // A VIO jump that lasts is followed once the agreement spans 0.5 s: at the third frame.
+  Scenario jumped = s;
+  jumped.map_from_odom =
+      s.map_from_odom * Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(2, 0, 0));
+  EXPECT_EQ(gate.Offer(jumped.Frame(5)).status, GateStatus::kCandidate);
+  EXPECT_EQ(gate.Offer(jumped.Frame(6)).status, GateStatus::kCandidate);
+  const GateDecision followed = gate.Offer(jumped.Frame(7));
+  EXPECT_EQ(followed.status, GateStatus::kAccepted) << followed.reason;
+  EXPECT_FALSE(followed.small_change);
+  EXPECT_LT(Distance(gate.map_from_odom(), jumped.map_from_odom), 1e-6);
+  CorrectionGateOptions bad;
+  bad.agreement_min_seconds = -1;
+  EXPECT_THROW(bad.Check(), std::invalid_argument);
 }
 
 TEST(CorrectionGate, DriftWidensTheGateWithDistance) {

@@ -231,6 +231,9 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   rows[0].result.prior_demoted = 2;
   rows[0].result.trust.map_agreement = 0.75;
   rows[0].result.trust.view_agreement = 0.625;
+  rows[0].result.trust.depth_spread = 1.5;
+  rows[0].result.trust.inliers = 333;
+  rows[0].result.trust.inlier_ratio = 0.8125;
   rows[1].name = "b";
   rows[1].result.difficulty = Difficulty::kMedium;
   rows[1].result.message = "too few inliers, 12 < 20 (\"weak\")";
@@ -249,7 +252,8 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
             std::string(kLocaliseLogHeader) +
                 ",pairs_matched,correspondences,distinct_support,confidence,escalated,trust_score,"
                 "off_plane,image_coverage,supporting_images,covariance_valid,prior_demoted,"
-                "map_agreement,view_agreement,message");
+                "map_agreement,view_agreement,depth_spread,evidence_inliers,evidence_inlier_ratio,"
+                "message");
 
   const std::vector<std::string> header = SplitCsv(lines[0]);
   const std::vector<std::string> r0 = SplitCsv(lines[1]);
@@ -276,6 +280,9 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   EXPECT_EQ(r0[22], "2");
   EXPECT_NEAR(std::stod(r0[23]), 0.75, 1e-9);
   EXPECT_NEAR(std::stod(r0[24]), 0.625, 1e-9);
+  EXPECT_NEAR(std::stod(r0[25]), 1.5, 1e-9);
+  EXPECT_EQ(r0[26], "333");
+  EXPECT_NEAR(std::stod(r0[27]), 0.8125, 1e-9);
   const size_t message = header.size() - 1;  // the last column
   EXPECT_EQ(header[message], "message");
   EXPECT_EQ(r0[message], "");

@@ -87,10 +87,12 @@ TEST(NodeOptions, GateAndBaseFrameParameters) {
   EXPECT_EQ(defaults.base_frame, "base_link");
   EXPECT_EQ(defaults.tf.gate.dof, 6);
   EXPECT_EQ(defaults.tf.gate.agreement_frames, 2);
+  EXPECT_DOUBLE_EQ(defaults.tf.gate.agreement_min_seconds, 0.5);
   XmlRpc::XmlRpcValue p = Params();
   p["base_frame"] = std::string("");
   p["correction_dof"] = 4;
   p["correction_agreement_frames"] = 3;
+  p["correction_agreement_min_seconds"] = 1.5;
   p["first_correction_confidence"] = 2.0;
   p["vio_drift_rate"] = 0.05;
   p["correction_blend_time"] = 0.5;
@@ -100,6 +102,7 @@ TEST(NodeOptions, GateAndBaseFrameParameters) {
   EXPECT_TRUE(o.base_frame.empty());
   EXPECT_EQ(o.tf.gate.dof, 4);
   EXPECT_EQ(o.tf.gate.agreement_frames, 3);
+  EXPECT_DOUBLE_EQ(o.tf.gate.agreement_min_seconds, 1.5);
   EXPECT_DOUBLE_EQ(o.tf.gate.first_correction_confidence, 2.0);
   EXPECT_DOUBLE_EQ(o.tf.gate.vio_drift_rate, 0.05);
   EXPECT_DOUBLE_EQ(o.tf.blend_time, 0.5);

@@ -205,6 +205,15 @@ TEST(TrustCalibration, SeparatesPositivesFromNegativesWithAThresholdAboveEveryNe
   EXPECT_LE(wrong, 2);
 }
 
+// The report of FitTrustModel on samples (a failure is a test failure).
+TrustCalibrationReport FitReport(const TrustCalibrationOptions& options,
+                                 const std::vector<TrustSample>& samples, TrustModel* model) {
+  TrustCalibrationReport report;
+  std::string error;
+  EXPECT_TRUE(FitTrustModel(options, samples, model, &report, &error)) << error;
+  return report;
+}
+
 TEST(TrustCalibration, LocalisedCompositesAreNegativesAtAnyError) {
   std::vector<TrustSample> samples = SyntheticSamples(100, 10, 4);
   TrustSample composite = samples.front();  // an in-map-looking, accurate pose
@@ -214,15 +223,39 @@ TEST(TrustCalibration, LocalisedCompositesAreNegativesAtAnyError) {
   samples.push_back(composite);
   TrustCalibrationOptions options;
   TrustModel model;
-  TrustCalibrationReport report;
-  std::string error;
-  ASSERT_TRUE(FitTrustModel(options, samples, &model, &report, &error)) << error;
+  TrustCalibrationReport report = FitReport(options, samples, &model);
   EXPECT_EQ(report.positives, 100);
   EXPECT_EQ(report.negatives, 11);
+  std::string error;
   options.composite_min_area = 0.5;
   options.composite_max_area = 0.4;
   EXPECT_FALSE(FitTrustModel(options, samples, &model, &report, &error));
   EXPECT_NE(error.find("composite"), std::string::npos) << error;
+}
+
+TEST(TrustCalibration, DegradedSamplesCountInTheScoreOnlyWhenAsked) {
+  std::vector<TrustSample> samples = SyntheticSamples(100, 10, 6);
+  for (TrustSample& s : samples) {
+    s.covariance_valid = true;
+    s.covariance = Matrix6d::Identity() * 1e-4;
+  }
+  TrustSample degraded = samples.front();  // an accurate pose, with fewer inliers
+  degraded.kind = PseudoQueryKind::kDegraded;
+  degraded.evidence.inliers = 150;
+  for (int i = 0; i < 30; ++i) samples.push_back(degraded);
+  TrustCalibrationOptions options;
+  TrustModel model;
+  EXPECT_EQ(FitReport(options, samples, &model).positives, 100);
+  const TrustModel without = model;
+  options.degraded_positives = true;
+  EXPECT_EQ(FitReport(options, samples, &model).positives, 130);
+  EXPECT_NE(model.weights, without.weights);
+  // The covariance fit takes them either way.
+  options.degraded_positives = false;
+  TrustCalibrationReport report;
+  std::string error;
+  ASSERT_TRUE(FitCovarianceCalibration(options, samples, &model, &report, &error)) << error;
+  EXPECT_EQ(report.covariance_samples, 130);
 }
 
 TEST(TrustCalibration, TooFewNegativesGivesAScoreEverythingPasses) {

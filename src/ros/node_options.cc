@@ -140,6 +140,9 @@ void RegisterGateOptions(CorrectionGateOptions* gate, double* blend_time, Option
   r->Add("correction_agreement_frames", &gate->agreement_frames,
          "consecutive agreeing out-of-gate poses that move map->odom", kNodeOption)
       .Min(1);
+  r->Add("correction_agreement_min_seconds", &gate->agreement_min_seconds,
+         "away from a correction, the agreeing poses must span this long (s)", kNodeOption)
+      .Min(0);
   r->Add("first_correction_confidence", &gate->first_correction_confidence,
          "a first pose this confident corrects alone (>1: never)", kNodeOption)
       .Min(0);

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <opencv2/imgcodecs.hpp>
 #include <random>
 #include <set>
 #include <sstream>
@@ -60,7 +61,8 @@ void Report(const air_hloc::TrustSample& s, size_t j, size_t n, bool quiet) {
   const char* kind = s.kind == PseudoQueryKind::kHeldOut        ? "held out"
                      : s.kind == PseudoQueryKind::kPlaceRemoved ? "place removed"
                      : s.kind == PseudoQueryKind::kComposite    ? "composite"
-                                                                : "cropped";
+                     : s.kind == PseudoQueryKind::kCropped      ? "cropped"
+                                                                : "degraded";
   std::fprintf(stderr, "[trust %zu/%zu] %s %s: %.3f m %.2f deg, %d inliers\n", j + 1, n,
                s.name.c_str(), kind, s.position_m, s.rotation_deg, s.evidence.inliers);
 }
@@ -104,13 +106,54 @@ bool AddPiece(const air_hloc::Localiser& localiser, const air_hloc::TrustCalibra
   return true;
 }
 
-// The trust model (in-map score and covariance calibration) from held-out,
-// place-removed and composite pseudo-queries localised as air_hloc_localise --mode air would.
-int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& query_options,
-                   const air_hloc::PseudoQueryOptions& pq,
-                   const air_hloc::TrustCalibrationOptions& tc, int num, bool quiet,
-                   const std::string& samples_path, air_hloc::TrustModel* model) {
+struct CalibrateArgs {
+  std::string map_path, out_path, observations_path, radii_text = "0.25,0.5,0.75,1.0";
+  std::string from_observations, trust_samples_path;
+  // The mapping images (the dataset the map was built from): degraded pseudo-queries.
+  std::string trust_images;
+  air_hloc::CalibrationOptions cal;
+  air_hloc::PseudoQueryOptions pq;
+  air_hloc::TrustCalibrationOptions tc;
+  int trust_queries = 200;
+  bool dry_run = false, quiet = false, no_trust = false, composites = false;
+};
+
+// Pseudo-query j's mapping image under images_root, blurred (even j) or darkened (odd j),
+// localised held out. False with *error when the image cannot be read or localised.
+bool AddDegraded(const air_hloc::Localiser& localiser, const air_hloc::TrustCalibrationOptions& tc,
+                 const std::string& images_root, const std::vector<int>& ids, size_t j,
+                 const std::vector<bool>& held_out, bool quiet,
+                 std::vector<air_hloc::TrustSample>* samples, std::string* error) {
   using namespace air_hloc;
+  const MapImage& mapped = localiser.map().images[ids[j]];
+  const std::string path = images_root + "/" + mapped.name;
+  const cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
+  if (image.empty()) {
+    *error = "cannot read mapping image " + path +
+             " (--trust-images must be the dataset the map was built from)";
+    return false;
+  }
+  const Degradation type = j % 2 == 0 ? Degradation::kMotionBlur : Degradation::kLowLight;
+  const cv::Mat degraded =
+      DegradeImage(image, type, tc.degradation, 0x5851f42d4c957f2dULL ^ ids[j]);
+  TrustSample s;
+  if (!ObserveImageSample(localiser, ids[j], degraded, held_out, PseudoQueryKind::kDegraded, &s,
+                          error))
+    return false;
+  samples->push_back(std::move(s));
+  Report(samples->back(), j, ids.size(), quiet);
+  return true;
+}
+
+// The trust model (in-map score and covariance calibration) from held-out, place-removed,
+// composite, cropped and degraded pseudo-queries localised as air_hloc_localise --mode air
+// would.
+int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& query_options,
+                   const CalibrateArgs& a, air_hloc::TrustModel* model) {
+  using namespace air_hloc;
+  const PseudoQueryOptions& pq = a.pq;
+  const TrustCalibrationOptions& tc = a.tc;
+  const bool quiet = a.quiet;
   std::unique_ptr<Localiser> localiser;
   try {
     localiser = std::make_unique<Localiser>(map, query_options);
@@ -121,8 +164,9 @@ int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& q
   Timer timer;
   std::string error;
   std::vector<TrustSample> samples;
-  const std::vector<int> ids = SelectPseudoQueries(map, num);
+  const std::vector<int> ids = SelectPseudoQueries(map, a.trust_queries);
   bool composites = tc.composites, crops = tc.crops;
+  const bool degraded = !a.trust_images.empty();
   for (size_t j = 0; j < ids.size(); ++j) {
     const double radius =
         pq.exclude_radii.empty() ? 0.0 : pq.exclude_radii[j % pq.exclude_radii.size()];
@@ -143,8 +187,14 @@ int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& q
     if (composites)
       composites = AddPiece(*localiser, tc, true, ids, j, held_out, removed, quiet, &samples);
     if (crops) crops = AddPiece(*localiser, tc, false, ids, j, held_out, removed, quiet, &samples);
+    if (degraded &&
+        !AddDegraded(*localiser, tc, a.trust_images, ids, j, held_out, quiet, &samples, &error)) {
+      std::cerr << kTool << error << "\n";
+      return 1;
+    }
   }
-  if (!samples_path.empty() && !WriteTrustSamplesCsv(samples_path, samples, &error)) {
+  if (!a.trust_samples_path.empty() &&
+      !WriteTrustSamplesCsv(a.trust_samples_path, samples, &error)) {
     std::cerr << kTool << error << "\n";
     return 1;
   }
@@ -156,8 +206,8 @@ int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& q
     return 1;
   }
   std::printf("trust: %zu pseudo-queries x %d in %.0f s: %d positives, %d negatives, %d left out\n",
-              ids.size(), 2 + composites + crops, timer.ElapsedMs() / 1000, report.positives,
-              report.negatives, report.left_out);
+              ids.size(), 2 + composites + crops + degraded, timer.ElapsedMs() / 1000,
+              report.positives, report.negatives, report.left_out);
   if (!report.reason.empty()) std::printf("trust: %s\n", report.reason.c_str());
   std::printf("trust: in-map score positives %s\n", Percentiles(report.positive_scores).c_str());
   std::printf("trust: in-map score negatives %s\n", Percentiles(report.negative_scores).c_str());
@@ -177,16 +227,6 @@ int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& q
       100 * report.coverage_before, 100 * report.coverage_after, report.covariance_samples);
   return 0;
 }
-
-struct CalibrateArgs {
-  std::string map_path, out_path, observations_path, radii_text = "0.25,0.5,0.75,1.0";
-  std::string from_observations, trust_samples_path;
-  air_hloc::CalibrationOptions cal;
-  air_hloc::PseudoQueryOptions pq;
-  air_hloc::TrustCalibrationOptions tc;
-  int trust_queries = 200;
-  bool dry_run = false, quiet = false, no_trust = false, composites = false;
-};
 
 void AddThresholdFlags(CLI::App* app, CalibrateArgs* a) {
   app->add_option("--map", a->map_path, "map file from air_hloc_build_map")->required();
@@ -222,6 +262,15 @@ void AddTrustFlags(CLI::App* app, CalibrateArgs* a) {
                 "add cropped pseudo-queries (part of a mapping image, held out) to the trust "
                 "model's positives and the covariance fit: harder in-map views than whole "
                 "images (docs/evaluation.md)");
+  app->add_option("--trust-images", a->trust_images,
+                  "the mapping images (the dataset directory the map was built from): adds one "
+                  "blurred or darkened copy of each pseudo-query, its features extracted "
+                  "afresh, to the covariance fit: in-map views in motion and at dusk, which "
+                  "the map's stored features cannot show (docs/evaluation.md)");
+  app->add_flag("--trust-degraded-positives", a->tc.degraded_positives,
+                "with --trust-images: the degraded pseudo-queries are also positives of the "
+                "in-map score: more recall at night and in motion, more out-of-map poses "
+                "accepted (docs/evaluation.md)");
   app->add_flag("--no-trust", a->no_trust,
                 "skip the in-map score and covariance calibration (the map keeps none)");
   app->add_option("--trust-pseudo-queries", a->trust_queries,
@@ -408,9 +457,7 @@ int main(int argc, char** argv) {
     query_options.air.mode = RetrievalMode::kAir;
     query_options.use_calibrated_thresholds = true;
     query_options.trust.use_map_model = false;
-    if (const int rc = CalibrateTrust(map, query_options, args.pq, args.tc, args.trust_queries,
-                                      args.quiet, args.trust_samples_path, &map.trust))
-      return rc;
+    if (const int rc = CalibrateTrust(map, query_options, args, &map.trust)) return rc;
   }
   if (args.dry_run) return 0;
   if (!WriteMap(args.out_path, map, &error)) {

@@ -42,7 +42,7 @@ int main(int argc, char** argv) {
       ->required();
   app.add_option("--per-query", per_query_path,
                  "also write name,condition,localised,ate_m,are_deg per query (inf: not "
-                 "localised)");
+                 "localised), and nees with --covariances (empty: no covariance)");
   std::string covariances_path;
   app.add_option("--covariances", covariances_path,
                  "covariances from air_hloc_localise --covariance-out: report NEES");
@@ -61,16 +61,23 @@ int main(int argc, char** argv) {
     return 1;
   }
   if (!per_query_path.empty()) {
-    std::string text = "name,condition,localised,ate_m,are_deg\n";
+    const bool with_nees = !covariances_path.empty();
+    std::string text =
+        std::string("name,condition,localised,ate_m,are_deg") + (with_nees ? ",nees\n" : "\n");
     char buf[96];
     for (size_t i = 0; i < errors.size(); ++i) {
       const PoseError& e = errors[i];
       if (e.localised) {
-        std::snprintf(buf, sizeof(buf), ",1,%.6f,%.5f\n", e.position_m, e.rotation_deg);
+        std::snprintf(buf, sizeof(buf), ",1,%.6f,%.5f", e.position_m, e.rotation_deg);
       } else {
-        std::snprintf(buf, sizeof(buf), ",0,inf,inf\n");
+        std::snprintf(buf, sizeof(buf), ",0,inf,inf");
       }
       text += CsvQuote(e.name) + "," + CsvQuote(gt.images[i].condition) + buf;
+      if (with_nees) {
+        std::snprintf(buf, sizeof(buf), ",%.6g", e.nees);
+        text += e.has_covariance ? std::string(buf) : std::string(",");
+      }
+      text += "\n";
     }
     if (!WriteFileAtomically(per_query_path, text, &error)) {
       std::cerr << "air_hloc_evaluate: error: " << error << "\n";

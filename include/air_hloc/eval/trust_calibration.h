@@ -17,6 +17,11 @@
 // - cropped: the features inside a random rectangle of one mapping image alone, held out as
 //   above. It stands for an in-map query that sees part of what a mapping image saw (one
 //   wall, a corner cut): harder positives than whole images, which keep every feature.
+// - degraded: a mapping image itself, blurred or darkened (eval/image_degradation.h), its
+//   features extracted afresh and localised held out as above. It stands for an in-map
+//   query in motion or at dusk, which the stored features cannot imitate; it needs the
+//   mapping images. It calibrates the covariance, and the in-map score only when
+//   TrustCalibrationOptions::degraded_positives says so.
 // Any other localised pose more than negative_min_* off is a negative, whichever kind it
 // came from; poses in between are left out.
 #pragma once
@@ -24,13 +29,20 @@
 #include <string>
 #include <vector>
 
+#include "air_hloc/eval/image_degradation.h"
 #include "air_hloc/localiser.h"
 #include "air_hloc/map/map.h"
 #include "air_hloc/pose/trust_model.h"
 
 namespace air_hloc {
 
-enum class PseudoQueryKind { kHeldOut = 0, kPlaceRemoved = 1, kComposite = 2, kCropped = 3 };
+enum class PseudoQueryKind {
+  kHeldOut = 0,
+  kPlaceRemoved = 1,
+  kComposite = 2,
+  kCropped = 3,
+  kDegraded = 4
+};
 
 struct TrustSample {
   std::string name;
@@ -81,6 +93,15 @@ struct TrustCalibrationOptions {
   bool crops = false;
   double crop_min_area = 0.3;
   double crop_max_area = 0.7;
+  // Degraded pseudo-queries (above; on when air_hloc_calibrate has the mapping images):
+  // one per pseudo-query, motion blur and low light in turn. They always enter the
+  // covariance fit. In the in-map score they count only with degraded_positives: their weak
+  // evidence teaches the score to accept weak poses, and out-of-map poses are weak too (on
+  // the shared and the validation scenes out-of-map publication rose by 1-3 points,
+  // docs/benchmarks.md 12), so by default they make the covariance honest and leave the
+  // rejection as it was.
+  DegradationOptions degradation;
+  bool degraded_positives = false;
 
   void Check() const;  // Throws std::invalid_argument.
 };
@@ -130,6 +151,14 @@ LocalFeatures MakeCompositeFeatures(const Map& map, int idx, int foreign_idx, do
 bool ObserveCompositeSample(const Localiser& localiser, int idx, int foreign_idx,
                             double area_fraction, uint64_t seed, const std::vector<bool>& excluded,
                             TrustSample* sample, std::string* error);
+
+// Localises image (mapping image idx's pixels, degraded or not) through the query-time
+// pipeline with the excluded images left out, and fills *sample (of kind) against idx's
+// stored pose. False with *error for a bad index or mask, an empty image, or a localiser
+// that cannot extract features.
+bool ObserveImageSample(const Localiser& localiser, int idx, const cv::Mat& image,
+                        const std::vector<bool>& excluded, PseudoQueryKind kind,
+                        TrustSample* sample, std::string* error);
 
 // Fits weights, bias and min_score (model->valid = true), or leaves the model invalid with
 // report->reason when the samples are too few. False with *error on bad options.

@@ -6,8 +6,9 @@
 // pose's, the pose's that set the correction (moved to the new place), and the VIO's drift
 // over the distance travelled since. Inside the gate the pose is accepted and the correction
 // follows it. Outside, the pose is held as a candidate; the correction jumps only when
-// `agreement_frames` consecutive candidates agree with one another (or on Force), so that
-// one wrong pose never teleports the robot while a real VIO jump is still followed.
+// `agreement_frames` consecutive candidates agree with one another over at least
+// `agreement_min_seconds` (or on Force), so that one wrong pose, or a moment's view of a
+// repeated picture, never teleports the robot while a real VIO jump is still followed.
 // The first correction needs the same agreement, or a confidence of at least
 // `first_correction_confidence`.
 #pragma once
@@ -29,6 +30,11 @@ struct CorrectionGateOptions {
   double gate_probability = 0.999;
   // Consecutive, mutually consistent candidates that make the correction jump.
   int agreement_frames = 2;
+  // Away from an existing correction, the agreeing candidates must also span this much
+  // image time (s), first to last. Frames alone mean little at a high camera rate, and two
+  // consecutive views of a picture that hangs twice agree with each other on the same wrong
+  // pose; a disagreement that lasts is a VIO jump or a kidnapped robot.
+  double agreement_min_seconds = 0.5;
   // A first correction is taken from one pose this confident (pose_confidence.h); below it
   // the first correction needs agreement_frames agreeing poses. Above 1: always agreement.
   // High, because out-of-map frames of a place hung with the same pictures reach 0.98
@@ -103,6 +109,7 @@ class CorrectionGate {
     Eigen::Vector3d anchor_position = Eigen::Vector3d::Zero();  // camera centre in the map
     Matrix6d anchor_covariance = Matrix6d::Zero();              // floored
     double odometer = 0;                                        // m travelled at the anchor
+    double stamp = 0;                                           // s, the anchoring image's
   };
 
   Hypothesis MakeHypothesis(const GateInput& input) const;

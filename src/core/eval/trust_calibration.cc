@@ -32,18 +32,9 @@ bool IsNegative(const TrustCalibrationOptions& o, const TrustSample& s) {
 
 // Localises the features of a pseudo-query made from mapping image idx and fills *sample
 // against idx's stored pose.
-bool ObserveFeatures(const Localiser& localiser, int idx, const LocalFeatures& features,
-                     const Eigen::VectorXf& global, const std::vector<bool>& excluded,
-                     PseudoQueryKind kind, TrustSample* sample, std::string* error) {
-  const Map& map = localiser.map();
-  const MapImage& image = map.images[idx];
-  LocaliseOverrides overrides;
-  overrides.excluded_images = excluded;
-  LocaliseResult r;
-  if (!localiser.LocaliseFeatures(features, global, map.cameras[image.camera_id], overrides, &r)) {
-    *error = image.name + ": " + r.message;
-    return false;
-  }
+// *sample from the result of localising mapping image idx as a pseudo-query of kind.
+void FillSample(const MapImage& image, PseudoQueryKind kind, const LocaliseResult& r,
+                TrustSample* sample) {
   TrustSample s;
   s.name = image.name;
   s.kind = kind;
@@ -57,6 +48,21 @@ bool ObserveFeatures(const Localiser& localiser, int idx, const LocalFeatures& f
     s.error = PoseErrorVector(image.cam_from_world, r.pose.cam_from_world);
   }
   *sample = std::move(s);
+}
+
+bool ObserveFeatures(const Localiser& localiser, int idx, const LocalFeatures& features,
+                     const Eigen::VectorXf& global, const std::vector<bool>& excluded,
+                     PseudoQueryKind kind, TrustSample* sample, std::string* error) {
+  const Map& map = localiser.map();
+  const MapImage& image = map.images[idx];
+  LocaliseOverrides overrides;
+  overrides.excluded_images = excluded;
+  LocaliseResult r;
+  if (!localiser.LocaliseFeatures(features, global, map.cameras[image.camera_id], overrides, &r)) {
+    *error = image.name + ": " + r.message;
+    return false;
+  }
+  FillSample(image, kind, r, sample);
   return true;
 }
 
@@ -70,6 +76,8 @@ const char* KindName(PseudoQueryKind kind) {
       return "composite";
     case PseudoQueryKind::kCropped:
       return "cropped";
+    case PseudoQueryKind::kDegraded:
+      return "degraded";
   }
   return "?";
 }
@@ -159,6 +167,7 @@ void TrustCalibrationOptions::Check() const {
   if (!(crop_min_area > 0 && crop_min_area <= crop_max_area && crop_max_area < 1))
     throw std::invalid_argument(
         "TrustCalibrationOptions: crop areas must satisfy 0 < min <= max < 1");
+  degradation.Check();
 }
 
 std::vector<bool> ImagesSeeingPlace(const Map& map, int idx, double min_fraction) {
@@ -207,6 +216,30 @@ bool ObserveTrustSample(const Localiser& localiser, int idx, const std::vector<b
   map.CopyFeatures(idx, &features);
   const Eigen::VectorXf global = map.global_descriptors.row(idx).transpose();
   return ObserveFeatures(localiser, idx, features, global, excluded, kind, sample, error);
+}
+
+bool ObserveImageSample(const Localiser& localiser, int idx, const cv::Mat& image,
+                        const std::vector<bool>& excluded, PseudoQueryKind kind,
+                        TrustSample* sample, std::string* error) {
+  const Map& map = localiser.map();
+  if (idx < 0 || idx >= map.NumImages()) {
+    *error = "pseudo-query index " + std::to_string(idx) + " is out of range";
+    return false;
+  }
+  const MapImage& mapped = map.images[idx];
+  if (image.empty()) {
+    *error = mapped.name + ": empty image";
+    return false;
+  }
+  LocaliseOverrides overrides;
+  overrides.excluded_images = excluded;
+  LocaliseResult r;
+  if (!localiser.Localise(image, map.cameras[mapped.camera_id], overrides, &r)) {
+    *error = mapped.name + ": " + r.message;
+    return false;
+  }
+  FillSample(mapped, kind, r, sample);
+  return true;
 }
 
 LocalFeatures MakeCompositeFeatures(const Map& map, int idx, int foreign_idx, double area_fraction,
@@ -273,6 +306,7 @@ bool FitTrustModel(const TrustCalibrationOptions& options, const std::vector<Tru
   std::vector<const TrustSample*> pos, neg;
   report->left_out = 0;
   for (const TrustSample& s : samples) {
+    if (s.kind == PseudoQueryKind::kDegraded && !options.degraded_positives) continue;
     if (IsPositive(options, s)) {
       pos.push_back(&s);
     } else if (IsNegative(options, s)) {

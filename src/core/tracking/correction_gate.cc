@@ -37,6 +37,9 @@ void CorrectionGateOptions::Check() const {
   if (agreement_frames < 1) {
     fail("correction_agreement_frames must be at least 1, got " + std::to_string(agreement_frames));
   }
+  if (!(agreement_min_seconds >= 0) || !std::isfinite(agreement_min_seconds)) {
+    fail("correction_agreement_min_seconds must be finite and >= 0");
+  }
   if (!(first_correction_confidence >= 0)) {
     fail("first_correction_confidence must be >= 0 (above 1: always wait for agreement)");
   }
@@ -101,6 +104,7 @@ CorrectionGate::Hypothesis CorrectionGate::MakeHypothesis(const GateInput& input
     h.anchor_covariance.block<6, 2>(0, 0).setZero();
   }
   h.odometer = odometer_;
+  h.stamp = input.stamp;
   return h;
 }
 
@@ -171,7 +175,9 @@ GateDecision CorrectionGate::Candidate(const GateInput& input, double mahalanobi
   }
   candidates_.push_back(MakeHypothesis(input));
   const int held = static_cast<int>(candidates_.size());
-  if (held >= options_.agreement_frames) {
+  const double span = candidates_.back().stamp - candidates_.front().stamp;
+  const bool lasted = !has_correction_ || span >= options_.agreement_min_seconds;
+  if (held >= options_.agreement_frames && lasted) {
     GateDecision d = Jump(candidates_.back(), reason + "; " + std::to_string(held) +
                                                   " consecutive candidates agree: correction "
                                                   "jumps");
@@ -182,6 +188,9 @@ GateDecision CorrectionGate::Candidate(const GateInput& input, double mahalanobi
   d.status = GateStatus::kCandidate;
   d.reason = reason + "; candidate " + std::to_string(held) + " of " +
              std::to_string(options_.agreement_frames) + " needed";
+  if (held >= options_.agreement_frames)
+    d.reason +=
+        Format(", agreeing for %.2f s of %.2f s needed", span, options_.agreement_min_seconds);
   d.map_from_odom = current_.map_from_odom;
   d.mahalanobis2 = mahalanobis2;
   d.agreeing = held;
