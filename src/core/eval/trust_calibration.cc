@@ -30,8 +30,6 @@ bool IsNegative(const TrustCalibrationOptions& o, const TrustSample& s) {
           s.rotation_deg >= o.negative_min_rotation_deg);
 }
 
-// Localises the features of a pseudo-query made from mapping image idx and fills *sample
-// against idx's stored pose.
 // *sample from the result of localising mapping image idx as a pseudo-query of kind.
 void FillSample(const MapImage& image, PseudoQueryKind kind, const LocaliseResult& r,
                 TrustSample* sample) {
@@ -50,6 +48,8 @@ void FillSample(const MapImage& image, PseudoQueryKind kind, const LocaliseResul
   *sample = std::move(s);
 }
 
+// Localises the features of a pseudo-query made from mapping image idx and fills *sample
+// against idx's stored pose.
 bool ObserveFeatures(const Localiser& localiser, int idx, const LocalFeatures& features,
                      const Eigen::VectorXf& global, const std::vector<bool>& excluded,
                      PseudoQueryKind kind, TrustSample* sample, std::string* error) {
