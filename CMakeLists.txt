@@ -140,6 +140,7 @@ add_library(air_hloc_core
   src/core/map/map_file_sections.cc
   src/core/map/map_file_features.cc
   src/core/map/descriptor_codec.cc
+  src/core/map/chance_similarity.cc
   src/core/pose/p3p.cc
   src/core/pose/absolute_pose.cc
   src/core/pose/refine.cc
@@ -346,6 +347,7 @@ if(AIR_HLOC_TESTS)
   air_hloc_gtest(vlad_test test/vlad_test.cc)
   air_hloc_gtest(air_test test/air_test.cc)
   air_hloc_gtest(covisibility_test test/covisibility_test.cc)
+  air_hloc_gtest(chance_similarity_test test/chance_similarity_test.cc)
   air_hloc_gtest(index_test test/index_test.cc)
   air_hloc_gtest(map_file_test test/map_file_test.cc)
   air_hloc_gtest(descriptor_codec_test test/descriptor_codec_test.cc)

@@ -17,6 +17,8 @@
 #   AIR_HLOC_X86_BIN=DIR   x86 tools to compare with (default: a plain CMake build here)
 #   AIR_HLOC_AARCH64_SCENE_ARGS                        air_hloc_generate_scene options
 #   AIR_HLOC_AARCH64_GTESTS="a_test b_test"  only these gtests ("none": the demo alone)
+#   AIR_HLOC_AARCH64_DEMO=0   skip the x86 reference build, the demo and the generator
+#                             comparison (for runs that only add gtests)
 # Works on a fresh Debian 12 machine (root or sudo); everything it makes stays in build/.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
@@ -251,6 +253,47 @@ compare_scenes() {
 TOOLS=(air_hloc_generate_scene air_hloc_build_map air_hloc_localise air_hloc_evaluate
   air_hloc_sweep air_hloc_calibrate air_hloc_map_load_bench)
 
+compare_demo() {
+  # The x86 reference: $AIR_HLOC_X86_BIN (tools of an x86 build of the same code, e.g. the
+  # catkin devel folder), else a plain CMake build here.
+  X86BIN="${AIR_HLOC_X86_BIN:-}"
+  if [ -z "$X86BIN" ]; then
+    say "x86 reference build (no ROS)"
+    launcher=()
+    command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+    export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$(dirname "$ROOT")}"  # hits across build folders
+    cmake -S "$ROOT" -B "$X86BUILD" -DAIR_HLOC_WITH_ROS=OFF -DCMAKE_BUILD_TYPE=Release \
+      "${launcher[@]}" >"$X86BUILD.cmake.log" 2>&1 || { cat "$X86BUILD.cmake.log"; exit 1; }
+    cmake --build "$X86BUILD" -j"$JOBS" --target air_hloc_generate_scene air_hloc_build_map \
+      air_hloc_localise air_hloc_evaluate
+    X86BIN="$X86BUILD/bin"
+  fi
+
+  # The demo first (the poses are the main check), then the gtests.
+  DEMO="$ROOT/build/aarch64-demo"
+  say "demo on x86 ($X86BIN)"
+  # Its own libair_hloc_core.so first, whatever the tools' run path says.
+  demo_steps "$X86BIN" "$DEMO/x86" "$DEMO/x86/scene" generate \
+    env LD_LIBRARY_PATH="$X86BIN:$X86BIN/../lib"
+  say "demo on aarch64 (emulated), on x86's scene"
+  demo_steps "$XBUILD/bin" "$DEMO/aarch64" "$DEMO/x86/scene" reuse \
+    qemu-aarch64-static -L "$SYSROOT"
+  for mode in fixed air; do
+    /usr/bin/python3 "$ROOT/scripts/compare_poses.py" --tol-m "$TOL_M" --tol-deg "$TOL_DEG" \
+      "$DEMO/x86/results_$mode.txt" "$DEMO/aarch64/results_$mode.txt" || compare_rc=1
+    for arch in x86 aarch64; do
+      echo "  $mode $arch: $(grep -m1 '^all ' "$DEMO/$arch/evaluate_$mode.txt" || true)"
+    done
+  done
+  say "the generator under emulation"
+  rm -rf "$DEMO/aarch64-scene"
+  # shellcheck disable=SC2086
+  qemu-aarch64-static -L "$SYSROOT" "$XBUILD/bin/air_hloc_generate_scene" \
+    --out "$DEMO/aarch64-scene" --seed 1 $SCENE_ARGS >/dev/null
+  compare_scenes "$DEMO/x86/scene" "$DEMO/aarch64-scene" || compare_rc=1
+  say "poses $([ $compare_rc = 0 ] && echo agree || echo DIFFER)"
+}
+
 install_tools
 make_sysroot
 if [ "$SMOKE" = 1 ]; then
@@ -270,45 +313,12 @@ if [ -n "${AIR_HLOC_AARCH64_GTESTS:-}" ]; then
   read -r -a GTESTS <<<"${AIR_HLOC_AARCH64_GTESTS/none/}"
 fi
 
-# The x86 reference: $AIR_HLOC_X86_BIN (tools of an x86 build of the same code, e.g. the
-# catkin devel folder), else a plain CMake build here.
-X86BIN="${AIR_HLOC_X86_BIN:-}"
-if [ -z "$X86BIN" ]; then
-  say "x86 reference build (no ROS)"
-  launcher=()
-  command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
-  export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$(dirname "$ROOT")}"  # hits across build folders
-  cmake -S "$ROOT" -B "$X86BUILD" -DAIR_HLOC_WITH_ROS=OFF -DCMAKE_BUILD_TYPE=Release \
-    "${launcher[@]}" >"$X86BUILD.cmake.log" 2>&1 || { cat "$X86BUILD.cmake.log"; exit 1; }
-  cmake --build "$X86BUILD" -j"$JOBS" --target air_hloc_generate_scene air_hloc_build_map \
-    air_hloc_localise air_hloc_evaluate
-  X86BIN="$X86BUILD/bin"
-fi
-
-# The demo first (the poses are the main check), then the gtests.
-DEMO="$ROOT/build/aarch64-demo"
-say "demo on x86 ($X86BIN)"
-# Its own libair_hloc_core.so first, whatever the tools' run path says.
-demo_steps "$X86BIN" "$DEMO/x86" "$DEMO/x86/scene" generate \
-  env LD_LIBRARY_PATH="$X86BIN:$X86BIN/../lib"
-say "demo on aarch64 (emulated), on x86's scene"
-demo_steps "$XBUILD/bin" "$DEMO/aarch64" "$DEMO/x86/scene" reuse \
-  qemu-aarch64-static -L "$SYSROOT"
 compare_rc=0
-for mode in fixed air; do
-  /usr/bin/python3 "$ROOT/scripts/compare_poses.py" --tol-m "$TOL_M" --tol-deg "$TOL_DEG" \
-    "$DEMO/x86/results_$mode.txt" "$DEMO/aarch64/results_$mode.txt" || compare_rc=1
-  for arch in x86 aarch64; do
-    echo "  $mode $arch: $(grep -m1 '^all ' "$DEMO/$arch/evaluate_$mode.txt" || true)"
-  done
-done
-say "the generator under emulation"
-rm -rf "$DEMO/aarch64-scene"
-# shellcheck disable=SC2086
-qemu-aarch64-static -L "$SYSROOT" "$XBUILD/bin/air_hloc_generate_scene" \
-  --out "$DEMO/aarch64-scene" --seed 1 $SCENE_ARGS >/dev/null
-compare_scenes "$DEMO/x86/scene" "$DEMO/aarch64-scene" || compare_rc=1
-say "poses $([ $compare_rc = 0 ] && echo agree || echo DIFFER)"
+poses="not compared"
+if [ "${AIR_HLOC_AARCH64_DEMO:-1}" != 0 ]; then
+  compare_demo
+  poses="$([ $compare_rc = 0 ] && echo agree || echo DIFFER)"
+fi
 
 gtest_rc=0
 if [ ${#GTESTS[@]} -gt 0 ]; then
@@ -317,5 +327,5 @@ if [ ${#GTESTS[@]} -gt 0 ]; then
   run_gtests "$XBUILD" "${GTESTS[@]}" || gtest_rc=1
 fi
 say "done: gtests $([ ${#GTESTS[@]} = 0 ] && echo "not run" || { [ $gtest_rc = 0 ] && echo passed || echo FAILED; })," \
-  "poses $([ $compare_rc = 0 ] && echo agree || echo DIFFER)"
+  "poses $poses"
 [ $gtest_rc = 0 ] && [ $compare_rc = 0 ]

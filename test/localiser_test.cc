@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <functional>
 #include <limits>
 #include <map>
@@ -36,6 +37,27 @@ class LocaliserTest : public ::testing::Test {
     o.escalation_depth = 1;  // the tests of escalation beyond k set it
     o.num_threads = 1;
     return o;
+  }
+
+  // The first query of the scene, localised against map with options.
+  static LocaliseResult LocaliseFirstQuery(const Map& map, const LocaliserOptions& options) {
+    const PosedImage& q = queries_->images.front();
+    const Localiser localiser(map, options);
+    LocaliseResult result;
+    EXPECT_TRUE(
+        localiser.Localise(cv::imread(q.image_path), queries_->cameras[q.camera_id], &result))
+        << result.message;
+    return result;
+  }
+
+  // A matcher with a strict ratio test, as a hard query meets it: the pairs' matches leave
+  // parts of the view without an inlier, where the map's points are nonetheless; and
+  // without_guided_finds, a similarity floor no descriptor pair reaches.
+  static LocaliserOptions StrictMatching(bool without_guided_finds) {
+    LocaliserOptions options = AirOptionsFor(true, true);
+    options.matcher.ratio = 0.5;
+    if (without_guided_finds) options.guided.min_similarity = 1.0;
+    return options;
   }
 
   // The schedule over num_ranked ranked images whose pose from n pairs is pose_of(n);
@@ -582,6 +604,31 @@ TEST_F(LocaliserTest, MapTrustModelRejectsLowScoresAndCalibratesTheCovariance) {
   EXPECT_EQ(ignored.pose.covariance, plain.pose.covariance);
 }
 
+TEST_F(LocaliserTest, TheGuidedSearchVerifiesWhatTheInliersMissOfThePredictedView) {
+  const LocaliseResult searched = LocaliseFirstQuery(*map_, StrictMatching(false));
+  const LocaliseResult not_searched = LocaliseFirstQuery(*map_, StrictMatching(true));
+  ASSERT_TRUE(searched.localised() && not_searched.localised())
+      << searched.message << not_searched.message;
+  EXPECT_DOUBLE_EQ(not_searched.trust.verified_view, not_searched.trust.view_agreement);
+  EXPECT_GT(searched.trust.verified_view, searched.trust.view_agreement);
+}
+
+TEST_F(LocaliserTest, APoseWhosePredictedViewTheMapDoesNotVerifyIsRejected) {
+  // No guided finds: part of the predicted view stays unverified.
+  Map map = *map_;
+  map.trust.valid = true;
+  map.trust.min_score = 0.4;  // all-zero weights score 0.5
+  const LocaliseResult passed = LocaliseFirstQuery(map, StrictMatching(true));
+  ASSERT_TRUE(passed.localised()) << passed.message;
+  ASSERT_LT(passed.trust.verified_view, 1.0);
+  map.trust.min_verified_view = 1.0;
+  const LocaliseResult refused = LocaliseFirstQuery(map, StrictMatching(true));
+  EXPECT_FALSE(refused.localised());
+  EXPECT_DOUBLE_EQ(refused.trust_score, 0.5);  // the score alone would accept it
+  EXPECT_NE(refused.message.find("predicted view"), std::string::npos) << refused.message;
+  EXPECT_NE(refused.message.find("in-map score"), std::string::npos) << refused.message;
+}
+
 TEST_F(LocaliserTest, ExcludedImagesAreNeverRetrievedAndABadMaskIsAnError) {
   Localiser localiser(*map_, AirOptionsFor(true, true));
   const PosedImage& q = queries_->images.front();
@@ -613,6 +660,19 @@ TEST(GuidedMatchingOptions, CheckRejectsBadValues) {
   EXPECT_THROW(o.Check(), std::invalid_argument);
   o = GuidedMatchingOptions();
   o.radius_px = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(o.Check(), std::invalid_argument);
+}
+
+TEST(TrustOptions, CheckRejectsBadValues) {
+  TrustOptions o;
+  EXPECT_NO_THROW(o.Check());
+  for (double rate : {0.0, 1.0, -0.5, std::nan("")}) {
+    o = TrustOptions();
+    o.verify_chance_rate = rate;
+    EXPECT_THROW(o.Check(), std::invalid_argument) << rate;
+  }
+  o = TrustOptions();
+  o.plane_tolerance_m = -1;
   EXPECT_THROW(o.Check(), std::invalid_argument);
 }
 

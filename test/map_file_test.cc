@@ -266,6 +266,7 @@ TEST_F(MapFileTest, TrustModelRoundTripsAndOlderMapsHaveNone) {
   with.trust.covariance_scale = 7.5;
   with.trust.rotation_floor_rad2 = 1e-6;
   with.trust.position_floor_m2 = 4e-4;
+  with.trust.min_verified_view = 0.375;
   const std::string path = dir_.path() + "/trust.airhloc";
   ASSERT_TRUE(WriteMap(path, with, &error)) << error;
   ASSERT_TRUE(ReadMap(path, &read, &error)) << error;
@@ -278,6 +279,7 @@ TEST_F(MapFileTest, TrustModelRoundTripsAndOlderMapsHaveNone) {
   EXPECT_EQ(read.trust.covariance_scale, 7.5);
   EXPECT_EQ(read.trust.rotation_floor_rad2, 1e-6);
   EXPECT_EQ(read.trust.position_floor_m2, 4e-4);
+  EXPECT_EQ(read.trust.min_verified_view, 0.375);
   EXPECT_EQ(read.trust.unusable_num_features, 0);
   EXPECT_EQ(UnusableTrustModelWarning(read.trust), "");
   // A model over another number of features (a map calibrated by another build) is not

@@ -231,6 +231,7 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   rows[0].result.prior_demoted = 2;
   rows[0].result.trust.map_agreement = 0.75;
   rows[0].result.trust.view_agreement = 0.625;
+  rows[0].result.trust.verified_view = 0.875;
   rows[0].result.trust.depth_spread = 1.5;
   rows[0].result.trust.inliers = 333;
   rows[0].result.trust.inlier_ratio = 0.8125;
@@ -252,7 +253,8 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
             std::string(kLocaliseLogHeader) +
                 ",pairs_matched,correspondences,distinct_support,confidence,escalated,trust_score,"
                 "off_plane,image_coverage,supporting_images,covariance_valid,prior_demoted,"
-                "map_agreement,view_agreement,depth_spread,evidence_inliers,evidence_inlier_ratio,"
+                "map_agreement,view_agreement,verified_view,depth_spread,evidence_inliers,"
+                "evidence_inlier_ratio,"
                 "message");
 
   const std::vector<std::string> header = SplitCsv(lines[0]);
@@ -280,9 +282,10 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   EXPECT_EQ(r0[22], "2");
   EXPECT_NEAR(std::stod(r0[23]), 0.75, 1e-9);
   EXPECT_NEAR(std::stod(r0[24]), 0.625, 1e-9);
-  EXPECT_NEAR(std::stod(r0[25]), 1.5, 1e-9);
-  EXPECT_EQ(r0[26], "333");
-  EXPECT_NEAR(std::stod(r0[27]), 0.8125, 1e-9);
+  EXPECT_NEAR(std::stod(r0[25]), 0.875, 1e-9);
+  EXPECT_NEAR(std::stod(r0[26]), 1.5, 1e-9);
+  EXPECT_EQ(r0[27], "333");
+  EXPECT_NEAR(std::stod(r0[28]), 0.8125, 1e-9);
   const size_t message = header.size() - 1;  // the last column
   EXPECT_EQ(header[message], "message");
   EXPECT_EQ(r0[message], "");

@@ -110,6 +110,42 @@ TEST(TrustEvidence, ViewAgreementIsTheShareOfPredictedCellsThatTheInliersReach) 
   EXPECT_DOUBLE_EQ(ev.view_agreement, 0.0);
 }
 
+TEST(TrustEvidence, VerifiedViewCountsGuidedFindsWhereTheQueryShowsSomething) {
+  // 80 x 80 px cells. The map predicts points in four cells (and two, too few to count, in
+  // a fifth); the query has keypoints in three of the four. The inliers reach one of them,
+  // a guided find a second; the predicted cell without keypoints is left out.
+  TrustInputs in;
+  in.inlier_points2d = {{10, 10}, {20, 30}, {60, 70}};
+  in.inlier_points3d = {{0, 0, 2}, {0.1, 0, 2}, {0, 0.1, 2}};
+  in.num_correspondences = 3;
+  const std::vector<Eigen::Vector2d> corners = {{0, 0}, {400, 0}, {0, 400}, {240, 240}, {560, 400}};
+  for (const Eigen::Vector2d& corner : corners) {
+    const int n = corner.x() == 560 ? 2 : 5;
+    for (int i = 0; i < n; ++i)
+      in.predicted_points2d.push_back(corner + Eigen::Vector2d(10 + i, 10));
+  }
+  for (int c = 0; c < 3; ++c)
+    for (int i = 0; i < 3; ++i)
+      in.query_points2d.push_back(corners[c] + Eigen::Vector2d(30, 30 + i));
+  in.verified_points2d = {{410, 10}, {250, 250}, {570, 410}};
+  TrustEvidence ev;
+  std::string error;
+  ASSERT_TRUE(ComputeTrustEvidence(in, TestCamera(), Rigid3d(), 0.02, &ev, &error)) << error;
+  EXPECT_DOUBLE_EQ(ev.view_agreement, 1.0 / 4);
+  EXPECT_DOUBLE_EQ(ev.verified_view, 2.0 / 3);
+  // A cell with fewer than kMinCellPredicted keypoints shows nothing either way.
+  in.query_points2d.pop_back();
+  ASSERT_TRUE(ComputeTrustEvidence(in, TestCamera(), Rigid3d(), 0.02, &ev, &error)) << error;
+  EXPECT_DOUBLE_EQ(ev.verified_view, 2.0 / 2);
+  // It is a model input of its own.
+  EXPECT_DOUBLE_EQ(ev.Features()(TrustEvidence::kNumFeatures - 1), 1.0);
+  EXPECT_STREQ(TrustEvidence::FeatureName(TrustEvidence::kNumFeatures - 1), "verified_view");
+  // No keypoints in any predicted cell: no evidence either way.
+  in.query_points2d.clear();
+  ASSERT_TRUE(ComputeTrustEvidence(in, TestCamera(), Rigid3d(), 0.02, &ev, &error)) << error;
+  EXPECT_DOUBLE_EQ(ev.verified_view, 0.0);
+}
+
 TEST(TrustEvidence, BadInputIsAnError) {
   TrustInputs in = PlanarInputs(false, 10);
   in.inlier_points3d.pop_back();
@@ -163,6 +199,22 @@ TEST(TrustModel, ValidateNamesTheBadField) {
   m = TrustModel();
   m.bias = std::nan("");
   EXPECT_FALSE(m.Validate(&error));
+  m = TrustModel();
+  m.min_verified_view = 1.5;
+  EXPECT_FALSE(m.Validate(&error));
+  EXPECT_NE(error.find("min_verified_view"), std::string::npos);
+}
+
+TEST(TrustModel, AcceptsNeedsTheScoreAndTheVerifiedView) {
+  TrustModel m;
+  m.valid = true;  // all-zero weights: every pose scores 0.5
+  m.min_verified_view = 0.4;
+  TrustEvidence verified, unverified;
+  verified.verified_view = 0.4;
+  unverified.verified_view = 0.39;
+  EXPECT_TRUE(m.Accepts(verified, 0.5));
+  EXPECT_FALSE(m.Accepts(verified, 0.6));
+  EXPECT_FALSE(m.Accepts(unverified, 0.5));
 }
 
 // Positives with many inliers spread off one plane, negatives with few on one picture.
@@ -256,6 +308,36 @@ TEST(TrustCalibration, DegradedSamplesCountInTheScoreOnlyWhenAsked) {
   std::string error;
   ASSERT_TRUE(FitCovarianceCalibration(options, samples, &model, &report, &error)) << error;
   EXPECT_EQ(report.covariance_samples, 130);
+}
+
+TEST(TrustCalibration, TheVerifiedViewFloorLeavesTheAllowedShareOfPositivesBelowIt) {
+  // 200 positives of verified views 0.005 .. 1.0 and 20 degraded ones that verify less; the
+  // negatives verify little, but their score already rejects them.
+  std::vector<TrustSample> samples = SyntheticSamples(200, 20, 8);
+  for (int i = 0; i < 200; ++i) samples[i].evidence.verified_view = (i + 1) / 200.0;
+  for (int i = 200; i < 220; ++i) samples[i].evidence.verified_view = 0.1;
+  TrustSample degraded = samples[199];
+  degraded.kind = PseudoQueryKind::kDegraded;
+  degraded.evidence.verified_view = 0.001;
+  for (int i = 0; i < 20; ++i) samples.push_back(degraded);
+  TrustCalibrationOptions options;
+  options.max_view_reject = 0.05;
+  TrustModel model;
+  TrustCalibrationReport report = FitReport(options, samples, &model);
+  // Degraded samples count here although they are not positives of the score. 11 of the
+  // 220 may fall below the floor, fewer than the 20 degraded ones: the floor is theirs.
+  EXPECT_EQ(report.positives, 200);
+  EXPECT_DOUBLE_EQ(model.min_verified_view, 0.001);
+  EXPECT_DOUBLE_EQ(report.view_positives_rejected, 0.0);
+  options.max_view_reject = 0.25;  // 55 of 220: the 20 degraded and 35 of the others
+  report = FitReport(options, samples, &model);
+  EXPECT_DOUBLE_EQ(model.min_verified_view, 36 / 200.0);
+  EXPECT_NEAR(report.view_positives_rejected, 55 / 220.0, 1e-12);
+  EXPECT_NEAR(report.positives_rejected, 35 / 200.0, 0.02);
+  options.max_view_reject = 1.0;
+  std::string error;
+  EXPECT_FALSE(FitTrustModel(options, samples, &model, &report, &error));
+  EXPECT_NE(error.find("max_view_reject"), std::string::npos) << error;
 }
 
 TEST(TrustCalibration, TooFewNegativesGivesAScoreEverythingPasses) {

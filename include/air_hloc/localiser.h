@@ -76,6 +76,8 @@ class Localiser {
   const Map& map() const { return map_; }
   // The AIR options in effect (calibrated thresholds applied when enabled and present).
   const AirOptions& effective_air() const { return air_; }
+  // The similarity a guided find needs to verify the predicted view (TrustOptions).
+  double verify_min_similarity() const { return verify_min_similarity_; }
 
  private:
   // Stages of LocaliseFeatures.
@@ -112,6 +114,7 @@ class Localiser {
   const Map& map_;
   LocaliserOptions options_;
   AirOptions air_;
+  double verify_min_similarity_ = 1;
   std::unique_ptr<LocalFeatureExtractor> extractor_;
   std::unique_ptr<LocalFeatureExtractor> large_extractor_;  // ReextractOptions; null when off
   std::unique_ptr<GlobalDescriptor> global_;

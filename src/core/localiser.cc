@@ -7,6 +7,7 @@
 #include <unordered_set>
 
 #include "air_hloc/localise/pose_from_pairs.h"
+#include "air_hloc/map/chance_similarity.h"
 #include "air_hloc/pose/absolute_pose.h"
 #include "air_hloc/util/parallel.h"
 #include "air_hloc/util/timer.h"
@@ -57,6 +58,8 @@ Localiser::Localiser(const Map& map, const LocaliserOptions& options)
     air_.gamma_high = map_.calibrated.gamma_high;
   }
   air_.Check();
+  verify_min_similarity_ = std::max(options_.guided.min_similarity,
+                                    ChanceSimilarity(map_, options_.trust.verify_chance_rate));
   // Pairs are matched in parallel on our own threads; a multi-threaded BLAS under each
   // would oversubscribe the cores (the setting is process-wide).
   SetMatcherBlasThreads(1);
@@ -303,9 +306,15 @@ TrustInputs Localiser::CollectTrustInputs(const LocalFeatures& query, const Came
   // What the matched images predict the query sees: their 3D points in front of the pose
   // and inside the image. A pose on a picture that also hangs elsewhere explains the
   // picture but not the surroundings these images show around it.
+  // Those the inliers miss are searched for near their projection, as guided matching does.
+  GuidedMatchingOptions verify = options_.guided;
+  verify.min_similarity = verify_min_similarity_;
+  const GuidedMatcher guided(verify, query, camera, cam_from_world);
+  DescriptorMatrix scratch;
   std::unordered_set<int64_t> predicted;
   for (const PairMatches& pair : pairs) {
     const ImageFeatureView view = map_.Features(pair.image_idx);
+    const DescriptorMatrix* desc = nullptr;
     for (int j = 0; j < view.size; ++j) {
       const int64_t pid = view.point3d_ids[j];
       if (pid == kNoPoint3D || predicted.count(pid)) continue;
@@ -315,9 +324,18 @@ TrustInputs Localiser::CollectTrustInputs(const LocalFeatures& query, const Came
       if (uv.x() < 0 || uv.y() < 0 || uv.x() >= camera.width || uv.y() >= camera.height) continue;
       predicted.insert(pid);
       inputs.predicted_points2d.push_back(uv);
-      inputs.explained_predicted += explained.count(pid) > 0;
+      const bool is_explained = explained.count(pid) > 0;
+      inputs.explained_predicted += is_explained;
+      if (!is_explained) {
+        if (desc == nullptr) desc = &map_.Descriptors(pair.image_idx, &scratch);
+        if (guided.Match(map_.points3d[pid].xyz, *desc, j) < 0) continue;
+      }
+      inputs.verified_points2d.push_back(uv);
     }
   }
+  inputs.query_points2d.reserve(query.size());
+  for (int i = 0; i < query.size(); ++i)
+    inputs.query_points2d.push_back(query.keypoints.row(i).transpose().cast<double>());
   inputs.num_correspondences = corr.size();
   return inputs;
 }
@@ -353,16 +371,23 @@ void Localiser::AssessTrust(const LocalFeatures& query, const Camera& camera,
   if (TrustModelInUse(&min_score) == nullptr) return;
   if (result->pose.covariance_valid)
     result->pose.covariance = model.CalibrateCovariance(result->pose.covariance);
+  if (model.Accepts(result->trust, min_score)) return;
+  char buf[256];
   if (result->trust_score < min_score) {
-    char buf[200];
     std::snprintf(buf, sizeof(buf),
                   "not confident: in-map score %.3f < %.3f (%d inliers, %.0f %% off one plane, "
                   "%d supporting images): possibly a place outside the map",
                   result->trust_score, min_score, result->trust.inliers,
                   100 * result->trust.off_plane, result->trust.supporting_images);
-    result->status = LocaliseStatus::kNotLocalised;
-    result->message = buf;
+  } else {
+    std::snprintf(buf, sizeof(buf),
+                  "not confident: the map verifies %.0f %% of the predicted view, < %.0f %% "
+                  "(in-map score %.3f): possibly a shared picture in a place outside the map",
+                  100 * result->trust.verified_view, 100 * model.min_verified_view,
+                  result->trust_score);
   }
+  result->status = LocaliseStatus::kNotLocalised;
+  result->message = buf;
 }
 
 bool Localiser::CheckInputs(const Camera& camera, const LocaliseOverrides& overrides,
@@ -451,7 +476,7 @@ void Localiser::RunSchedule(const LocalFeatures& query, const Camera& camera,
       std::string error;
       return EvidenceOf(query, camera, FirstPairs(*matches, n), steps.pose_of_first(n).pose,
                         &evidence, &error) &&
-             model->Score(evidence) >= min_score;
+             model->Accepts(evidence, min_score);
     };
   }
   const MatchSchedule schedule = RunMatchSchedule(options_, air_.mode, decision, steps);

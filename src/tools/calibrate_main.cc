@@ -209,6 +209,8 @@ int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& q
               ids.size(), 2 + composites + crops + degraded, timer.ElapsedMs() / 1000,
               report.positives, report.negatives, report.left_out);
   if (!report.reason.empty()) std::printf("trust: %s\n", report.reason.c_str());
+  std::printf("trust: a guided find verifies the predicted view from similarity %.3f\n",
+              localiser->verify_min_similarity());
   std::printf("trust: in-map score positives %s\n", Percentiles(report.positive_scores).c_str());
   std::printf("trust: in-map score negatives %s\n", Percentiles(report.negative_scores).c_str());
   std::printf(
@@ -216,6 +218,11 @@ int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& q
       "(%.1f %% of the %d composites)\n",
       model->min_score, 100 * report.positives_rejected, 100 * report.negatives_accepted,
       100 * report.composites_accepted, report.composites);
+  std::printf(
+      "trust: min_verified_view %.3f: %.1f %% of positives below it; it rejects %.1f %% of "
+      "negatives that the score accepts\n",
+      model->min_verified_view, 100 * report.view_positives_rejected,
+      100 * report.view_negatives_rejected);
   std::printf("trust: weights");
   for (int i = 0; i < TrustEvidence::kNumFeatures; ++i)
     std::printf(" %s=%.3f", TrustEvidence::FeatureName(i), model->weights(i));
@@ -278,6 +285,10 @@ void AddTrustFlags(CLI::App* app, CalibrateArgs* a) {
       ->capture_default_str();
   app->add_option("--trust-false-accept", a->tc.max_false_accept,
                   "fraction of place-removed (negative) poses the in-map score may accept")
+      ->capture_default_str();
+  app->add_option("--trust-view-reject", a->tc.max_view_reject,
+                  "fraction of the positives below the verified-view floor "
+                  "(TrustModel::min_verified_view; 0: the lowest positive's)")
       ->capture_default_str();
   app->add_option("--trust-coverage", a->tc.coverage,
                   "fraction of held-out errors inside their calibrated 95 % ellipsoid")

@@ -102,6 +102,10 @@ struct TrustCalibrationOptions {
   // rejection as it was.
   DegradationOptions degradation;
   bool degraded_positives = false;
+  // TrustModel::min_verified_view: at most this fraction of the positives of every kind
+  // (degraded ones included: they stand for the in-map queries whose view verifies least)
+  // falls below it. Fixed before it was measured, as max_positive_reject.
+  double max_view_reject = 0.01;
 
   void Check() const;  // Throws std::invalid_argument.
 };
@@ -115,6 +119,10 @@ struct TrustCalibrationReport {
   double negatives_accepted = 0;   // fraction
   int composites = 0;              // of the negatives
   double composites_accepted = 0;  // fraction
+  // The positives (of every kind) below min_verified_view, and the negatives it rejects
+  // that the score alone accepts (fractions).
+  double view_positives_rejected = 0;
+  double view_negatives_rejected = 0;
   std::vector<double> positive_scores, negative_scores;
   // Covariance: fraction of positives inside their 95 % ellipsoid before (residual
   // covariance) and after calibration, and the samples used.

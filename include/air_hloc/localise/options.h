@@ -72,6 +72,12 @@ struct TrustOptions {
   double min_score = -1;
   // Inliers within this distance (or 1 % of their depth, if larger) of a plane lie on it.
   double plane_tolerance_m = 0.02;
+  // A guided find counts for TrustEvidence::verified_view only if its similarity is at
+  // least what this fraction of pairs of different 3D points of the map reaches by chance
+  // (map/chance_similarity.h, measured when the localiser is made), and at least
+  // guided.min_similarity. The guided floor alone is passed by chance: unit SIFT
+  // descriptors of unrelated patches are often 0.7 alike.
+  double verify_chance_rate = 0.01;
 
   void Check() const;
 };

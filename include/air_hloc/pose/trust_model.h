@@ -43,6 +43,15 @@ struct TrustEvidence {
   // things. Unlike map_agreement it does not fall with the match rate (night, blur), as long
   // as each part of the view keeps some inliers.
   double view_agreement = 0;
+  // The same share over the predicted cells where the query has keypoints of its own
+  // (kMinCellPredicted or more), with a cell reached also by a predicted point that a
+  // guided search (features/guided_matching.h) finds near its projection. A surrounding
+  // the matcher missed is not yet one that differs: its ratio test over the whole image
+  // drops many true matches at night, under blur or on repeated texture, and a dark,
+  // blurred or blank part of the query shows nothing either way. A query from another
+  // place around a shared picture shows other things there, which the search, bounded by
+  // the pose, does not find.
+  double verified_view = 0;
   double distinct_support = 0;  // pose_confidence.h
   double confidence = 0;        // pose_confidence.h
 
@@ -51,7 +60,7 @@ struct TrustEvidence {
   static constexpr int kMinImageSupport = 12;
   static constexpr int kMinCellPredicted = 3;
   // The model's inputs, in TrustModel::weights order (log of the counts).
-  static constexpr int kNumFeatures = 10;
+  static constexpr int kNumFeatures = 11;
   Eigen::Matrix<double, kNumFeatures, 1> Features() const;
   static const char* FeatureName(int i);
 };
@@ -67,6 +76,10 @@ struct TrustInputs {
   // projections, px), and how many of them are among the inliers.
   std::vector<Eigen::Vector2d> predicted_points2d;
   int explained_predicted = 0;
+  // The projections of the predicted points that the inliers explain or a guided search
+  // finds (a subset of predicted_points2d), and the query's keypoints (px).
+  std::vector<Eigen::Vector2d> verified_points2d;
+  std::vector<Eigen::Vector2d> query_points2d;
   double distinct_support = 0;
   double confidence = 0;
 };
@@ -97,6 +110,12 @@ struct TrustModel {
       Eigen::Matrix<double, TrustEvidence::kNumFeatures, 1>::Zero();
   double bias = 0;
   double min_score = 0.5;
+  // And a pose whose verified_view is below this is not localised either, whatever its
+  // score: the calibration sets it so that a small share of its positives fall below
+  // (TrustCalibrationOptions::max_view_reject). One linear score must also weigh the
+  // repeated-structure evidence; out-of-map poses are those that the map's surroundings
+  // of the picture do not verify, a question of this one feature.
+  double min_verified_view = 0;
   // Covariance: covariance_scale * residual covariance + diag(rotation_floor_rad2 x 3,
   // position_floor_m2 x 3), in refine.h's convention. 0 / 1 / 0 keep the residual one.
   double covariance_scale = 1;
@@ -104,6 +123,9 @@ struct TrustModel {
   double position_floor_m2 = 0;
 
   double Score(const TrustEvidence& evidence) const;
+  // Score(evidence) >= min_score (min_score here, so that callers may override the
+  // model's) and verified_view >= min_verified_view.
+  bool Accepts(const TrustEvidence& evidence, double min_score) const;
   Matrix6d CalibrateCovariance(const Matrix6d& residual_covariance) const;
   // Finite values, positive scales; false with *error naming the field.
   bool Validate(std::string* error) const;

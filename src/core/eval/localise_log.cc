@@ -21,7 +21,7 @@ const char* const kLocaliseLogHeader =
 const char* const kLocaliseLogExtraColumns =
     ",pairs_matched,correspondences,distinct_support,confidence,escalated,trust_score,off_plane,"
     "image_coverage,supporting_images,covariance_valid,prior_demoted,map_agreement,view_agreement,"
-    "depth_spread,evidence_inliers,evidence_inlier_ratio,message";
+    "verified_view,depth_spread,evidence_inliers,evidence_inlier_ratio,message";
 
 std::string CsvQuote(const std::string& field) {
   std::string out = "\"";
@@ -46,15 +46,15 @@ bool WriteLocaliseLog(const std::string& path, const std::vector<LocaliseLogRow>
     const LocaliseResult& r = row.result;
     std::snprintf(buffer, sizeof(buffer),
                   ",%.6f,%s,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%d,%d,%.2f,%.3f,%d,%.4f,%.3f,%.3f,%"
-                  "d,%d,%d,%.3f,%.3f,%.3f,%d,%.4f,",
+                  "d,%d,%d,%.3f,%.3f,%.3f,%.3f,%d,%.4f,",
                   r.score, DifficultyName(r.difficulty).c_str(), r.k, r.k_star, r.pose.num_matches,
                   r.pose.num_inliers, r.localised() ? 1 : 0, r.times.features_ms,
                   r.times.retrieval_ms, r.times.matching_ms, r.times.pose_ms, r.pairs_matched,
                   r.pose.num_correspondences, r.pose.distinct_support, r.pose.confidence,
                   r.escalated ? 1 : 0, r.trust_score, r.trust.off_plane, r.trust.image_coverage,
                   r.trust.supporting_images, r.pose.covariance_valid ? 1 : 0, r.prior_demoted,
-                  r.trust.map_agreement, r.trust.view_agreement, r.trust.depth_spread,
-                  r.trust.inliers, r.trust.inlier_ratio);
+                  r.trust.map_agreement, r.trust.view_agreement, r.trust.verified_view,
+                  r.trust.depth_spread, r.trust.inliers, r.trust.inlier_ratio);
     text += CsvField(row.name);
     text += buffer;
     text += CsvQuote(r.message);

@@ -160,6 +160,8 @@ void TrustCalibrationOptions::Check() const {
     throw std::invalid_argument("TrustCalibrationOptions: coverage must be in (0, 1)");
   if (!(max_positive_reject >= 0 && max_positive_reject < 1))
     throw std::invalid_argument("TrustCalibrationOptions: max_positive_reject must be in [0, 1)");
+  if (!(max_view_reject >= 0 && max_view_reject < 1))
+    throw std::invalid_argument("TrustCalibrationOptions: max_view_reject must be in [0, 1)");
   if (!(composite_min_area > 0 && composite_min_area <= composite_max_area &&
         composite_max_area < 1))
     throw std::invalid_argument(
@@ -305,7 +307,9 @@ bool FitTrustModel(const TrustCalibrationOptions& options, const std::vector<Tru
   }
   std::vector<const TrustSample*> pos, neg;
   report->left_out = 0;
+  std::vector<double> views;
   for (const TrustSample& s : samples) {
+    if (IsPositive(options, s)) views.push_back(s.evidence.verified_view);
     if (s.kind == PseudoQueryKind::kDegraded && !options.degraded_positives) continue;
     if (IsPositive(options, s)) {
       pos.push_back(&s);
@@ -323,6 +327,7 @@ bool FitTrustModel(const TrustCalibrationOptions& options, const std::vector<Tru
   fitted.scale.setOnes();
   fitted.weights.setZero();
   fitted.bias = 0;
+  fitted.min_verified_view = 0;
   if (report->positives < options.min_positives || report->negatives < options.min_negatives) {
     char buf[200];
     std::snprintf(buf, sizeof(buf),
@@ -374,6 +379,7 @@ bool FitTrustModel(const TrustCalibrationOptions& options, const std::vector<Tru
         .push_back(report->negative_scores.back());
   }
   const double budget = PositiveBudgetScore(report->positive_scores, options.max_positive_reject);
+  fitted.min_verified_view = PositiveBudgetScore(views, options.max_view_reject);
   const double above_composites =
       composite.empty()
           ? 0.0
@@ -387,11 +393,19 @@ bool FitTrustModel(const TrustCalibrationOptions& options, const std::vector<Tru
   report->composites = static_cast<int>(composite.size());
   report->composites_accepted =
       composite.empty() ? 0.0 : static_cast<double>(passing) / composite.size();
-  int rejected = 0, accepted = 0;
-  for (double p : report->positive_scores) rejected += p < fitted.min_score;
-  for (double p : report->negative_scores) accepted += p >= fitted.min_score;
+  int rejected = 0, accepted = 0, view_rejected = 0;
+  for (const TrustSample* s : pos) rejected += !fitted.Accepts(s->evidence, fitted.min_score);
+  for (const TrustSample* s : neg) {
+    accepted += fitted.Accepts(s->evidence, fitted.min_score);
+    view_rejected += fitted.Score(s->evidence) >= fitted.min_score &&
+                     s->evidence.verified_view < fitted.min_verified_view;
+  }
+  int below = 0;
+  for (double v : views) below += v < fitted.min_verified_view;
   report->positives_rejected = static_cast<double>(rejected) / pos.size();
   report->negatives_accepted = static_cast<double>(accepted) / neg.size();
+  report->view_positives_rejected = static_cast<double>(below) / views.size();
+  report->view_negatives_rejected = static_cast<double>(view_rejected) / neg.size();
   report->reason.clear();
   *model = fitted;
   std::string what;

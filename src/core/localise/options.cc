@@ -32,6 +32,8 @@ void TrustOptions::Check() const {
   if (!(min_score <= 1)) throw std::invalid_argument("TrustOptions: min_score must be <= 1");
   if (!(plane_tolerance_m >= 0))
     throw std::invalid_argument("TrustOptions: plane_tolerance_m must be >= 0");
+  if (!(verify_chance_rate > 0 && verify_chance_rate < 1))
+    throw std::invalid_argument("TrustOptions: verify_chance_rate must be in (0, 1)");
 }
 
 void PriorRetrievalOptions::Check() const {

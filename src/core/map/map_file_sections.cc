@@ -291,6 +291,7 @@ std::string WriteTrust(const TrustModel& t) {
   w.Put<double>(t.covariance_scale);
   w.Put<double>(t.rotation_floor_rad2);
   w.Put<double>(t.position_floor_m2);
+  w.Put<double>(t.min_verified_view);
   return std::move(w.bytes());
 }
 
@@ -318,7 +319,8 @@ bool ParseTrust(const Span& span, TrustModel* t, std::string* error) {
     }
   }
   if (!r.Get(&t->bias) || !r.Get(&t->min_score) || !r.Get(&t->covariance_scale) ||
-      !r.Get(&t->rotation_floor_rad2) || !r.Get(&t->position_floor_m2)) {
+      !r.Get(&t->rotation_floor_rad2) || !r.Get(&t->position_floor_m2) ||
+      !r.Get(&t->min_verified_view)) {
     *error = "truncated trust model";
     return false;
   }

@@ -175,6 +175,11 @@ void RegisterTrustAndPrior(TrustOptions* trust, PriorRetrievalOptions* prior, Op
   r->Add("trust_plane_tolerance", &trust->plane_tolerance_m,
          "m, inliers this close to a plane (or 1 % of their depth) lie on it")
       .Min(0);
+  r->Add("trust_verify_chance_rate", &trust->verify_chance_rate,
+         "a guided find verifies the predicted view only above the similarity this "
+         "fraction of the map's pairs of different points reaches")
+      .Min(0, kOpen)
+      .Max(1, kOpen);
   r->Add("prior_max_distance", &prior->max_distance_m,
          "prior: demote images farther than this (+3 sigma, m)")
       .Min(0);

@@ -12,7 +12,8 @@ Eigen::Matrix<double, TrustEvidence::kNumFeatures, 1> TrustEvidence::Features() 
   Eigen::Matrix<double, kNumFeatures, 1> x;
   x << std::log1p(static_cast<double>(inliers)), inlier_ratio, image_coverage, off_plane,
       depth_spread, std::log1p(static_cast<double>(supporting_images)),
-      std::log1p(std::max(0.0, distinct_support)), confidence, map_agreement, view_agreement;
+      std::log1p(std::max(0.0, distinct_support)), confidence, map_agreement, view_agreement,
+      verified_view;
   return x;
 }
 
@@ -20,7 +21,7 @@ const char* TrustEvidence::FeatureName(int i) {
   static const char* const kNames[kNumFeatures] = {
       "log_inliers",   "inlier_ratio",          "image_coverage",       "off_plane",
       "depth_spread",  "log_supporting_images", "log_distinct_support", "confidence",
-      "map_agreement", "view_agreement"};
+      "map_agreement", "view_agreement",        "verified_view"};
   return i >= 0 && i < kNumFeatures ? kNames[i] : "?";
 }
 
@@ -105,14 +106,27 @@ bool ComputeTrustEvidence(const TrustInputs& inputs, const Camera& camera,
     const int cell = GridCell(uv, camera);
     if (cell >= 0) ++predicted_per_cell[cell];
   }
-  int predicted_cells = 0, reached_cells = 0;
+  std::vector<char> verified_cells = inlier_cells;
+  for (const Eigen::Vector2d& uv : inputs.verified_points2d) {
+    const int cell = GridCell(uv, camera);
+    if (cell >= 0) verified_cells[cell] = 1;
+  }
+  std::vector<int> keypoints_per_cell(kCells, 0);
+  for (const Eigen::Vector2d& uv : inputs.query_points2d) {
+    const int cell = GridCell(uv, camera);
+    if (cell >= 0) ++keypoints_per_cell[cell];
+  }
+  int predicted_cells = 0, reached_cells = 0, shown_cells = 0, verified = 0;
   for (int c = 0; c < kCells; ++c) {
     if (predicted_per_cell[c] < TrustEvidence::kMinCellPredicted) continue;
     ++predicted_cells;
     reached_cells += inlier_cells[c];
+    if (keypoints_per_cell[c] < TrustEvidence::kMinCellPredicted) continue;
+    ++shown_cells;
+    verified += verified_cells[c];
   }
-  ev.view_agreement =
-      predicted_cells > 0 ? static_cast<double>(reached_cells) / predicted_cells : 0;
+  if (predicted_cells > 0) ev.view_agreement = static_cast<double>(reached_cells) / predicted_cells;
+  if (shown_cells > 0) ev.verified_view = static_cast<double>(verified) / shown_cells;
 
   // Spread in depth, and how much of the support lies off one plane.
   std::vector<double> depths;
@@ -148,6 +162,10 @@ double TrustModel::Score(const TrustEvidence& evidence) const {
   return 1.0 / (1.0 + std::exp(-z));
 }
 
+bool TrustModel::Accepts(const TrustEvidence& evidence, double min_score) const {
+  return Score(evidence) >= min_score && evidence.verified_view >= min_verified_view;
+}
+
 Matrix6d TrustModel::CalibrateCovariance(const Matrix6d& residual_covariance) const {
   Matrix6d c = covariance_scale * residual_covariance;
   for (int i = 0; i < 3; ++i) c(i, i) += rotation_floor_rad2;
@@ -164,6 +182,8 @@ bool TrustModel::Validate(std::string* error) const {
     return fail("non-finite coefficients");
   if (!scale.allFinite() || (scale.array() <= 0).any()) return fail("feature scales must be > 0");
   if (!(min_score >= 0 && min_score <= 1)) return fail("min_score must be in [0, 1]");
+  if (!(min_verified_view >= 0 && min_verified_view <= 1))
+    return fail("min_verified_view must be in [0, 1]");
   if (!(covariance_scale > 0) || !std::isfinite(covariance_scale))
     return fail("covariance scale must be > 0");
   if (!(rotation_floor_rad2 >= 0) || !(position_floor_m2 >= 0) ||
