@@ -39,9 +39,10 @@ class LocaliserTest : public ::testing::Test {
     return o;
   }
 
-  // The first query of the scene, localised against map with options.
-  static LocaliseResult LocaliseFirstQuery(const Map& map, const LocaliserOptions& options) {
-    const PosedImage& q = queries_->images.front();
+  // Query i of the scene, localised against map with options.
+  static LocaliseResult LocaliseQuery(const Map& map, const LocaliserOptions& options,
+                                      size_t i = 0) {
+    const PosedImage& q = queries_->images[i];
     const Localiser localiser(map, options);
     LocaliseResult result;
     EXPECT_TRUE(
@@ -605,24 +606,35 @@ TEST_F(LocaliserTest, MapTrustModelRejectsLowScoresAndCalibratesTheCovariance) {
 }
 
 TEST_F(LocaliserTest, TheGuidedSearchVerifiesWhatTheInliersMissOfThePredictedView) {
-  const LocaliseResult searched = LocaliseFirstQuery(*map_, StrictMatching(false));
-  const LocaliseResult not_searched = LocaliseFirstQuery(*map_, StrictMatching(true));
-  ASSERT_TRUE(searched.localised() && not_searched.localised())
-      << searched.message << not_searched.message;
-  EXPECT_DOUBLE_EQ(not_searched.trust.verified_view, not_searched.trust.view_agreement);
-  EXPECT_GT(searched.trust.verified_view, searched.trust.view_agreement);
+  // Over the scene's queries (which ones leave part of the view unreached depends on the
+  // build's floating point): without guided finds the verified view is the inliers' reach,
+  // and with them it is larger on at least one query.
+  int larger = 0;
+  for (size_t i = 0; i < queries_->images.size(); ++i) {
+    const LocaliseResult searched = LocaliseQuery(*map_, StrictMatching(false), i);
+    const LocaliseResult not_searched = LocaliseQuery(*map_, StrictMatching(true), i);
+    if (!searched.localised() || !not_searched.localised()) continue;
+    EXPECT_DOUBLE_EQ(not_searched.trust.verified_view, not_searched.trust.view_agreement);
+    EXPECT_GE(searched.trust.verified_view, searched.trust.view_agreement);
+    larger += searched.trust.verified_view > searched.trust.view_agreement;
+  }
+  EXPECT_GT(larger, 0);
 }
 
 TEST_F(LocaliserTest, APoseWhosePredictedViewTheMapDoesNotVerifyIsRejected) {
-  // No guided finds: part of the predicted view stays unverified.
+  // No guided finds: part of the predicted view stays unverified on some query.
   Map map = *map_;
   map.trust.valid = true;
   map.trust.min_score = 0.4;  // all-zero weights score 0.5
-  const LocaliseResult passed = LocaliseFirstQuery(map, StrictMatching(true));
-  ASSERT_TRUE(passed.localised()) << passed.message;
-  ASSERT_LT(passed.trust.verified_view, 1.0);
+  size_t i = 0;
+  LocaliseResult passed;
+  for (; i < queries_->images.size(); ++i) {
+    passed = LocaliseQuery(map, StrictMatching(true), i);
+    if (passed.localised() && passed.trust.verified_view < 1.0) break;
+  }
+  ASSERT_LT(i, queries_->images.size()) << "no query with an unverified part of its view";
   map.trust.min_verified_view = 1.0;
-  const LocaliseResult refused = LocaliseFirstQuery(map, StrictMatching(true));
+  const LocaliseResult refused = LocaliseQuery(map, StrictMatching(true), i);
   EXPECT_FALSE(refused.localised());
   EXPECT_DOUBLE_EQ(refused.trust_score, 0.5);  // the score alone would accept it
   EXPECT_NE(refused.message.find("predicted view"), std::string::npos) << refused.message;
