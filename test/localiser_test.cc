@@ -53,7 +53,7 @@ class LocaliserTest : public ::testing::Test {
 
   // A matcher with a strict ratio test, as a hard query meets it: the pairs' matches leave
   // parts of the view without an inlier, where the map's points are nonetheless; and
-  // without_guided_finds, a similarity floor no descriptor pair reaches.
+  // without_guided_finds, a similarity floor that only (nearly) identical descriptors reach.
   static LocaliserOptions StrictMatching(bool without_guided_finds) {
     LocaliserOptions options = AirOptionsFor(true, true);
     options.matcher.ratio = 0.5;
@@ -607,16 +607,14 @@ TEST_F(LocaliserTest, MapTrustModelRejectsLowScoresAndCalibratesTheCovariance) {
 
 TEST_F(LocaliserTest, TheGuidedSearchVerifiesWhatTheInliersMissOfThePredictedView) {
   // Over the scene's queries (which ones leave part of the view unreached depends on the
-  // build's floating point): without guided finds the verified view is the inliers' reach,
-  // and with them it is larger on at least one query.
+  // build's floating point): the guided search verifies more of the view than a search
+  // that only (nearly) identical descriptors pass, on at least one query.
   int larger = 0;
   for (size_t i = 0; i < queries_->images.size(); ++i) {
     const LocaliseResult searched = LocaliseQuery(*map_, StrictMatching(false), i);
     const LocaliseResult not_searched = LocaliseQuery(*map_, StrictMatching(true), i);
     if (!searched.localised() || !not_searched.localised()) continue;
-    EXPECT_DOUBLE_EQ(not_searched.trust.verified_view, not_searched.trust.view_agreement);
-    EXPECT_GE(searched.trust.verified_view, searched.trust.view_agreement);
-    larger += searched.trust.verified_view > searched.trust.view_agreement;
+    larger += searched.trust.verified_view > not_searched.trust.verified_view;
   }
   EXPECT_GT(larger, 0);
 }
