@@ -62,6 +62,16 @@ int GridCell(const Eigen::Vector2d& uv, const Camera& camera) {
   return static_cast<int>(fy) * TrustEvidence::kGridCols + static_cast<int>(fx);
 }
 
+// How many of the points fall in each grid cell.
+std::vector<int> PointsPerCell(const std::vector<Eigen::Vector2d>& points, const Camera& camera) {
+  std::vector<int> count(TrustEvidence::kGridCols * TrustEvidence::kGridRows, 0);
+  for (const Eigen::Vector2d& uv : points) {
+    const int cell = GridCell(uv, camera);
+    if (cell >= 0) ++count[cell];
+  }
+  return count;
+}
+
 double Quantile(std::vector<double> values, double q) {
   if (values.empty()) return 0;
   const size_t i = std::min(values.size() - 1, static_cast<size_t>(q * (values.size() - 1) + 0.5));
@@ -94,28 +104,17 @@ bool ComputeTrustEvidence(const TrustInputs& inputs, const Camera& camera,
 
   // Spread over the image, and how much of the predicted view the inliers reach.
   constexpr int kCells = TrustEvidence::kGridCols * TrustEvidence::kGridRows;
-  std::vector<char> inlier_cells(kCells, 0);
-  for (const Eigen::Vector2d& uv : inputs.inlier_points2d) {
-    const int cell = GridCell(uv, camera);
-    if (cell >= 0) inlier_cells[cell] = 1;
+  const std::vector<int> inliers_per_cell = PointsPerCell(inputs.inlier_points2d, camera);
+  const std::vector<int> predicted_per_cell = PointsPerCell(inputs.predicted_points2d, camera);
+  const std::vector<int> verified_per_cell = PointsPerCell(inputs.verified_points2d, camera);
+  const std::vector<int> keypoints_per_cell = PointsPerCell(inputs.query_points2d, camera);
+  std::vector<char> inlier_cells(kCells), verified_cells(kCells);
+  for (int c = 0; c < kCells; ++c) {
+    inlier_cells[c] = inliers_per_cell[c] > 0;
+    verified_cells[c] = inlier_cells[c] || verified_per_cell[c] > 0;
   }
   ev.image_coverage =
       static_cast<double>(std::count(inlier_cells.begin(), inlier_cells.end(), 1)) / kCells;
-  std::vector<int> predicted_per_cell(kCells, 0);
-  for (const Eigen::Vector2d& uv : inputs.predicted_points2d) {
-    const int cell = GridCell(uv, camera);
-    if (cell >= 0) ++predicted_per_cell[cell];
-  }
-  std::vector<char> verified_cells = inlier_cells;
-  for (const Eigen::Vector2d& uv : inputs.verified_points2d) {
-    const int cell = GridCell(uv, camera);
-    if (cell >= 0) verified_cells[cell] = 1;
-  }
-  std::vector<int> keypoints_per_cell(kCells, 0);
-  for (const Eigen::Vector2d& uv : inputs.query_points2d) {
-    const int cell = GridCell(uv, camera);
-    if (cell >= 0) ++keypoints_per_cell[cell];
-  }
   int predicted_cells = 0, reached_cells = 0, shown_cells = 0, verified = 0;
   for (int c = 0; c < kCells; ++c) {
     if (predicted_per_cell[c] < TrustEvidence::kMinCellPredicted) continue;
