@@ -107,6 +107,7 @@ trust_use_map_model: true   # the map's trust model: in-map score and covariance
 trust_min_score: -1.0       # in-map score below which a pose is rejected (< 0: the map's)
 trust_plane_tolerance: 0.02 # m, inliers this close to a plane (or 1 % of depth) lie on it
 trust_verify_chance_rate: 0.01  # a guided find verifies the predicted view above this chance rate's similarity
+trust_predict_max_angle: 180.0  # deg, < 180: a missed map point is predicted only if seen within this of its mapping view
 prior_max_distance: 3.0     # m, images farther from the prediction (+3 sigma) are demoted
 prior_max_angle: 60.0       # deg, images whose axis is off by more (+3 sigma) are demoted
 num_threads: 0              # matching threads (0: all cores)

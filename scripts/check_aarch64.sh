@@ -17,6 +17,7 @@
 #   AIR_HLOC_X86_BIN=DIR   x86 tools to compare with (default: a plain CMake build here)
 #   AIR_HLOC_AARCH64_SCENE_ARGS                        air_hloc_generate_scene options
 #   AIR_HLOC_AARCH64_GTESTS="a_test b_test"  only these gtests ("none": the demo alone)
+#   AIR_HLOC_AARCH64_PARALLEL=N  run N gtests at once (default 1)
 #   AIR_HLOC_AARCH64_DEMO=0   skip the x86 reference build, the demo and the generator
 #                             comparison (for runs that only add gtests)
 # Works on a fresh Debian 12 machine (root or sudo); everything it makes stays in build/.
@@ -29,6 +30,7 @@ X86BUILD="$ROOT/build/x86-check"
 JOBS="${AIR_HLOC_JOBS:-$(nproc)}"
 TOL_M="${AIR_HLOC_AARCH64_TOL_M:-0.01}"
 TOL_DEG="${AIR_HLOC_AARCH64_TOL_DEG:-0.1}"
+PARALLEL="${AIR_HLOC_AARCH64_PARALLEL:-1}"
 # The demo's scene, smaller than scripts/demo.sh's: emulation runs SIFT about 10x slower.
 SCENE_ARGS="${AIR_HLOC_AARCH64_SCENE_ARGS:---width 320 --height 240 --focal 262.5 \
 --db-sequences 2 --db-frames-per-seq 16 --query-sequences 1 --query-frames-per-seq 10}"
@@ -193,19 +195,35 @@ smoke_build() {
 }
 
 # Each gtest binary through the emulator; writes JUnit XML next to the binaries.
+# One gtest under emulation, its log and JUnit XML in $1 (the build folder).
+run_gtest() {
+  local dir="$1" t="$2"
+  if ! (cd "$dir" && qemu-aarch64-static -L "$SYSROOT" "./$t" \
+      --gtest_output="xml:$dir/test_results/aarch64_$t.xml" >"$dir/$t.log" 2>&1); then
+    tail -30 "$dir/$t.log"
+    return 1
+  fi
+  tail -1 "$dir/$t.log"
+}
+
+# $PARALLEL gtests at a time (each is single-threaded under qemu; emulation is what costs).
 run_gtests() {
-  local failed=0 t
+  local failed=0 t running=0
   mkdir -p "$1/test_results"
   local dir="$1"
   shift
   for t in "$@"; do
     say "gtest $t (emulated)"
-    if ! (cd "$dir" && qemu-aarch64-static -L "$SYSROOT" "./$t" \
-        --gtest_output="xml:$dir/test_results/aarch64_$t.xml" >"$dir/$t.log" 2>&1); then
-      failed=1
-      tail -30 "$dir/$t.log"
+    run_gtest "$dir" "$t" &
+    running=$((running + 1))
+    if [ "$running" -ge "$PARALLEL" ]; then
+      wait -n || failed=1
+      running=$((running - 1))
     fi
-    tail -1 "$dir/$t.log"
+  done
+  while [ "$running" -gt 0 ]; do
+    wait -n || failed=1
+    running=$((running - 1))
   done
   return $failed
 }

@@ -358,6 +358,39 @@ TEST(CalibrationTest, ExcludedImagesCoverNeighboursAndRadius) {
   EXPECT_TRUE(ex[20 + 10]);
 }
 
+TEST(CalibrationTest, ImagesSharingViewpointAreNearAndLookTheSameWay) {
+  Map map = LineMap();
+  const int q = 10;  // seq-01 frame 10 at x = 1.0, looking along +z as every camera does
+  // Frame 11 turned 90 degrees about y, frame 12 by 30: only the first looks another way.
+  const auto turned = [&](int i, double deg) {
+    const Eigen::Vector3d centre = ProjectionCenter(map.images[i].cam_from_world);
+    const Eigen::Quaterniond r(Eigen::AngleAxisd(deg * M_PI / 180, Eigen::Vector3d::UnitY()));
+    map.images[i].cam_from_world = Rigid3d(r, -(r * centre));
+  };
+  turned(11, 90);
+  turned(12, 30);
+  std::vector<bool> v = ImagesSharingViewpoint(map, q, 0.35, 45);
+  EXPECT_TRUE(v[q] && v[7] && v[9] && v[12] && v[13]);
+  EXPECT_FALSE(v[11]);          // near, but looking sideways
+  EXPECT_FALSE(v[6] || v[14]);  // looking the same way, but too far
+  EXPECT_FALSE(v[20 + 10]);     // 2 m away
+  v = ImagesSharingViewpoint(map, q, 2.05, 45);
+  EXPECT_TRUE(v[20 + 10]);
+  v = ImagesSharingViewpoint(map, q, 0.35, 20);
+  EXPECT_FALSE(v[12]);  // 30 degrees off
+  EXPECT_TRUE(ImagesSharingViewpoint(map, -1, 1, 45) == std::vector<bool>(map.NumImages()));
+
+  TrustCalibrationOptions options;
+  options.other_view_radius_m = 0;
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+  options.other_view_radius_m = 2;
+  options.other_view_max_angle_deg = 181;
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+  options.other_view_max_angle_deg = 45;
+  EXPECT_NO_THROW(options.Check());
+  EXPECT_STREQ(PseudoQueryKindName(PseudoQueryKind::kOtherView), "other_view");
+}
+
 // The whole pseudo-query path on a generated scene: the filtered ranking never contains
 // an excluded image, and a pseudo-query close to the map is localised accurately.
 TEST(CalibrationTest, ObservePseudoQueryOnGeneratedScene) {

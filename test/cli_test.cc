@@ -128,14 +128,19 @@ TEST_F(CliTest, WholeChainRuns) {
   EXPECT_NE(r.output.find("cannot read mapping image"), std::string::npos) << r.output;
   ASSERT_TRUE(ReadFileToString(dir_ + "/m.map", &after, &read_error)) << read_error;
   EXPECT_TRUE(before == after);
-  // Calibration in place, with the cropped and the degraded pseudo-queries: four per
-  // mapping image.
-  r = RunTool("air_hloc_calibrate",
-              "--map " + dir_ + "/m.map --quiet --trust-crops --trust-images " + scene);
+  // Calibration in place, with the cropped, other-view and degraded pseudo-queries: five
+  // per mapping image.
+  r = RunTool("air_hloc_calibrate", "--map " + dir_ +
+                                        "/m.map --quiet --trust-crops --trust-other-views "
+                                        "--trust-images " +
+                                        scene + " --trust-samples " + dir_ + "/samples.csv");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("gamma_low"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find(" x 4 in "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find(" x 5 in "), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("view_agreement="), std::string::npos) << r.output;
+  std::string samples;
+  ASSERT_TRUE(ReadFileToString(dir_ + "/samples.csv", &samples, &read_error)) << read_error;
+  EXPECT_NE(samples.find(",other_view,"), std::string::npos);
   r = RunTool("air_hloc_localise", "--map " + dir_ + "/m.map --dataset " + scene + " --out " +
                                        dir_ + "/r.txt --log " + dir_ + "/log.csv --quiet --k 5" +
                                        " --covariance-out " + dir_ + "/cov.csv");

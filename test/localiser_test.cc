@@ -639,6 +639,25 @@ TEST_F(LocaliserTest, APoseWhosePredictedViewTheMapDoesNotVerifyIsRejected) {
   EXPECT_NE(refused.message.find("in-map score"), std::string::npos) << refused.message;
 }
 
+TEST_F(LocaliserTest, PointsSeenFromFarOffTheirMappingViewAreNotPredicted) {
+  // With a near-zero angle only the inliers (which matched) stay predicted, so every
+  // predicted cell is verified by one; with 180 degrees the missed points count, and on some query
+  // part of the view then goes unverified.
+  LocaliserOptions narrow = StrictMatching(true), wide = StrictMatching(true);
+  narrow.trust.predict_max_angle_deg = 1e-3;
+  wide.trust.predict_max_angle_deg = 180;
+  int unverified_wide = 0;
+  for (size_t i = 0; i < queries_->images.size(); ++i) {
+    const LocaliseResult n = LocaliseQuery(*map_, narrow, i);
+    const LocaliseResult w = LocaliseQuery(*map_, wide, i);
+    if (!n.localised() || !w.localised()) continue;
+    EXPECT_DOUBLE_EQ(n.trust.verified_view, 1.0) << i;
+    EXPECT_GE(w.trust.verified_view, 0.0);
+    unverified_wide += w.trust.verified_view < 1.0;
+  }
+  EXPECT_GT(unverified_wide, 0);
+}
+
 TEST_F(LocaliserTest, ExcludedImagesAreNeverRetrievedAndABadMaskIsAnError) {
   Localiser localiser(*map_, AirOptionsFor(true, true));
   const PosedImage& q = queries_->images.front();
@@ -684,6 +703,11 @@ TEST(TrustOptions, CheckRejectsBadValues) {
   o = TrustOptions();
   o.plane_tolerance_m = -1;
   EXPECT_THROW(o.Check(), std::invalid_argument);
+  for (double angle : {0.0, 180.5, std::nan("")}) {
+    o = TrustOptions();
+    o.predict_max_angle_deg = angle;
+    EXPECT_THROW(o.Check(), std::invalid_argument) << angle;
+  }
 }
 
 }  // namespace

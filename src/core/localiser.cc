@@ -312,19 +312,28 @@ TrustInputs Localiser::CollectTrustInputs(const LocalFeatures& query, const Came
   const GuidedMatcher guided(verify, query, camera, cam_from_world);
   DescriptorMatrix scratch;
   std::unordered_set<int64_t> predicted;
+  const Eigen::Vector3d query_centre = ProjectionCenter(cam_from_world);
+  const bool limit_angle = options_.trust.predict_max_angle_deg < 180;
+  const double min_cos = std::cos(options_.trust.predict_max_angle_deg * M_PI / 180.0);
   for (const PairMatches& pair : pairs) {
     const ImageFeatureView view = map_.Features(pair.image_idx);
+    const Eigen::Vector3d image_centre =
+        ProjectionCenter(map_.images[pair.image_idx].cam_from_world);
     const DescriptorMatrix* desc = nullptr;
     for (int j = 0; j < view.size; ++j) {
       const int64_t pid = view.point3d_ids[j];
       if (pid == kNoPoint3D || predicted.count(pid)) continue;
-      const Eigen::Vector3d pc = cam_from_world * map_.points3d[pid].xyz;
+      const Eigen::Vector3d& xyz = map_.points3d[pid].xyz;
+      const Eigen::Vector3d pc = cam_from_world * xyz;
       if (pc.z() <= 0) continue;
       const Eigen::Vector2d uv = camera.NormalizedToImage(pc.hnormalized());
       if (uv.x() < 0 || uv.y() < 0 || uv.x() >= camera.width || uv.y() >= camera.height) continue;
+      const bool is_explained = explained.count(pid) > 0;
+      if (limit_angle && !is_explained &&
+          (xyz - query_centre).normalized().dot((xyz - image_centre).normalized()) < min_cos)
+        continue;
       predicted.insert(pid);
       inputs.predicted_points2d.push_back(uv);
-      const bool is_explained = explained.count(pid) > 0;
       inputs.explained_predicted += is_explained;
       if (!is_explained) {
         if (desc == nullptr) desc = &map_.Descriptors(pair.image_idx, &scratch);

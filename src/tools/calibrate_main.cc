@@ -54,17 +54,17 @@ std::string Percentiles(const std::vector<double>& v) {
   return buf;
 }
 
+std::vector<bool> Union(std::vector<bool> a, const std::vector<bool>& b) {
+  for (size_t i = 0; i < a.size() && i < b.size(); ++i) a[i] = a[i] || b[i];
+  return a;
+}
+
 // One pseudo-query's line (localised ones only).
 void Report(const air_hloc::TrustSample& s, size_t j, size_t n, bool quiet) {
-  using air_hloc::PseudoQueryKind;
   if (quiet || !s.localised) return;
-  const char* kind = s.kind == PseudoQueryKind::kHeldOut        ? "held out"
-                     : s.kind == PseudoQueryKind::kPlaceRemoved ? "place removed"
-                     : s.kind == PseudoQueryKind::kComposite    ? "composite"
-                     : s.kind == PseudoQueryKind::kCropped      ? "cropped"
-                                                                : "degraded";
   std::fprintf(stderr, "[trust %zu/%zu] %s %s: %.3f m %.2f deg, %d inliers\n", j + 1, n,
-               s.name.c_str(), kind, s.position_m, s.rotation_deg, s.evidence.inliers);
+               s.name.c_str(), air_hloc::PseudoQueryKindName(s.kind), s.position_m, s.rotation_deg,
+               s.evidence.inliers);
 }
 
 // A piece of pseudo-query j: inside the rest of a pseudo-query half the list away whose
@@ -171,13 +171,18 @@ int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& q
     const double radius =
         pq.exclude_radii.empty() ? 0.0 : pq.exclude_radii[j % pq.exclude_radii.size()];
     const std::vector<bool> held_out = ExcludedImages(map, ids[j], pq.exclude_frames, radius);
-    std::vector<bool> removed = ImagesSeeingPlace(map, ids[j]);
-    for (size_t i = 0; i < removed.size(); ++i) removed[i] = removed[i] || held_out[i];
-    for (const auto kind : {PseudoQueryKind::kHeldOut, PseudoQueryKind::kPlaceRemoved}) {
+    const std::vector<bool> removed = Union(ImagesSeeingPlace(map, ids[j]), held_out);
+    std::vector<std::pair<PseudoQueryKind, std::vector<bool>>> masks = {
+        {PseudoQueryKind::kHeldOut, held_out}, {PseudoQueryKind::kPlaceRemoved, removed}};
+    if (tc.other_views) {
+      masks.emplace_back(PseudoQueryKind::kOtherView,
+                         Union(ImagesSharingViewpoint(map, ids[j], tc.other_view_radius_m,
+                                                      tc.other_view_max_angle_deg),
+                               held_out));
+    }
+    for (const auto& [kind, excluded] : masks) {
       TrustSample s;
-      if (!ObserveTrustSample(*localiser, ids[j],
-                              kind == PseudoQueryKind::kHeldOut ? held_out : removed, kind, &s,
-                              &error)) {
+      if (!ObserveTrustSample(*localiser, ids[j], excluded, kind, &s, &error)) {
         std::cerr << kTool << error << "\n";
         return 1;
       }
@@ -206,8 +211,8 @@ int CalibrateTrust(const air_hloc::Map& map, const air_hloc::LocaliserOptions& q
     return 1;
   }
   std::printf("trust: %zu pseudo-queries x %d in %.0f s: %d positives, %d negatives, %d left out\n",
-              ids.size(), 2 + composites + crops + degraded, timer.ElapsedMs() / 1000,
-              report.positives, report.negatives, report.left_out);
+              ids.size(), 2 + tc.other_views + composites + crops + degraded,
+              timer.ElapsedMs() / 1000, report.positives, report.negatives, report.left_out);
   if (!report.reason.empty()) std::printf("trust: %s\n", report.reason.c_str());
   std::printf("trust: a guided find verifies the predicted view from similarity %.3f\n",
               localiser->verify_min_similarity());
@@ -278,6 +283,16 @@ void AddTrustFlags(CLI::App* app, CalibrateArgs* a) {
                 "with --trust-images: the degraded pseudo-queries are also positives of the "
                 "in-map score: more recall at night and in motion, more out-of-map poses "
                 "accepted (docs/evaluation.md)");
+  app->add_flag("--trust-other-views", a->tc.other_views,
+                "add other-view pseudo-queries (held out, and the mapping images near them that "
+                "look the same way removed) to the trust model's positives and the covariance "
+                "fit: in-map views from off the mapping path (docs/evaluation.md)");
+  app->add_option("--trust-other-view-radius", a->tc.other_view_radius_m,
+                  "other-view pseudo-queries: remove the images within this radius (m)...")
+      ->capture_default_str();
+  app->add_option("--trust-other-view-angle", a->tc.other_view_max_angle_deg,
+                  "...whose optical axes lie within this angle (deg) of the pseudo-query's")
+      ->capture_default_str();
   app->add_flag("--no-trust", a->no_trust,
                 "skip the in-map score and covariance calibration (the map keeps none)");
   app->add_option("--trust-pseudo-queries", a->trust_queries,

@@ -22,6 +22,11 @@
 //   query in motion or at dusk, which the stored features cannot imitate; it needs the
 //   mapping images. It calibrates the covariance, and the in-map score only when
 //   TrustCalibrationOptions::degraded_positives says so.
+// - other view: held out as above, and every mapping image near it that looks the same
+//   way removed too (ImagesSharingViewpoint), so that it is localised from farther away or
+//   from other directions. It stands for an in-map query off the mapping path or driving it
+//   the other way, whose evidence is weaker than a held-out image's: the mapping path
+//   always has a neighbour that saw what a held-out image sees from about where it stood.
 // Any other localised pose more than negative_min_* off is a negative, whichever kind it
 // came from; poses in between are left out.
 #pragma once
@@ -41,8 +46,12 @@ enum class PseudoQueryKind {
   kPlaceRemoved = 1,
   kComposite = 2,
   kCropped = 3,
-  kDegraded = 4
+  kDegraded = 4,
+  kOtherView = 5
 };
+
+// The kind's name in the samples CSV ("held_out", "place_removed", ...).
+const char* PseudoQueryKindName(PseudoQueryKind kind);
 
 struct TrustSample {
   std::string name;
@@ -106,6 +115,15 @@ struct TrustCalibrationOptions {
   // (degraded ones included: they stand for the in-map queries whose view verifies least)
   // falls below it. Fixed before it was measured, as max_positive_reject.
   double max_view_reject = 0.01;
+  // Other-view pseudo-queries (above; off by default: on the shared datasets they cost
+  // 1.1 points of street's recall for no gain, docs/benchmarks.md 12): the images within
+  // other_view_radius_m whose optical axes lie within other_view_max_angle_deg of the
+  // pseudo-query's are removed. Both were fixed before they were measured: a robot a
+  // corridor's width off its mapping path, or turned by more than half a camera's field of
+  // view, sees what no nearby mapping image saw from its side.
+  bool other_views = false;
+  double other_view_radius_m = 2.0;
+  double other_view_max_angle_deg = 45.0;
 
   void Check() const;  // Throws std::invalid_argument.
 };
@@ -138,6 +156,12 @@ struct TrustCalibrationReport {
 // than less). Shared 3D ids alone are not enough: depth-lifted points of one surface are
 // not all merged into one track.
 std::vector<bool> ImagesSeeingPlace(const Map& map, int idx, double min_fraction = 0.02);
+
+// Images whose camera centre lies within radius_m of image idx's and whose optical axis
+// lies within max_angle_deg of its own (itself included): the views of about its place
+// from about its side.
+std::vector<bool> ImagesSharingViewpoint(const Map& map, int idx, double radius_m,
+                                         double max_angle_deg);
 
 // Localises mapping image idx (stored features and global descriptor) with the excluded
 // images left out of retrieval, and fills *sample against its stored pose. The localiser

@@ -78,6 +78,14 @@ struct TrustOptions {
   // guided.min_similarity. The guided floor alone is passed by chance: unit SIFT
   // descriptors of unrelated patches are often 0.7 alike.
   double verify_chance_rate = 0.01;
+  // Below 180: a matched image's 3D point that the inliers miss is predicted (and searched
+  // for) only when the query sees it within this angle of the image's viewing ray, since
+  // SIFT-like descriptors rarely match across more than 30-40 degrees of viewpoint change.
+  // Off by default: at 40 degrees correct poses far from the mapping path verified more of
+  // their view, but so did poses on a shared picture, whose surroundings the map then
+  // predicts from far off (out-of-map publication rose from 3 to 13 and from 0 to 12 of
+  // 180 on the shared pair, docs/benchmarks.md 12). Calibrate again after changing it.
+  double predict_max_angle_deg = 180.0;
 
   void Check() const;
 };
@@ -143,10 +151,11 @@ struct LocaliserOptions {
   bool escalate_weak_beyond_k = false;
   // A pose that the map's trust model would reject counts as no pose for escalation, to k
   // and beyond k (only with a trust model in use). Far from the mapping path such poses
-  // are often right but rest on too few images, and more images add support. Off: a pose
-  // on one picture that hangs twice also gains support from more images, and the model
-  // then accepted one such wrong pose on gallery and more out-of-map poses
-  // (docs/benchmarks.md §14).
+  // are often right but rest on too few images, and more images add support. Off: poses
+  // on a picture that also hangs elsewhere gain support from more images too; with the
+  // verified view it published no wrong in-map pose, but one more out-of-map pose on the
+  // validation pair (2 of 120, over the 1 % target) and twice the pairs on a gallery far
+  // from its mapping path (docs/benchmarks.md §14).
   bool escalate_untrusted = false;
   // Fewer RANSAC inliers than confidence.min_inliers: not localised. The confidence
   // against repeated structure (pose/pose_confidence.h) counts support in distinct

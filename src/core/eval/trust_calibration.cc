@@ -66,7 +66,9 @@ bool ObserveFeatures(const Localiser& localiser, int idx, const LocalFeatures& f
   return true;
 }
 
-const char* KindName(PseudoQueryKind kind) {
+}  // namespace
+
+const char* PseudoQueryKindName(PseudoQueryKind kind) {
   switch (kind) {
     case PseudoQueryKind::kHeldOut:
       return "held_out";
@@ -78,9 +80,13 @@ const char* KindName(PseudoQueryKind kind) {
       return "cropped";
     case PseudoQueryKind::kDegraded:
       return "degraded";
+    case PseudoQueryKind::kOtherView:
+      return "other_view";
   }
   return "?";
 }
+
+namespace {
 
 // Weighted, ridge-penalised logistic regression by Newton's method on standardised
 // features (column 0 of x is the constant 1, unpenalised).
@@ -169,6 +175,11 @@ void TrustCalibrationOptions::Check() const {
   if (!(crop_min_area > 0 && crop_min_area <= crop_max_area && crop_max_area < 1))
     throw std::invalid_argument(
         "TrustCalibrationOptions: crop areas must satisfy 0 < min <= max < 1");
+  if (!(other_view_radius_m > 0 && std::isfinite(other_view_radius_m)))
+    throw std::invalid_argument("TrustCalibrationOptions: other_view_radius_m must be > 0");
+  if (!(other_view_max_angle_deg > 0 && other_view_max_angle_deg <= 180))
+    throw std::invalid_argument(
+        "TrustCalibrationOptions: other_view_max_angle_deg must be in (0, 180]");
   degradation.Check();
 }
 
@@ -205,6 +216,24 @@ std::vector<bool> ImagesSeeingPlace(const Map& map, int idx, double min_fraction
     seeing[i] = seeing[i] || shares || inside >= min_fraction * points.size();
   }
   return seeing;
+}
+
+std::vector<bool> ImagesSharingViewpoint(const Map& map, int idx, double radius_m,
+                                         double max_angle_deg) {
+  std::vector<bool> sharing(map.NumImages(), false);
+  if (idx < 0 || idx >= map.NumImages()) return sharing;
+  const Rigid3d& own = map.images[idx].cam_from_world;
+  const Eigen::Vector3d centre = ProjectionCenter(own);
+  // The optical axis in the world: the third row of world_from_cam's rotation transposed.
+  const Eigen::Vector3d axis = own.rotation.conjugate() * Eigen::Vector3d::UnitZ();
+  const double min_cos = std::cos(max_angle_deg * M_PI / 180.0);
+  for (int i = 0; i < map.NumImages(); ++i) {
+    const Rigid3d& other = map.images[i].cam_from_world;
+    const Eigen::Vector3d other_axis = other.rotation.conjugate() * Eigen::Vector3d::UnitZ();
+    sharing[i] = i == idx || ((ProjectionCenter(other) - centre).norm() <= radius_m &&
+                              axis.dot(other_axis) >= min_cos);
+  }
+  return sharing;
 }
 
 bool ObserveTrustSample(const Localiser& localiser, int idx, const std::vector<bool>& excluded,
@@ -508,7 +537,7 @@ bool WriteTrustSamplesCsv(const std::string& path, const std::vector<TrustSample
   char buf[64];
   for (const TrustSample& s : samples) {
     out += CsvQuote(s.name);
-    out += std::string(",") + KindName(s.kind);
+    out += std::string(",") + PseudoQueryKindName(s.kind);
     std::snprintf(buf, sizeof(buf), ",%d,%.6g,%.6g", s.localised ? 1 : 0, s.position_m,
                   s.rotation_deg);
     out += buf;

@@ -34,6 +34,8 @@ void TrustOptions::Check() const {
     throw std::invalid_argument("TrustOptions: plane_tolerance_m must be >= 0");
   if (!(verify_chance_rate > 0 && verify_chance_rate < 1))
     throw std::invalid_argument("TrustOptions: verify_chance_rate must be in (0, 1)");
+  if (!(predict_max_angle_deg > 0 && predict_max_angle_deg <= 180))
+    throw std::invalid_argument("TrustOptions: predict_max_angle_deg must be in (0, 180]");
 }
 
 void PriorRetrievalOptions::Check() const {

@@ -180,6 +180,11 @@ void RegisterTrustAndPrior(TrustOptions* trust, PriorRetrievalOptions* prior, Op
          "fraction of the map's pairs of different points reaches")
       .Min(0, kOpen)
       .Max(1, kOpen);
+  r->Add("trust_predict_max_angle", &trust->predict_max_angle_deg,
+         "deg, a point the inliers miss is predicted only if the query sees it within this "
+         "angle of its mapping image's view")
+      .Min(0, kOpen)
+      .Max(180);
   r->Add("prior_max_distance", &prior->max_distance_m,
          "prior: demote images farther than this (+3 sigma, m)")
       .Min(0);
