@@ -194,7 +194,6 @@ smoke_build() {
   aarch64-linux-gnu-readelf -h "$XBUILD-smoke/kernels_test" | grep -q AArch64
 }
 
-# Each gtest binary through the emulator; writes JUnit XML next to the binaries.
 # One gtest under emulation, its log and JUnit XML in $1 (the build folder).
 run_gtest() {
   local dir="$1" t="$2"

@@ -641,8 +641,8 @@ TEST_F(LocaliserTest, APoseWhosePredictedViewTheMapDoesNotVerifyIsRejected) {
 
 TEST_F(LocaliserTest, PointsSeenFromFarOffTheirMappingViewAreNotPredicted) {
   // With a near-zero angle only the inliers (which matched) stay predicted, so every
-  // predicted cell is verified by one; with 180 degrees the missed points count, and on some query
-  // part of the view then goes unverified.
+  // predicted cell is verified by one; with 180 degrees the missed points count, and on
+  // some query part of the view then goes unverified.
   LocaliserOptions narrow = StrictMatching(true), wide = StrictMatching(true);
   narrow.trust.predict_max_angle_deg = 1e-3;
   wide.trust.predict_max_angle_deg = 180;

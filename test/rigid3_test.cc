@@ -68,6 +68,19 @@ TEST(Rigid3Test, ProjectionCenterMapsToCameraOrigin) {
             1e-12);
 }
 
+TEST(Rigid3Test, OpticalAxisAndSharedViewpoint) {
+  // A camera at (1, 0, 0) turned 90 degrees about y looks along world +x.
+  const Eigen::Quaterniond r(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY()));
+  const Eigen::Vector3d centre(1, 0, 0);
+  const Rigid3d turned(r.conjugate(), -(r.conjugate() * centre));
+  EXPECT_TRUE(OpticalAxis(turned).isApprox(Eigen::Vector3d::UnitX(), 1e-12));
+  const Rigid3d ahead;                                    // at the origin, looking along +z
+  EXPECT_FALSE(SharesViewpoint(turned, ahead, 2.0, 45));  // near, 90 degrees apart
+  EXPECT_TRUE(SharesViewpoint(turned, ahead, 2.0, 91));
+  EXPECT_FALSE(SharesViewpoint(turned, ahead, 0.5, 91));  // 1 m apart
+  EXPECT_TRUE(SharesViewpoint(ahead, ahead, 0.0, 1e-3));
+}
+
 TEST(Rigid3Test, PositionAndRotationErrors) {
   std::mt19937 rng(11);
   const Rigid3d gt = RandomPose(&rng);

@@ -258,16 +258,10 @@ int Localiser::RerankByPrior(const PosePrior& prior, std::vector<RetrievalHit>* 
       std::sqrt(std::max(0.0, prior.covariance.bottomRightCorner<3, 3>().diagonal().maxCoeff()));
   const double max_distance = o.max_distance_m + 3 * sigma_position_m;
   const double max_angle = std::min(180.0, o.max_angle_deg + 3 * sigma_rotation_deg);
-  const Eigen::Vector3d centre = ProjectionCenter(prior.cam_from_world);
-  const Eigen::Vector3d axis = prior.cam_from_world.rotation.inverse() * Eigen::Vector3d::UnitZ();
-  const double min_cos = std::cos(max_angle * M_PI / 180.0);
   std::vector<RetrievalHit> near, far;
   for (const RetrievalHit& hit : *hits) {
-    const Rigid3d& image_from_world = map_.images[hit.image_idx].cam_from_world;
-    const Eigen::Vector3d image_axis =
-        image_from_world.rotation.inverse() * Eigen::Vector3d::UnitZ();
-    const bool close = (ProjectionCenter(image_from_world) - centre).norm() <= max_distance &&
-                       image_axis.dot(axis) >= min_cos;
+    const bool close = SharesViewpoint(map_.images[hit.image_idx].cam_from_world,
+                                       prior.cam_from_world, max_distance, max_angle);
     (close ? near : far).push_back(hit);
   }
   const int demoted = static_cast<int>(far.size());

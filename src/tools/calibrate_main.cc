@@ -85,8 +85,7 @@ bool AddPiece(const air_hloc::Localiser& localiser, const air_hloc::TrustCalibra
       if (!sees_place[candidate]) foreign = candidate;
     }
     if (foreign < 0) return true;  // every other pseudo-query sees this place
-    excluded = ImagesSeeingPlace(map, foreign);
-    for (size_t i = 0; i < excluded.size(); ++i) excluded[i] = excluded[i] || held_out[i];
+    excluded = Union(ImagesSeeingPlace(map, foreign), held_out);
   }
   std::mt19937_64 rng((composite ? 0x9e3779b97f4a7c15ULL : 0xc2b2ae3d27d4eb4fULL) ^
                       static_cast<uint64_t>(ids[j]));

@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cmath>
 
 namespace air_hloc {
 
@@ -29,6 +30,21 @@ struct Rigid3d {
 // Camera centre in world coordinates for a cam_from_world transform.
 inline Eigen::Vector3d ProjectionCenter(const Rigid3d& cam_from_world) {
   return -(cam_from_world.rotation.inverse() * cam_from_world.translation);
+}
+
+// The optical axis (the camera's +z) in world coordinates.
+inline Eigen::Vector3d OpticalAxis(const Rigid3d& cam_from_world) {
+  return cam_from_world.rotation.inverse() * Eigen::Vector3d::UnitZ();
+}
+
+// Two cameras within max_distance_m of each other whose optical axes lie within
+// max_angle_deg: about the same viewpoint.
+inline bool SharesViewpoint(const Rigid3d& a_from_world, const Rigid3d& b_from_world,
+                            double max_distance_m, double max_angle_deg) {
+  return (ProjectionCenter(a_from_world) - ProjectionCenter(b_from_world)).norm() <=
+             max_distance_m &&
+         OpticalAxis(a_from_world).dot(OpticalAxis(b_from_world)) >=
+             std::cos(max_angle_deg * M_PI / 180.0);
 }
 
 // Position error (m) between camera centres and rotation error (deg), as in the paper:

@@ -222,16 +222,10 @@ std::vector<bool> ImagesSharingViewpoint(const Map& map, int idx, double radius_
                                          double max_angle_deg) {
   std::vector<bool> sharing(map.NumImages(), false);
   if (idx < 0 || idx >= map.NumImages()) return sharing;
-  const Rigid3d& own = map.images[idx].cam_from_world;
-  const Eigen::Vector3d centre = ProjectionCenter(own);
-  // The optical axis in the world: the third row of world_from_cam's rotation transposed.
-  const Eigen::Vector3d axis = own.rotation.conjugate() * Eigen::Vector3d::UnitZ();
-  const double min_cos = std::cos(max_angle_deg * M_PI / 180.0);
   for (int i = 0; i < map.NumImages(); ++i) {
-    const Rigid3d& other = map.images[i].cam_from_world;
-    const Eigen::Vector3d other_axis = other.rotation.conjugate() * Eigen::Vector3d::UnitZ();
-    sharing[i] = i == idx || ((ProjectionCenter(other) - centre).norm() <= radius_m &&
-                              axis.dot(other_axis) >= min_cos);
+    sharing[i] =
+        i == idx || SharesViewpoint(map.images[i].cam_from_world, map.images[idx].cam_from_world,
+                                    radius_m, max_angle_deg);
   }
   return sharing;
 }

@@ -106,17 +106,13 @@ struct ImagePair {
   int b;
 };
 
-Eigen::Vector3d ViewingDirection(const Rigid3d& cam_from_world) {
-  return cam_from_world.rotation.inverse() * Eigen::Vector3d::UnitZ();
-}
-
 // Covisible pairs from the known poses: nearby centres, similar viewing directions.
 std::vector<ImagePair> SelectPairs(const std::vector<Rigid3d>& poses, int pairs_per_image) {
   const int n = static_cast<int>(poses.size());
   std::vector<Eigen::Vector3d> centres(n), dirs(n);
   for (int i = 0; i < n; ++i) {
     centres[i] = ProjectionCenter(poses[i]);
-    dirs[i] = ViewingDirection(poses[i]);
+    dirs[i] = OpticalAxis(poses[i]);
   }
   std::vector<ImagePair> pairs;
   std::vector<std::pair<double, int>> scored;
