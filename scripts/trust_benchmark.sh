@@ -9,6 +9,8 @@
 # --no-trust and with a simulated VIO prior (--sim-prior: the previous query frame's true
 # pose plus noise; see air_hloc_localise --help).
 # Usage: scripts/trust_benchmark.sh MAP_DIR [OUT_DIR]   (OUT_DIR default MAP_DIR/trust)
+#   AIR_HLOC_TRUST_FLAGS: more air_hloc_localise flags for every run (e.g. the options the
+#   maps were calibrated with).
 # Prints Markdown tables (scripts/trust_table.py).
 set -euo pipefail
 source "$(dirname "$0")/env.sh"
@@ -21,9 +23,11 @@ mkdir -p "$OUT"
 run() {  # map queries label [extra flags...]
   local map=$1 q=$2 label=$3
   shift 3
+  # shellcheck disable=SC2086  # AIR_HLOC_TRUST_FLAGS are words
   "$BIN/air_hloc_localise" --map "$MAPS/$map.map" --dataset "$DATA/$q" --mode air --k 10 \
       --threads "${AIR_HLOC_THREADS:-1}" --out "$OUT/$map.$q.$label.txt" --log "$OUT/$map.$q.$label.csv" \
-      --covariance-out "$OUT/$map.$q.$label.cov" --quiet "$@" > "$OUT/$map.$q.$label.summary"
+      --covariance-out "$OUT/$map.$q.$label.cov" --quiet ${AIR_HLOC_TRUST_FLAGS:-} "$@" \
+      > "$OUT/$map.$q.$label.summary"
   if [ "$map" = "$q" ]; then
     "$BIN/air_hloc_evaluate" --results "$OUT/$map.$q.$label.txt" --dataset "$DATA/$q" \
         --per-query "$OUT/$map.$q.$label.per_query.csv" \
