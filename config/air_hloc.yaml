@@ -33,7 +33,7 @@ max_rate: 0.0               # Hz, localise at most this often by image stamp (0:
 skip_hard_queries: false    # skip queries AIR rates hard while the VIO is healthy (the
                             # other queries then match all k* images: no early exit)
 skip_hard_max_age: 5.0      # s, VIO counts as healthy this long after a correction
-prior_retrieval: false      # re-rank retrieval by the pose the correction and VIO predict
+prior_retrieval: true       # re-rank retrieval by the pose the correction and VIO predict
 prior_max_failures: 3       # this many failures in a row: retrieval is global again
 relocalise_timeout: 5.0     # s, ~relocalise with no image waits this long for a frame
 relocalise_max_k: 100       # largest k a ~relocalise call may ask for (larger: refused)
@@ -108,6 +108,10 @@ trust_min_score: -1.0       # in-map score below which a pose is rejected (< 0: 
 trust_plane_tolerance: 0.02 # m, inliers this close to a plane (or 1 % of depth) lie on it
 trust_verify_chance_rate: 0.01  # a guided find verifies the predicted view above this chance rate's similarity
 trust_predict_max_angle: 180.0  # deg, < 180: a missed map point is predicted only if seen within this of its mapping view
+trust_prior_support: true   # a pose the trust model rejects is localised if it agrees with a tight VIO prediction
+trust_prior_support_max_mahalanobis2: 16.81  # agreement: squared Mahalanobis distance under the prediction's covariance (chi2 6 DoF, 99 %)
+trust_prior_support_max_sigma: 0.12          # m, only a prediction this tight (largest position sigma) supports
+trust_prior_support_max_sigma_deg: 1.2       # deg, ...and this tight in rotation (4.1 sigma: 0.5 m, 5 deg)
 prior_max_distance: 3.0     # m, images farther from the prediction (+3 sigma) are demoted
 prior_max_angle: 60.0       # deg, images whose axis is off by more (+3 sigma) are demoted
 num_threads: 0              # matching threads (0: all cores)

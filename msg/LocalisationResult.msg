@@ -25,6 +25,8 @@ int32[] retrieved_ids               # map image indices, best first
 float32[] retrieved_similarities    # their cosine similarities to the query
 bool prior_used                     # retrieval re-ranked by the VIO's predicted pose (prior_retrieval)
 uint32 prior_demoted                # retrieved images that prior moved behind the others
+float64 prior_mahalanobis2          # squared Mahalanobis distance of the pose from the VIO's prediction (-1: none)
+bool prior_supported                # the trust model rejected the pose; its agreement with a tight prediction localised it (trust_prior_support)
 uint32 matches                      # 2D-2D matches over the matched pairs
 uint32 correspondences              # 2D-3D correspondences given to PnP
 uint32 inliers                      # PnP RANSAC inliers

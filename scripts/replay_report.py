@@ -254,6 +254,14 @@ def main():
     truth_stamps = {round(s, 6) for s, _ in truth}
     frame_results = [r for r in results if round(r.header.stamp.to_sec(), 6) in truth_stamps]
     localised = [r for r in frame_results if r.success]
+    # The accepted frames' own camera poses (~result) against the truth at their stamps.
+    accepted_errors = []
+    for r in frame_results:
+        if getattr(r, 'status', -1) != 2:
+            continue
+        p, q = r.pose.pose.position, r.pose.pose.orientation
+        accepted_errors.append(errors(rigid((q.x, q.y, q.z, q.w), (p.x, p.y, p.z)),
+                                      truth_at[round(r.header.stamp.to_sec(), 6)]))
     report = {
         'frames': len(truth),
         'processed': len(frame_results),
@@ -276,6 +284,10 @@ def main():
                            if pose_nees else float('nan')),
         'nees': stats(pose_nees),
         'covariance_valid': sum(1 for r in localised if getattr(r, 'covariance_valid', False)),
+        'prior_supported': sum(1 for r in localised if getattr(r, 'prior_supported', False)),
+        'accepted_within_25cm_2deg': sum(1 for dp, dr in accepted_errors
+                                         if dp <= 0.25 and dr <= 2.0),
+        'accepted_wrong': sum(1 for dp, dr in accepted_errors if dp > 0.5 or dr > 5.0),
     }
 
     def row(name, s, unit, scale=1.0):
@@ -299,6 +311,11 @@ def main():
     print('  gate: %d accepted, %d candidates, %d rejected; %d of %d localised with a valid '
           'covariance' % (st['accepted'], st['candidate'], st['rejected'],
                           report['covariance_valid'], report['localised']))
+    print('  accepted within 0.25 m, 2 deg: %d of %d frames (%.1f%%); accepted more than 0.5 m '
+          'or 5 deg off: %d; localised through the prior (prior_supported): %d' % (
+              report['accepted_within_25cm_2deg'], report['frames'],
+              100.0 * report['accepted_within_25cm_2deg'] / max(1, report['frames']),
+              report['accepted_wrong'], report['prior_supported']))
     print('  ~pose: %d published, %.1f%% inside their 95%% ellipsoid (NEES <= %.2f, 6 DoF); '
           'NEES median %.1f, p95 %.1f' % (
               report['poses_published'], 100 * report['nees_inside_95'], CHI2_6DOF_95,

@@ -98,6 +98,30 @@ def main(out):
             print(f"| {m} | {label} | {recall(errors(out, m, name)):.1f} % | {pairs:.2f} | {demoted:.0f} "
                   f"| {match:.1f} | {total:.1f} |")
 
+    print()
+    print("The prior as evidence (`trust_prior_support`): in-map queries with a tight simulated "
+          "prior at their own pose, out-of-map queries with it along the map's own query path; "
+          "without and with re-ranking by it.")
+    print()
+    print("| map | queries | trust alone | prior support | prior support + re-ranking | "
+          "localised through the prior | pairs matched, trust alone / + re-ranking |")
+    print("|---|---|---|---|---|---|---|")
+    for m in SETS:
+        for q in SETS:
+            cells = []
+            for name in ("trust", "support", "support_rerank"):
+                if m == q:
+                    cells.append(f"{recall(errors(out, m, name)):.1f} %")
+                else:
+                    rows = log_rows(out, m, q, name)
+                    cells.append(f"{sum(r['success'] == '1' for r in rows)} / {len(rows)} published")
+            supported = "/".join(str(sum(r["prior_supported"] == "1" for r in log_rows(out, m, q, n)))
+                                 for n in ("support", "support_rerank"))
+            pairs = " / ".join(f"{sum(float(r['pairs_matched']) for r in rs) / len(rs):.2f}"
+                               for rs in (log_rows(out, m, q, "trust"),
+                                          log_rows(out, m, q, "support_rerank")))
+            print(f"| {m} | {q} | " + " | ".join(cells) + f" | {supported} | {pairs} |")
+
 
 if __name__ == "__main__":
     main(sys.argv[1])

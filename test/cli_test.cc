@@ -110,6 +110,19 @@ TEST_F(CliTest, EvaluateReportsMalformedResults) {
   EXPECT_NE(r.output.find("results.txt"), std::string::npos) << r.output;
 }
 
+TEST_F(CliTest, LocaliseReportsBadSimulatedPriorFlags) {
+  const std::string base =
+      "--map " + dir_ + "/none.map --dataset " + dir_ + " --out " + dir_ + "/r.txt ";
+  RunResult r = RunTool("air_hloc_localise", base + "--sim-prior-current");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("need --sim-prior"), std::string::npos) << r.output;
+  r = RunTool("air_hloc_localise",
+              base + "--sim-prior 0.1,2 --sim-prior-poses " + dir_ + "/no.txt");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("--sim-prior-poses"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("no.txt"), std::string::npos) << r.output;
+}
+
 TEST_F(CliTest, WholeChainRuns) {
   const std::string scene = dir_ + "/scene";
   RunResult r =
@@ -156,6 +169,31 @@ TEST_F(CliTest, WholeChainRuns) {
   int rows = 0;
   for (std::string line; std::getline(log, line);) rows += !line.empty();
   EXPECT_GT(rows, 0);
+  // A simulated prior from given poses (the localised ones), trust only: every query after
+  // a sequence's first that has a pose there is compared with it.
+  r = RunTool("air_hloc_localise",
+              "--map " + dir_ + "/m.map --dataset " + scene + " --out " + dir_ + "/rp.txt --log " +
+                  dir_ + "/log_prior.csv --quiet --k 5 --sim-prior 0.05,1 --sim-prior-current " +
+                  "--sim-prior-no-rerank --sim-prior-poses " + dir_ + "/r.txt");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::string prior_log;
+  ASSERT_TRUE(ReadFileToString(dir_ + "/log_prior.csv", &prior_log, &read_error)) << read_error;
+  EXPECT_NE(prior_log.find(",prior_mahalanobis2,prior_supported,"), std::string::npos);
+  int compared = 0;
+  {
+    std::istringstream in(prior_log);
+    std::string line;
+    std::getline(in, line);
+    const size_t column =
+        std::count(line.begin(), line.begin() + line.find("prior_mahalanobis2"), ',');
+    for (; std::getline(in, line);) {
+      std::stringstream fields(line);
+      std::string field;
+      for (size_t c = 0; c <= column; ++c) std::getline(fields, field, ',');
+      compared += std::stod(field) >= 0;
+    }
+  }
+  EXPECT_GT(compared, 0);
   r = RunTool("air_hloc_evaluate", "--results " + dir_ + "/r.txt --dataset " + scene +
                                        " --per-query " + dir_ + "/per_query.csv");
   ASSERT_EQ(r.exit_code, 0) << r.output;

@@ -605,6 +605,78 @@ TEST_F(LocaliserTest, MapTrustModelRejectsLowScoresAndCalibratesTheCovariance) {
   EXPECT_EQ(ignored.pose.covariance, plain.pose.covariance);
 }
 
+TEST_F(LocaliserTest, ATightPriorThatAgreesLocalisesAPoseTheTrustModelRejects) {
+  Map map = *map_;
+  map.trust.valid = true;
+  map.trust.min_score = 0.6;  // all-zero weights score 0.5: every pose is rejected
+  const PosedImage& q = queries_->images.front();
+  const cv::Mat image = cv::imread(q.image_path);
+  const Camera& camera = queries_->cameras[q.camera_id];
+  LocaliserOptions options = AirOptionsFor(true, true);
+  LocaliseResult plain;
+  {
+    LocaliserOptions no_model = options;
+    no_model.trust.use_map_model = false;
+    Localiser localiser(map, no_model);
+    ASSERT_TRUE(localiser.Localise(image, camera, &plain));
+  }
+  ASSERT_TRUE(plain.localised()) << plain.message;
+  EXPECT_EQ(plain.prior_mahalanobis2, -1);  // no prior given
+
+  auto localise = [&](const LocaliserOptions& o, const PosePrior& prior) {
+    LocaliseOverrides overrides;
+    overrides.prior = prior;
+    overrides.rerank_by_prior = false;
+    Localiser localiser(map, o);
+    LocaliseResult r;
+    EXPECT_TRUE(localiser.Localise(image, camera, overrides, &r));
+    return r;
+  };
+  PosePrior tight;
+  tight.cam_from_world = plain.pose.cam_from_world;
+  tight.covariance.diagonal() << 1e-4, 1e-4, 1e-4, 0.01, 0.01, 0.01;  // 0.6 deg, 0.1 m
+  const LocaliseResult agreeing = localise(options, tight);
+  EXPECT_TRUE(agreeing.localised()) << agreeing.message;
+  EXPECT_TRUE(agreeing.prior_supported);
+  EXPECT_FALSE(agreeing.prior_used);  // not re-ranked
+  EXPECT_DOUBLE_EQ(agreeing.trust_score, 0.5);
+  EXPECT_GE(agreeing.prior_mahalanobis2, 0);
+  EXPECT_LE(agreeing.prior_mahalanobis2, options.trust.prior_support_max_mahalanobis2);
+  EXPECT_EQ(agreeing.pose.cam_from_world.translation, plain.pose.cam_from_world.translation);
+
+  // A prediction 1 m away disagrees; a loose one, or the option off, supports nothing.
+  PosePrior far = tight;
+  far.cam_from_world.translation += far.cam_from_world.rotation * Eigen::Vector3d(1, 0, 0);
+  PosePrior loose = tight;
+  loose.covariance.bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity();  // 1 m
+  LocaliserOptions off = options;
+  off.trust.prior_support = false;
+  for (const auto& [what, r] : {std::pair{"far", localise(options, far)},
+                                {"loose", localise(options, loose)},
+                                {"off", localise(off, tight)}}) {
+    EXPECT_FALSE(r.localised()) << what;
+    EXPECT_FALSE(r.prior_supported) << what;
+    EXPECT_NE(r.message.find("in-map score"), std::string::npos) << what << ": " << r.message;
+  }
+  EXPECT_GT(localise(options, far).prior_mahalanobis2,
+            options.trust.prior_support_max_mahalanobis2);
+
+  // A pose with a vast covariance would agree with a prior 0.6 m (6 sigma) away under the
+  // sum of the two; under the prior's own covariance it does not.
+  Map vague_map = map;
+  vague_map.trust.covariance_scale = 1e8;
+  PosePrior near = tight;
+  near.cam_from_world.translation += near.cam_from_world.rotation * Eigen::Vector3d(0.6, 0, 0);
+  LocaliseOverrides overrides;
+  overrides.prior = near;
+  overrides.rerank_by_prior = false;
+  LocaliseResult vague;
+  ASSERT_TRUE(Localiser(vague_map, options).Localise(image, camera, overrides, &vague));
+  EXPECT_FALSE(vague.localised());
+  EXPECT_FALSE(vague.prior_supported);
+  EXPECT_NEAR(vague.prior_mahalanobis2, 36, 1.0);
+}
+
 TEST_F(LocaliserTest, TheGuidedSearchVerifiesWhatTheInliersMissOfThePredictedView) {
   // Over the scene's queries (which ones leave part of the view unreached depends on the
   // build's floating point): the guided search verifies more of the view than a search
@@ -707,6 +779,17 @@ TEST(TrustOptions, CheckRejectsBadValues) {
     o = TrustOptions();
     o.predict_max_angle_deg = angle;
     EXPECT_THROW(o.Check(), std::invalid_argument) << angle;
+  }
+  for (double bad : {0.0, -1.0, std::nan("")}) {
+    o = TrustOptions();
+    o.prior_support_max_mahalanobis2 = bad;
+    EXPECT_THROW(o.Check(), std::invalid_argument) << bad;
+    o = TrustOptions();
+    o.prior_support_max_sigma_m = bad;
+    EXPECT_THROW(o.Check(), std::invalid_argument) << bad;
+    o = TrustOptions();
+    o.prior_support_max_sigma_deg = bad;
+    EXPECT_THROW(o.Check(), std::invalid_argument) << bad;
   }
 }
 

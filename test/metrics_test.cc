@@ -235,6 +235,8 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   rows[0].result.trust.depth_spread = 1.5;
   rows[0].result.trust.inliers = 333;
   rows[0].result.trust.inlier_ratio = 0.8125;
+  rows[0].result.prior_mahalanobis2 = 4.5;
+  rows[0].result.prior_supported = true;
   rows[1].name = "b";
   rows[1].result.difficulty = Difficulty::kMedium;
   rows[1].result.message = "too few inliers, 12 < 20 (\"weak\")";
@@ -254,7 +256,7 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
                 ",pairs_matched,correspondences,distinct_support,confidence,escalated,trust_score,"
                 "off_plane,image_coverage,supporting_images,covariance_valid,prior_demoted,"
                 "map_agreement,view_agreement,verified_view,depth_spread,evidence_inliers,"
-                "evidence_inlier_ratio,"
+                "evidence_inlier_ratio,prior_mahalanobis2,prior_supported,"
                 "message");
 
   const std::vector<std::string> header = SplitCsv(lines[0]);
@@ -286,6 +288,8 @@ TEST(LocaliseLogTest, WritesHeaderAndRows) {
   EXPECT_NEAR(std::stod(r0[26]), 1.5, 1e-9);
   EXPECT_EQ(r0[27], "333");
   EXPECT_NEAR(std::stod(r0[28]), 0.8125, 1e-9);
+  EXPECT_NEAR(std::stod(r0[29]), 4.5, 1e-9);
+  EXPECT_EQ(r0[30], "1");
   const size_t message = header.size() - 1;  // the last column
   EXPECT_EQ(header[message], "message");
   EXPECT_EQ(r0[message], "");

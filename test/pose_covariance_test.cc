@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <cmath>
 #include <random>
 
 namespace air_hloc {
@@ -98,6 +99,20 @@ TEST(PoseCovariance, PoseDifferenceOfAPerturbation) {
   delta << 0.01, -0.02, 0.03, 0.5, -0.1, 0.2;
   const Vector6d d = PoseDifference(Perturb(kMapFromCamera, delta), kMapFromCamera);
   EXPECT_LT((d - delta).norm(), 1e-12);
+}
+
+TEST(PoseCovariance, MahalanobisOfAPerturbation) {
+  Vector6d delta;
+  delta << 0.02, 0, 0, 0.3, 0, 0;  // 2 sigma in rotation about x, 3 sigma along x
+  Matrix6d c = Matrix6d::Zero();
+  c.diagonal() << 1e-4, 1e-4, 1e-4, 0.01, 0.01, 0.01;
+  EXPECT_NEAR(PoseMahalanobis2(Perturb(kMapFromCamera, delta), kMapFromCamera, c), 4 + 9, 1e-9);
+  EXPECT_NEAR(PoseMahalanobis2(kMapFromCamera, kMapFromCamera, c), 0, 1e-12);
+  // A covariance that cannot be inverted gives no agreement.
+  c(3, 3) = 0;
+  EXPECT_TRUE(std::isinf(PoseMahalanobis2(kMapFromCamera, kMapFromCamera, c)));
+  c(3, 3) = std::nan("");
+  EXPECT_TRUE(std::isinf(PoseMahalanobis2(kMapFromCamera, kMapFromCamera, c)));
 }
 
 }  // namespace

@@ -169,28 +169,38 @@ void CheckGate(const tf2_ros::Buffer& buffer, const std::vector<GroundTruth>& tr
   EXPECT_GE(checked, static_cast<int>(truth.size()) / 2);
 }
 
-// The VIO prior (prior_retrieval): never before the first correction, used by most
-// frames once one exists, and dropped after prior_max_failures failures in a row; never
-// when it is off.
-void CheckPrior(const std::vector<air_hloc::LocalisationResult>& results, bool enabled,
+// The VIO prior: never before the first correction, given to most frames once one
+// exists, and dropped after prior_max_failures failures in a row. It re-ranks retrieval
+// (prior_used) only with prior_retrieval; with trust_prior_support the localised frames
+// carry their distance to it (prior_mahalanobis2) whether or not it re-ranked.
+void CheckPrior(const std::vector<air_hloc::LocalisationResult>& results, bool rerank, bool support,
                 int max_failures) {
   bool corrected = false;
-  int after = 0, used = 0, streak = 0;
+  int after = 0, used = 0, localised_after = 0, compared = 0, streak = 0;
   for (const auto& r : results) {
-    if (!corrected) EXPECT_FALSE(r.prior_used) << "a prior before any correction, " << r.header;
+    const bool prior = r.prior_used || r.prior_mahalanobis2 >= 0;
+    if (!corrected) EXPECT_FALSE(prior) << "a prior before any correction, " << r.header;
     if (streak >= max_failures)
-      EXPECT_FALSE(r.prior_used) << streak << " failures in a row, yet a prior at " << r.header;
+      EXPECT_FALSE(prior) << streak << " failures in a row, yet a prior at " << r.header;
     if (corrected) {
       ++after;
       used += r.prior_used;
+      localised_after += r.success;
+      compared += r.success && r.prior_mahalanobis2 >= 0;
     }
     corrected = corrected || r.corrected;
     streak = r.success ? 0 : streak + 1;
   }
-  printf("prior: used by %d of the %d frames after the first correction\n", used, after);
+  printf(
+      "prior: re-ranked %d of the %d frames after the first correction; %d of the %d "
+      "localised compared with it\n",
+      used, after, compared, localised_after);
   testing::Test::RecordProperty("prior_used", used);
-  if (!enabled) EXPECT_EQ(used, 0);
-  if (enabled && after >= 5) EXPECT_GT(used, after / 2);
+  testing::Test::RecordProperty("prior_compared", compared);
+  if (!rerank) EXPECT_EQ(used, 0);
+  if (rerank && after >= 5) EXPECT_GT(used, after / 2);
+  if (!rerank && !support) EXPECT_EQ(compared, 0);
+  if ((rerank || support) && localised_after >= 5) EXPECT_GT(compared, localised_after / 2);
 }
 
 TEST(Replay, CorrectedPoseBeatsDriftingVio) {
@@ -212,9 +222,10 @@ TEST(Replay, CorrectedPoseBeatsDriftingVio) {
   double max_corrected_error, jump_at;
   pnh.param("max_corrected_position_error", max_corrected_error, 0.0);
   pnh.param("vio_jump_at_stamp", jump_at, 0.0);
-  bool prior_retrieval = false;  // the node's, as loaded from its config
+  bool prior_retrieval = false, prior_support = true;  // the node's, as loaded from its config
   int prior_max_failures = 3;
   ros::param::get(node + "/prior_retrieval", prior_retrieval);
+  ros::param::get(node + "/trust_prior_support", prior_support);
   ros::param::get(node + "/prior_max_failures", prior_max_failures);
   std::vector<GroundTruth> truth;
   ASSERT_TRUE(ReadGroundTruth(csv, &truth)) << "cannot read ground truth " << csv;
@@ -310,7 +321,7 @@ TEST(Replay, CorrectedPoseBeatsDriftingVio) {
 
   CheckPoses(buffer, truth, poses, camera_frame, base_frame);
   CheckGate(buffer, truth, results, camera_frame, max_corrected_error, ros::Time(jump_at));
-  CheckPrior(results, prior_retrieval, prior_max_failures);
+  CheckPrior(results, prior_retrieval, prior_support, prior_max_failures);
 }
 
 }  // namespace

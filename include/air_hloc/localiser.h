@@ -97,7 +97,10 @@ class Localiser {
                                 const std::vector<int>& images, const Rigid3d& cam_from_world,
                                 Correspondences* corr) const;
   void AssessTrust(const LocalFeatures& query, const Camera& camera,
-                   const std::vector<PairMatches>& pairs, LocaliseResult* result) const;
+                   const std::vector<PairMatches>& pairs, const PosePrior* prior,
+                   LocaliseResult* result) const;
+  // TrustOptions::prior_support's test of the calibrated pose; fills prior_mahalanobis2.
+  bool PriorSupports(const PosePrior& prior, LocaliseResult* result) const;
   // The trust evidence of a pose on the pairs; false with *error for a bad camera.
   bool EvidenceOf(const LocalFeatures& query, const Camera& camera,
                   const std::vector<PairMatches>& pairs, const PoseEstimate& pose,

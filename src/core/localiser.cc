@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <unordered_set>
 
+#include "air_hloc/geometry/pose_covariance.h"
 #include "air_hloc/localise/pose_from_pairs.h"
 #include "air_hloc/map/chance_similarity.h"
 #include "air_hloc/pose/absolute_pose.h"
@@ -28,6 +29,24 @@ void ExplainedPoints(const Correspondences& corr, const Camera& camera,
     in2d->push_back(corr.points2d[i]);
     in3d->push_back(corr.points3d[i]);
   }
+}
+
+// Why the map's trust model refused a pose.
+std::string UntrustedMessage(const LocaliseResult& r, double min_score, double min_verified_view) {
+  char buf[256];
+  if (r.trust_score < min_score) {
+    std::snprintf(buf, sizeof(buf),
+                  "not confident: in-map score %.3f < %.3f (%d inliers, %.0f %% off one plane, "
+                  "%d supporting images): possibly a place outside the map",
+                  r.trust_score, min_score, r.trust.inliers, 100 * r.trust.off_plane,
+                  r.trust.supporting_images);
+  } else {
+    std::snprintf(buf, sizeof(buf),
+                  "not confident: the map verifies %.0f %% of the predicted view, < %.0f %% "
+                  "(in-map score %.3f): possibly a shared picture in a place outside the map",
+                  100 * r.trust.verified_view, 100 * min_verified_view, r.trust_score);
+  }
+  return buf;
 }
 
 }  // namespace
@@ -359,38 +378,44 @@ const TrustModel* Localiser::TrustModelInUse(double* min_score) const {
   return &map_.trust;
 }
 
+bool Localiser::PriorSupports(const PosePrior& prior, LocaliseResult* result) const {
+  const TrustOptions& o = options_.trust;
+  const PoseEstimate& pose = result->pose;
+  result->prior_mahalanobis2 = PoseMahalanobis2(pose.cam_from_world.Inverse(),
+                                                prior.cam_from_world.Inverse(), prior.covariance);
+  const double max_variance_rotation = prior.covariance.topLeftCorner<3, 3>().diagonal().maxCoeff();
+  const double max_variance_position =
+      prior.covariance.bottomRightCorner<3, 3>().diagonal().maxCoeff();
+  const double max_sigma_rad = o.prior_support_max_sigma_deg * M_PI / 180.0;
+  return o.prior_support && pose.covariance_valid &&
+         max_variance_rotation <= max_sigma_rad * max_sigma_rad &&
+         max_variance_position <= o.prior_support_max_sigma_m * o.prior_support_max_sigma_m &&
+         result->prior_mahalanobis2 <= o.prior_support_max_mahalanobis2;
+}
+
 void Localiser::AssessTrust(const LocalFeatures& query, const Camera& camera,
-                            const std::vector<PairMatches>& pairs, LocaliseResult* result) const {
+                            const std::vector<PairMatches>& pairs, const PosePrior* prior,
+                            LocaliseResult* result) const {
   if (!result->localised()) return;
   if (!EvidenceOf(query, camera, pairs, result->pose, &result->trust, &result->message)) {
     result->status = LocaliseStatus::kNotLocalised;
     return;
   }
-  const TrustModel& model = map_.trust;
-  if (!model.valid) return;
   // Scored also when the model is off, so that benchmarks can see the distributions.
-  result->trust_score = model.Score(result->trust);
+  if (map_.trust.valid) result->trust_score = map_.trust.Score(result->trust);
   double min_score = 0;
-  if (TrustModelInUse(&min_score) == nullptr) return;
-  if (result->pose.covariance_valid)
-    result->pose.covariance = model.CalibrateCovariance(result->pose.covariance);
-  if (model.Accepts(result->trust, min_score)) return;
-  char buf[256];
-  if (result->trust_score < min_score) {
-    std::snprintf(buf, sizeof(buf),
-                  "not confident: in-map score %.3f < %.3f (%d inliers, %.0f %% off one plane, "
-                  "%d supporting images): possibly a place outside the map",
-                  result->trust_score, min_score, result->trust.inliers,
-                  100 * result->trust.off_plane, result->trust.supporting_images);
-  } else {
-    std::snprintf(buf, sizeof(buf),
-                  "not confident: the map verifies %.0f %% of the predicted view, < %.0f %% "
-                  "(in-map score %.3f): possibly a shared picture in a place outside the map",
-                  100 * result->trust.verified_view, 100 * model.min_verified_view,
-                  result->trust_score);
+  const TrustModel* model = TrustModelInUse(&min_score);
+  if (model != nullptr && result->pose.covariance_valid)
+    result->pose.covariance = model->CalibrateCovariance(result->pose.covariance);
+  // The distance to the prior is reported with or without a model.
+  const bool supported = prior != nullptr && PriorSupports(*prior, result);
+  if (model == nullptr || model->Accepts(result->trust, min_score)) return;
+  if (supported) {
+    result->prior_supported = true;
+    return;
   }
   result->status = LocaliseStatus::kNotLocalised;
-  result->message = buf;
+  result->message = UntrustedMessage(*result, min_score, model->min_verified_view);
 }
 
 bool Localiser::CheckInputs(const Camera& camera, const LocaliseOverrides& overrides,
@@ -423,7 +448,7 @@ AirDecision Localiser::RetrieveAndDecide(const Eigen::VectorXf& global,
                               [&](const RetrievalHit& h) { return excluded[h.image_idx]; }),
                hits.end());
   }
-  if (overrides.prior) {
+  if (overrides.prior && overrides.rerank_by_prior) {
     result->prior_used = true;
     result->prior_demoted = RerankByPrior(*overrides.prior, &hits);
   }
@@ -531,7 +556,7 @@ bool Localiser::LocaliseFeatures(const LocalFeatures& query, const Eigen::Vector
     PolishPose(query, camera, used, result);
   }
   timer.Restart();
-  AssessTrust(query, camera, used, result);
+  AssessTrust(query, camera, used, overrides.prior ? &*overrides.prior : nullptr, result);
   result->times.pose_ms += timer.ElapsedMs();
   return true;
 }

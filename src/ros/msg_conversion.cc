@@ -423,6 +423,8 @@ air_hloc::LocalisationResult ToResultMsg(const LocaliseResult& result,
                                     result.retrieved_similarities.end());
   msg.prior_used = result.prior_used;
   msg.prior_demoted = std::max(result.prior_demoted, 0);
+  msg.prior_supported = result.prior_supported;
+  msg.prior_mahalanobis2 = result.prior_mahalanobis2;
   msg.matches = std::max(result.pose.num_matches, 0);
   msg.correspondences = std::max(result.pose.num_correspondences, 0);
   msg.inliers = std::max(result.pose.num_inliers, 0);

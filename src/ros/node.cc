@@ -321,7 +321,7 @@ bool LocaliserNode::VioHealthy(const std::string& camera_frame, const ros::Time&
 
 std::optional<PosePrior> LocaliserNode::VioPrior(const std::string& camera_frame,
                                                  const ros::Time& stamp) const {
-  if (!options_.prior_retrieval) return std::nullopt;
+  if (!options_.prior_retrieval && !options_.localiser.trust.prior_support) return std::nullopt;
   {
     MutexLock lock(&mutex_);
     const ros::Time anchor = std::max(stats_.last_success, stats_.last_seed);
@@ -348,6 +348,7 @@ LocaliserNode::Attempt LocaliserNode::Run(const cv::Mat& image, const Camera& ca
   overrides.k = k;
   // The stream's frames only: a ~relocalise call asks where the robot is, from scratch.
   if (allow_skip) overrides.prior = VioPrior(camera_frame, stamp);
+  overrides.rerank_by_prior = options_.prior_retrieval;
   LocaliseResult& r = attempt.result;
   std::function<bool(const LocaliseResult&)> after_retrieval;
   if (allow_skip && options_.skip_hard_queries) {

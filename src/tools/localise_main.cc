@@ -2,6 +2,7 @@
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <random>
 #include <sstream>
@@ -33,13 +34,16 @@ struct Query {
 // A stand-in for a VIO prediction, for benchmarks only: the previous query frame's true
 // pose (same sequence), moved by Gaussian noise of the given sigmas, with that noise as
 // its covariance. The true motion since that frame is error the covariance does not
-// hold, as a VIO's drift would be.
+// hold, as a VIO's drift would be. With `current`, the query's own true pose plus the
+// noise: a VIO that tracked the motion since, whose drift the covariance holds. Either
+// way the first frame of a sequence has none (no correction yet).
 struct PriorSimulator {
   double sigma_position_m = 0;
   double sigma_rotation_deg = 0;
+  bool current = false;
   std::mt19937 rng{7};
 
-  air_hloc::PosePrior Predict(const air_hloc::Rigid3d& previous) {
+  air_hloc::PosePrior Predict(const air_hloc::Rigid3d& truth) {
     std::normal_distribution<double> n(0, 1);
     const double sr = sigma_rotation_deg * M_PI / 180;
     const Eigen::Vector3d dtheta(sr * n(rng), sr * n(rng), sr * n(rng));
@@ -48,8 +52,8 @@ struct PriorSimulator {
     // world_from_cam = (Exp(dtheta) R_wc, c + dc), the covariance convention of refine.h.
     const Eigen::Quaterniond world_from_cam =
         Eigen::Quaterniond(Eigen::AngleAxisd(dtheta.norm(), dtheta.normalized())) *
-        previous.rotation.inverse();
-    const Eigen::Vector3d centre = air_hloc::ProjectionCenter(previous) + dc;
+        truth.rotation.inverse();
+    const Eigen::Vector3d centre = air_hloc::ProjectionCenter(truth) + dc;
     air_hloc::PosePrior prior;
     prior.cam_from_world.rotation = world_from_cam.inverse();
     prior.cam_from_world.translation = -(prior.cam_from_world.rotation * centre);
@@ -67,12 +71,15 @@ std::string SequenceOf(const std::string& name) { return name.substr(0, name.fin
 // Everything the command line sets.
 struct LocaliseArgs {
   std::string map_path, dataset, queries_path, images_root, out, log_path, preset;
-  std::string covariance_out, sim_prior;
+  std::string covariance_out, sim_prior, sim_prior_poses;
   bool quiet = false;
   air_hloc::LocaliserOptions options;
   air_hloc::MapLoadOptions load;
   PriorSimulator simulator;
   bool simulate_prior = false;
+  bool rerank_by_prior = true;
+  // --sim-prior-poses: the true poses the simulated prior starts from, by query name.
+  std::map<std::string, air_hloc::Rigid3d> prior_truth;
 };
 
 // The tool's own flags; the localiser's and the map loading's come from the registry.
@@ -92,6 +99,14 @@ void AddToolFlags(CLI::App* app, LocaliseArgs* a) {
   app->add_option("--sim-prior", a->sim_prior,
                   "benchmark: SIGMA_M,SIGMA_DEG: a simulated VIO prior from the previous query "
                   "frame's true pose plus noise (needs --dataset)");
+  app->add_flag("--sim-prior-current", a->simulator.current,
+                "benchmark: the simulated prior is the query's own true pose plus the noise");
+  app->add_flag("!--sim-prior-no-rerank", a->rerank_by_prior,
+                "benchmark: the simulated prior does not re-rank retrieval (trust only)");
+  app->add_option("--sim-prior-poses", a->sim_prior_poses,
+                  "benchmark: the simulated prior starts from these poses (results format, by "
+                  "query name) instead of the dataset's, e.g. another scene's path for "
+                  "out-of-map queries of a robot that believes it is on that path");
   app->add_flag("--quiet", a->quiet, "no per-query output");
 }
 
@@ -110,6 +125,13 @@ int CheckArgs(const LocaliseArgs& a) {
 
 int ParseSimPrior(LocaliseArgs* a) {
   a->simulate_prior = !a->sim_prior.empty();
+  if (!a->simulate_prior &&
+      (a->simulator.current || !a->rerank_by_prior || !a->sim_prior_poses.empty())) {
+    std::cerr << kTool
+              << "--sim-prior-current, --sim-prior-no-rerank and --sim-prior-poses need "
+                 "--sim-prior\n";
+    return 2;
+  }
   if (!a->simulate_prior) return -1;
   PriorSimulator& sim = a->simulator;
   char comma = 0;
@@ -122,6 +144,15 @@ int ParseSimPrior(LocaliseArgs* a) {
   if (a->dataset.empty()) {
     std::cerr << kTool << "--sim-prior needs --dataset (ground truth)\n";
     return 2;
+  }
+  if (!a->sim_prior_poses.empty()) {
+    std::vector<air_hloc::PoseResult> poses;
+    std::string error;
+    if (!air_hloc::ReadResults(a->sim_prior_poses, &poses, &error)) {
+      std::cerr << kTool << "--sim-prior-poses: " << error << "\n";
+      return 2;
+    }
+    for (const air_hloc::PoseResult& p : poses) a->prior_truth[p.name] = p.cam_from_world;
   }
   return -1;
 }
@@ -214,6 +245,13 @@ struct LocaliseOutputs {
   std::vector<double> ratios, t1, t2, t3, t4, pairs;
 };
 
+// Where the simulated prior starts for query q: --sim-prior-poses or the dataset's truth.
+const air_hloc::Rigid3d* PriorTruth(const LocaliseArgs& a, const Query& q) {
+  if (a.sim_prior_poses.empty()) return q.has_truth ? &q.cam_from_world : nullptr;
+  const auto it = a.prior_truth.find(q.name);
+  return it == a.prior_truth.end() ? nullptr : &it->second;
+}
+
 void LocaliseOne(LocaliseArgs* a, const air_hloc::Localiser& localiser,
                  const std::vector<Query>& queries, size_t i, LocaliseOutputs* out) {
   using namespace air_hloc;
@@ -222,9 +260,11 @@ void LocaliseOne(LocaliseArgs* a, const air_hloc::Localiser& localiser,
   row.name = q.name;
   const cv::Mat image = cv::imread(q.path, cv::IMREAD_COLOR);
   LocaliseOverrides overrides;
-  if (a->simulate_prior && i > 0 && queries[i - 1].has_truth &&
-      SequenceOf(queries[i - 1].name) == SequenceOf(q.name)) {
-    overrides.prior = a->simulator.Predict(queries[i - 1].cam_from_world);
+  if (a->simulate_prior && i > 0 && SequenceOf(queries[i - 1].name) == SequenceOf(q.name)) {
+    if (const Rigid3d* truth = PriorTruth(*a, a->simulator.current ? q : queries[i - 1])) {
+      overrides.prior = a->simulator.Predict(*truth);
+      overrides.rerank_by_prior = a->rerank_by_prior;
+    }
   }
   if (image.empty()) {
     row.result.message = "cannot read image " + q.path;

@@ -86,6 +86,23 @@ struct TrustOptions {
   // predicts from far off (out-of-map publication rose from 3 to 13 and from 0 to 12 of
   // 180 on the shared pair, docs/benchmarks.md 12). Calibrate again after changing it.
   double predict_max_angle_deg = 180.0;
+  // A pose that the map's model rejects is still localised when the caller gives a tight
+  // prior (LocaliseOverrides::prior: the VIO through the current correction) and the pose
+  // agrees with it. Two independent sources then put the camera in the same place: the
+  // map's geometry and the robot's own motion. Far from the mapping path correct poses
+  // rest on too little of the map for the model, and wrong poses seldom land where the
+  // robot already is. Without a prior (a lost robot, the CLI) nothing changes.
+  bool prior_support = true;
+  // Agreement: squared Mahalanobis distance of the pose from the prior, over the prior's
+  // covariance alone, at most this (chi-square with 6 DoF at 99 %). The pose's own
+  // covariance is left out: a weak pose is uncertain, and under the sum it would agree
+  // with any prior; the pose must lie where the prior alone puts the camera.
+  double prior_support_max_mahalanobis2 = 16.81;
+  // Tight: the prior's largest position and rotation standard deviations at most these.
+  // sqrt(16.81) = 4.1 sigmas then stay within 0.5 m and 5 deg, the bound beyond which the
+  // benchmarks call a pose wrong, so agreement cannot vouch for a wrong pose.
+  double prior_support_max_sigma_m = 0.12;
+  double prior_support_max_sigma_deg = 1.2;
 
   void Check() const;
 };
@@ -116,8 +133,10 @@ struct LocaliseOverrides {
   // > 0: retrieve this many images instead of options.air.k (clamped to the map's images,
   // as k is); AIR then picks k* of them as usual.
   int k = 0;
-  // The VIO's prediction; re-ranks retrieval (PriorRetrievalOptions).
+  // The VIO's prediction: re-ranks retrieval (PriorRetrievalOptions) when rerank_by_prior,
+  // and may support a pose the trust model rejects (TrustOptions::prior_support).
   std::optional<PosePrior> prior;
+  bool rerank_by_prior = true;
   // Images left out of retrieval (one flag per map image; empty: none). For
   // air_hloc_calibrate's held-out pseudo-queries.
   std::vector<bool> excluded_images;

@@ -84,6 +84,11 @@ struct LocaliseResult {
   // that passed the confidence rule.
   TrustEvidence trust;
   double trust_score = -1;
+  // Squared Mahalanobis distance of the pose from LocaliseOverrides::prior (-1: no prior,
+  // or the pose was not assessed), and whether that agreement localised a pose the trust
+  // model rejected (TrustOptions::prior_support).
+  double prior_mahalanobis2 = -1;
+  bool prior_supported = false;
 
   StageTimes times;
 };

@@ -108,7 +108,8 @@ class LocaliserNode {
   std::shared_ptr<const LoadedMap> CurrentMap() const EXCLUDES(map_mutex_);
   bool VioHealthy(const std::string& camera_frame, const ros::Time& stamp) const;
   // The camera pose that the correction and the VIO predict at the stamp, for retrieval
-  // (prior_retrieval); none while the robot may be lost, so that it relocalises globally.
+  // (prior_retrieval) and trust_prior_support; none while the robot may be lost, so that it
+  // relocalises globally and on the map's evidence alone.
   std::optional<PosePrior> VioPrior(const std::string& camera_frame, const ros::Time& stamp) const;
   // Gates a localised pose against the correction (force: ~relocalise apply_correction),
   // publishes it on ~pose when accepted and ~result always. Returns the gate's verdict.

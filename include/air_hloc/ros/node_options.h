@@ -47,10 +47,12 @@ struct NodeOptions {
   // Retrieval re-ranked by the camera pose that the correction and the VIO predict
   // (PriorRetrievalOptions): on while the VIO is healthy (as for skip_hard_queries), and
   // fewer than prior_max_failures frames in a row failed; otherwise retrieval is global,
-  // so that a lost robot relocalises. ~relocalise calls always retrieve globally. Off by
-  // default: on the shared datasets it matched no fewer pairs, and the map's trust model,
-  // calibrated on global retrieval, rejected more correct poses (docs/benchmarks.md 12).
-  bool prior_retrieval = false;
+  // so that a lost robot relocalises. ~relocalise calls always retrieve globally. The same
+  // prediction, under the same conditions, is also given to the localiser for
+  // trust_prior_support, re-ranking or not. With that support on, re-ranking gained recall
+  // far from the mapping path and lost none near it; without it the map's trust model,
+  // calibrated on global retrieval, rejected more correct poses (docs/benchmarks.md 12, 14).
+  bool prior_retrieval = true;
   int prior_max_failures = 3;
   // ~relocalise with an empty image waits this long for the next frame.
   double relocalise_timeout = 5.0;  // s

@@ -21,7 +21,8 @@ const char* const kLocaliseLogHeader =
 const char* const kLocaliseLogExtraColumns =
     ",pairs_matched,correspondences,distinct_support,confidence,escalated,trust_score,off_plane,"
     "image_coverage,supporting_images,covariance_valid,prior_demoted,map_agreement,view_agreement,"
-    "verified_view,depth_spread,evidence_inliers,evidence_inlier_ratio,message";
+    "verified_view,depth_spread,evidence_inliers,evidence_inlier_ratio,prior_mahalanobis2,"
+    "prior_supported,message";
 
 std::string CsvQuote(const std::string& field) {
   std::string out = "\"";
@@ -46,7 +47,7 @@ bool WriteLocaliseLog(const std::string& path, const std::vector<LocaliseLogRow>
     const LocaliseResult& r = row.result;
     std::snprintf(buffer, sizeof(buffer),
                   ",%.6f,%s,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%d,%d,%.2f,%.3f,%d,%.4f,%.3f,%.3f,%"
-                  "d,%d,%d,%.3f,%.3f,%.3f,%.3f,%d,%.4f,",
+                  "d,%d,%d,%.3f,%.3f,%.3f,%.3f,%d,%.4f,%.3f,%d,",
                   r.score, DifficultyName(r.difficulty).c_str(), r.k, r.k_star, r.pose.num_matches,
                   r.pose.num_inliers, r.localised() ? 1 : 0, r.times.features_ms,
                   r.times.retrieval_ms, r.times.matching_ms, r.times.pose_ms, r.pairs_matched,
@@ -54,7 +55,8 @@ bool WriteLocaliseLog(const std::string& path, const std::vector<LocaliseLogRow>
                   r.escalated ? 1 : 0, r.trust_score, r.trust.off_plane, r.trust.image_coverage,
                   r.trust.supporting_images, r.pose.covariance_valid ? 1 : 0, r.prior_demoted,
                   r.trust.map_agreement, r.trust.view_agreement, r.trust.verified_view,
-                  r.trust.depth_spread, r.trust.inliers, r.trust.inlier_ratio);
+                  r.trust.depth_spread, r.trust.inliers, r.trust.inlier_ratio, r.prior_mahalanobis2,
+                  r.prior_supported ? 1 : 0);
     text += CsvField(row.name);
     text += buffer;
     text += CsvQuote(r.message);

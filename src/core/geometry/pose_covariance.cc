@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <cmath>
+#include <limits>
 
 namespace air_hloc {
 namespace {
@@ -57,6 +58,12 @@ Eigen::Matrix<double, 6, 1> PoseDifference(const Rigid3d& a, const Rigid3d& b) {
   d.head<3>() = delta.angle() * delta.axis();
   d.tail<3>() = a.translation - b.translation;
   return d;
+}
+
+double PoseMahalanobis2(const Rigid3d& a, const Rigid3d& b, const Matrix6d& covariance) {
+  if (!IsUsableCovariance(covariance)) return std::numeric_limits<double>::infinity();
+  const Eigen::Matrix<double, 6, 1> d = PoseDifference(a, b);
+  return d.dot(covariance.ldlt().solve(d));
 }
 
 }  // namespace air_hloc

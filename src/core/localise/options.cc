@@ -36,6 +36,12 @@ void TrustOptions::Check() const {
     throw std::invalid_argument("TrustOptions: verify_chance_rate must be in (0, 1)");
   if (!(predict_max_angle_deg > 0 && predict_max_angle_deg <= 180))
     throw std::invalid_argument("TrustOptions: predict_max_angle_deg must be in (0, 180]");
+  if (!(prior_support_max_mahalanobis2 > 0))
+    throw std::invalid_argument("TrustOptions: prior_support_max_mahalanobis2 must be > 0");
+  if (!(prior_support_max_sigma_m > 0))
+    throw std::invalid_argument("TrustOptions: prior_support_max_sigma_m must be > 0");
+  if (!(prior_support_max_sigma_deg > 0 && prior_support_max_sigma_deg <= 180))
+    throw std::invalid_argument("TrustOptions: prior_support_max_sigma_deg must be in (0, 180]");
 }
 
 void PriorRetrievalOptions::Check() const {

@@ -185,6 +185,19 @@ void RegisterTrustAndPrior(TrustOptions* trust, PriorRetrievalOptions* prior, Op
          "angle of its mapping image's view")
       .Min(0, kOpen)
       .Max(180);
+  r->Add("trust_prior_support", &trust->prior_support,
+         "a pose the trust model rejects is localised when it agrees with a tight VIO prior")
+      .cli_aliases = {"!--no-prior-support"};
+  r->Add("trust_prior_support_max_mahalanobis2", &trust->prior_support_max_mahalanobis2,
+         "agreement: squared Mahalanobis distance from the prior at most this")
+      .Min(0, kOpen);
+  r->Add("trust_prior_support_max_sigma", &trust->prior_support_max_sigma_m,
+         "m, only a prior whose largest position sigma is at most this supports a pose")
+      .Min(0, kOpen);
+  r->Add("trust_prior_support_max_sigma_deg", &trust->prior_support_max_sigma_deg,
+         "deg, ...and whose largest rotation sigma is at most this")
+      .Min(0, kOpen)
+      .Max(180);
   r->Add("prior_max_distance", &prior->max_distance_m,
          "prior: demote images farther than this (+3 sigma, m)")
       .Min(0);

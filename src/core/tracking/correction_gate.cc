@@ -133,16 +133,16 @@ bool CorrectionGate::Predict(const Rigid3d& odom_from_camera, Rigid3d* map_from_
 
 double CorrectionGate::Distance2(const Hypothesis& hypothesis, const GateInput& input) const {
   const Rigid3d predicted = hypothesis.map_from_odom * input.odom_from_camera;
-  const Eigen::Matrix<double, 6, 1> residual = PoseDifference(input.map_from_camera, predicted);
   const Matrix6d combined = Floored(input.covariance, input.covariance_valid) +
                             PredictionCovariance(hypothesis, predicted, odometer_);
   if (options_.dof == 4) {
     // Roll and pitch are the VIO's: only yaw and position are tested.
+    const Eigen::Matrix<double, 6, 1> residual = PoseDifference(input.map_from_camera, predicted);
     const Eigen::Vector4d r(residual(2), residual(3), residual(4), residual(5));
     const Eigen::Matrix4d c = combined.block<4, 4>(2, 2);
     return r.dot(c.ldlt().solve(r));
   }
-  return residual.dot(combined.ldlt().solve(residual));
+  return PoseMahalanobis2(input.map_from_camera, predicted, combined);
 }
 
 void CorrectionGate::Travel(const GateInput& input) {
