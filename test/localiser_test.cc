@@ -649,10 +649,15 @@ TEST_F(LocaliserTest, ATightPriorThatAgreesLocalisesAPoseTheTrustModelRejects) {
   far.cam_from_world.translation += far.cam_from_world.rotation * Eigen::Vector3d(1, 0, 0);
   PosePrior loose = tight;
   loose.covariance.bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity();  // 1 m
+  // Each axis 0.1 m, but correlated: 0.17 m along the diagonal direction.
+  PosePrior correlated = tight;
+  correlated.covariance.bottomRightCorner<3, 3>() =
+      0.01 * (0.1 * Eigen::Matrix3d::Identity() + 0.9 * Eigen::Matrix3d::Ones());
   LocaliserOptions off = options;
   off.trust.prior_support = false;
   for (const auto& [what, r] : {std::pair{"far", localise(options, far)},
                                 {"loose", localise(options, loose)},
+                                {"correlated", localise(options, correlated)},
                                 {"off", localise(off, tight)}}) {
     EXPECT_FALSE(r.localised()) << what;
     EXPECT_FALSE(r.prior_supported) << what;

@@ -1,5 +1,6 @@
 #include "air_hloc/localiser.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -383,9 +384,14 @@ bool Localiser::PriorSupports(const PosePrior& prior, LocaliseResult* result) co
   const PoseEstimate& pose = result->pose;
   result->prior_mahalanobis2 = PoseMahalanobis2(pose.cam_from_world.Inverse(),
                                                 prior.cam_from_world.Inverse(), prior.covariance);
-  const double max_variance_rotation = prior.covariance.topLeftCorner<3, 3>().diagonal().maxCoeff();
-  const double max_variance_position =
-      prior.covariance.bottomRightCorner<3, 3>().diagonal().maxCoeff();
+  // The largest eigenvalue bounds the region in every direction, correlations included.
+  auto max_variance = [](const Eigen::Matrix3d& block) {
+    return Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(block, Eigen::EigenvaluesOnly)
+        .eigenvalues()
+        .maxCoeff();
+  };
+  const double max_variance_rotation = max_variance(prior.covariance.topLeftCorner<3, 3>());
+  const double max_variance_position = max_variance(prior.covariance.bottomRightCorner<3, 3>());
   const double max_sigma_rad = o.prior_support_max_sigma_deg * M_PI / 180.0;
   return o.prior_support && pose.covariance_valid &&
          max_variance_rotation <= max_sigma_rad * max_sigma_rad &&
