@@ -37,8 +37,9 @@ Matrix6d PublishedCovariance(const Matrix6d& covariance);
 // in the convention above (a = (Exp(dtheta) R_b, p_b + dp)).
 Eigen::Matrix<double, 6, 1> PoseDifference(const Rigid3d& a, const Rigid3d& b);
 
-// The squared Mahalanobis distance of PoseDifference(a, b) under `covariance` (the two
-// poses' covariances summed, in the convention above); infinity when it is not usable.
+// The squared Mahalanobis distance of PoseDifference(a, b) under `covariance`, in the
+// convention above (the gate sums the two poses' covariances; the prior's support test
+// uses the prior's alone); infinity when the covariance is not usable.
 double PoseMahalanobis2(const Rigid3d& a, const Rigid3d& b, const Matrix6d& covariance);
 
 }  // namespace air_hloc
